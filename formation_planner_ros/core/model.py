@@ -1,0 +1,152 @@
+"""Value types of the planning core: drones, threats, bounds, scenarios.
+
+All lengths are in metres [m], angles in radians [rad] (ENU, REP 103:
+counter-clockwise from +x), times in seconds [s].
+"""
+
+from dataclasses import dataclass, field
+from typing import Optional, Tuple
+
+STRIKE = 'strike'
+DETECTION = 'detection'
+THREAT_KINDS = (STRIKE, DETECTION)
+
+METHOD_GUIDED = 'guided'
+METHOD_PAPER = 'paper'
+METHODS = (METHOD_GUIDED, METHOD_PAPER)
+
+Point = Tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Drone:
+    """One drone of the formation.
+
+    ``heading_rad`` is the initial heading [rad]; ``None`` means "pointing at
+    the goal" (no turn constraint at the first node).
+    """
+
+    id: str
+    start: Point
+    goal: Point
+    heading_rad: Optional[float] = None
+
+
+@dataclass(frozen=True)
+class Threat:
+    """A circular pop-up threat.
+
+    ``kind`` is ``'strike'`` (must never be entered) or ``'detection'``
+    (may be crossed, the length inside it is the exposure).
+    ``appear_s`` is the pop-up time [s] used by the threat publisher.
+    """
+
+    id: str
+    kind: str
+    center: Point
+    radius: float
+    appear_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """Axis-aligned rectangular flight area [m]."""
+
+    x_min: float
+    y_min: float
+    x_max: float
+    y_max: float
+
+    def contains(self, point: Point, margin: float = 0.0) -> bool:
+        """Return True when ``point`` lies inside, ``margin`` [m] from the edges."""
+        x, y = point
+        return (self.x_min + margin <= x <= self.x_max - margin
+                and self.y_min + margin <= y <= self.y_max - margin)
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Settings of the planner, as opposed to the world it plans in.
+
+    Attributes
+    ----------
+    method:
+        ``'guided'`` (default: the paper's node iteration aimed at the next
+        visible vertex of a global tangent-graph route) or ``'paper'`` (the
+        paper's pure method: reference line straight to the goal).
+    step_range:
+        Random step length as fractions of the distance to the goal (the
+        paper's ``[0.3, 0.5]``).
+    max_nodes:
+        Node cap per drone; reaching it is the failure ``node limit``.
+    safety_margin_m:
+        Inflation of every threat radius used while choosing node directions
+        [m]; it leaves room for the cubic trajectory to round the corners.
+    weights:
+        Diagonal of the paper's ``E`` (one weight per drone); ``None`` is the
+        identity.
+    check_dt_s:
+        Sampling step of the trajectory checks [s] (<= 0.1).
+    max_speed_ratio:
+        Time coordination may change a drone's speed on a segment by at most
+        this factor over or under its nominal speed.
+    """
+
+    method: str = METHOD_GUIDED
+    step_range: Tuple[float, float] = (0.3, 0.5)
+    max_nodes: int = 60
+    safety_margin_m: float = 5.0
+    weights: Optional[Tuple[float, ...]] = None
+    check_dt_s: float = 0.1
+    max_speed_ratio: float = 2.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A planning problem: formation, threats and constraints.
+
+    Attributes
+    ----------
+    horizon_s:
+        ``T``, the time to reach the goals [s].
+    min_separation_m:
+        ``d_min`` between any two drones at any time [m].
+    max_turn_rad:
+        ``theta_r``, the heading change allowed per node [rad].
+    max_path_length_m:
+        ``L_max`` [m], ``None`` for no limit.
+    eta:
+        Weight of length against exposure in ``f_i = eta L_i + (1 - eta)
+        L_equ`` (in [0, 1]).
+    """
+
+    name: str
+    drones: Tuple[Drone, ...]
+    threats: Tuple[Threat, ...] = ()
+    horizon_s: float = 150.0
+    min_separation_m: float = 10.0
+    max_turn_rad: float = 1.0471975511965976
+    frame_id: str = 'map'
+    bounds: Optional[Bounds] = None
+    max_path_length_m: Optional[float] = None
+    eta: float = 1.0
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+
+    @property
+    def strike_zones(self) -> Tuple[Threat, ...]:
+        """Return the threats that must never be entered."""
+        return tuple(t for t in self.threats if t.kind == STRIKE)
+
+    @property
+    def detection_zones(self) -> Tuple[Threat, ...]:
+        """Return the threats that cost exposure when crossed."""
+        return tuple(t for t in self.threats if t.kind == DETECTION)
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """A drone's current planar pose for a replan mid-flight ([m], [rad])."""
+
+    x: float
+    y: float
+    heading_rad: Optional[float] = None
