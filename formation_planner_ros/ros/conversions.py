@@ -1,0 +1,435 @@
+"""Conversions between ROS 2 messages and the planning core's value types.
+
+Pure functions: no node, no I/O. Units follow REP 103 (metres [m], radians
+[rad], ENU, yaw counter-clockwise from +x); times are in seconds [s] or in
+integer nanoseconds [ns] where they meet ``builtin_interfaces/Time``.
+
+Threat topic contract (``/threats``, ``visualization_msgs/MarkerArray``): one
+CYLINDER marker per threat, ``ns`` ``'strike'`` or ``'detection'``, ``id``
+unique within its ``ns``, ``pose.position`` the centre, ``scale.x`` =
+``scale.y`` the diameter, ``header.frame_id`` the planning frame. ADD adds or
+moves a threat, DELETE removes it, DELETEALL clears all. Inside the node a
+threat is named ``f'{ns}/{id}'``.
+"""
+
+from dataclasses import dataclass
+import math
+import re
+from typing import Dict, Iterable, List, Optional, Tuple
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+import numpy as np
+from visualization_msgs.msg import Marker, MarkerArray
+
+from formation_planner_ros.core.model import DETECTION, Pose2D, STRIKE, Threat, THREAT_KINDS
+from formation_planner_ros.core.result import DronePlan, Plan
+
+#: Largest accepted difference between ``scale.x`` and ``scale.y`` [m].
+SCALE_TOLERANCE_M = 1e-3
+#: Height of the cylinders drawn for threats [m] (display only).
+MARKER_HEIGHT_M = 20.0
+#: Speeds below this are treated as standing still when orienting poses [m/s].
+_STILL_SPEED = 1e-9
+_NS_PER_S = 1_000_000_000
+_INT32_MAX = 2 ** 31 - 1
+
+_COLORS = {
+    STRIKE: (0.9, 0.1, 0.1, 0.5),
+    DETECTION: (1.0, 0.8, 0.0, 0.3),
+}
+
+
+class MessageError(ValueError):
+    """A message that cannot be used; ``str(err)`` says what is wrong with it."""
+
+
+@dataclass(frozen=True)
+class RejectedMarker:
+    """A marker that was not applied, and why."""
+
+    ns: str
+    id: int
+    reason: str
+
+    def __str__(self) -> str:
+        """Return ``'ns/id: reason'``."""
+        return f'marker {self.ns!r}/{self.id}: {self.reason}'
+
+
+# --------------------------------------------------------------------------- time
+
+
+def time_to_ns(stamp: Time) -> int:
+    """Return a ``builtin_interfaces/Time`` as integer nanoseconds [ns]."""
+    return int(stamp.sec) * _NS_PER_S + int(stamp.nanosec)
+
+
+def ns_to_time(nanoseconds: int) -> Time:
+    """Return integer nanoseconds [ns] as a ``builtin_interfaces/Time``."""
+    sec, nanosec = divmod(int(nanoseconds), _NS_PER_S)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+# ------------------------------------------------------------------------ threats
+
+
+def threat_id(ns: str, marker_id: int) -> str:
+    """Return the node's name of the threat drawn by marker ``ns``/``marker_id``."""
+    return f'{ns}/{marker_id}'
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def marker_to_threat(marker: Marker, frame_id: str) -> Threat:
+    """Return the threat an ADD marker describes.
+
+    Raises :class:`MessageError` naming the problem when the marker is not a
+    valid threat in the planning frame ``frame_id``.
+    """
+    if marker.ns not in THREAT_KINDS:
+        raise MessageError(f'unknown ns {marker.ns!r} (expected one of {THREAT_KINDS})')
+    if marker.type != Marker.CYLINDER:
+        raise MessageError(f'type {marker.type} is not CYLINDER ({Marker.CYLINDER})')
+    if marker.header.frame_id != frame_id:
+        raise MessageError(f'frame {marker.header.frame_id!r} is not the planning frame '
+                           f'{frame_id!r}')
+    p = marker.pose.position
+    if not _finite(p.x, p.y):
+        raise MessageError(f'centre ({p.x}, {p.y}) is not finite')
+    sx, sy = marker.scale.x, marker.scale.y
+    if not _finite(sx, sy):
+        raise MessageError(f'diameter scale.x={sx}, scale.y={sy} is not finite')
+    if sx <= 0.0:
+        raise MessageError(f'diameter scale.x={sx} must be > 0 m')
+    if abs(sx - sy) > SCALE_TOLERANCE_M:
+        raise MessageError(f'scale.x={sx} and scale.y={sy} differ: a threat is a circle')
+    return Threat(id=threat_id(marker.ns, marker.id), kind=marker.ns,
+                  center=(float(p.x), float(p.y)), radius=0.5 * float(sx))
+
+
+def apply_marker_array(current: Dict[str, Threat], msg: MarkerArray,
+                       frame_id: str) -> Tuple[Dict[str, Threat], List[RejectedMarker]]:
+    """Return the threat set after ``msg``, and the markers that were not applied.
+
+    ``current`` maps threat names (``'ns/id'``) to threats and is not
+    modified. Markers apply in order: DELETEALL clears, DELETE removes (a
+    missing threat is no error), ADD adds or moves. An invalid marker is
+    skipped with its reason and the others still apply; when one array adds
+    the same threat twice, the last marker wins and the earlier one is
+    reported.
+    """
+    threats = dict(current)
+    rejected: List[RejectedMarker] = []
+    added_here: Dict[str, int] = {}
+    for marker in msg.markers:
+        if marker.action == Marker.DELETEALL:
+            threats.clear()
+            added_here.clear()
+        elif marker.action == Marker.DELETE:
+            if marker.ns not in THREAT_KINDS:
+                rejected.append(RejectedMarker(marker.ns, marker.id,
+                                               f'DELETE of unknown ns {marker.ns!r}'))
+                continue
+            threats.pop(threat_id(marker.ns, marker.id), None)
+            added_here.pop(threat_id(marker.ns, marker.id), None)
+        elif marker.action == Marker.ADD:
+            try:
+                threat = marker_to_threat(marker, frame_id)
+            except MessageError as err:
+                rejected.append(RejectedMarker(marker.ns, marker.id, str(err)))
+                continue
+            if threat.id in added_here:
+                rejected.append(RejectedMarker(
+                    marker.ns, marker.id,
+                    'duplicate id in one MarkerArray: the later marker is used'))
+            added_here[threat.id] = marker.id
+            threats[threat.id] = threat
+        else:
+            rejected.append(RejectedMarker(marker.ns, marker.id,
+                                           f'unknown action {marker.action}'))
+    return threats, rejected
+
+
+def marker_ids(threats: Iterable[Threat]) -> Dict[str, Tuple[str, int]]:
+    """Return ``{threat.id: (ns, marker id)}``, unique within each ``ns``.
+
+    A threat named ``'ns/N'`` keeps ``N`` (these names are served first);
+    otherwise the trailing number of its name is used (``'T3'`` -> 3), else
+    the lowest free id. Collisions get the lowest free id, in the order given.
+    """
+    threats = list(threats)
+    used: Dict[str, set] = {}
+    result: Dict[str, Tuple[str, int]] = {}
+    for exact in (True, False):
+        for threat in threats:
+            wanted = _wanted_marker_id(threat, exact)
+            kind_used = used.setdefault(threat.kind, set())
+            if threat.id not in result and wanted is not None and wanted not in kind_used:
+                kind_used.add(wanted)
+                result[threat.id] = (threat.kind, wanted)
+    for threat in threats:
+        if threat.id in result:
+            continue
+        kind_used = used[threat.kind]
+        free = 0
+        while free in kind_used:
+            free += 1
+        kind_used.add(free)
+        result[threat.id] = (threat.kind, free)
+    return result
+
+
+def _wanted_marker_id(threat: Threat, exact: bool) -> Optional[int]:
+    pattern = re.escape(threat.kind) + r'/(\d+)' if exact else r'\D*?(\d+)'
+    match = re.fullmatch(pattern, threat.id)
+    if match is None:
+        return None
+    value = int(match.group(1))
+    return value if value <= _INT32_MAX else None
+
+
+def threat_to_marker(threat: Threat, marker_id: int, frame_id: str,
+                     stamp: Optional[Time] = None) -> Marker:
+    """Return the ADD CYLINDER marker of ``threat`` (``text`` carries its name)."""
+    marker = Marker()
+    marker.header.frame_id = frame_id
+    if stamp is not None:
+        marker.header.stamp = stamp
+    marker.ns = threat.kind
+    marker.id = int(marker_id)
+    marker.type = Marker.CYLINDER
+    marker.action = Marker.ADD
+    marker.pose.position.x = float(threat.center[0])
+    marker.pose.position.y = float(threat.center[1])
+    marker.pose.position.z = 0.0
+    marker.pose.orientation.w = 1.0
+    marker.scale.x = marker.scale.y = 2.0 * float(threat.radius)
+    marker.scale.z = MARKER_HEIGHT_M
+    r, g, b, a = _COLORS.get(threat.kind, (0.5, 0.5, 0.5, 0.5))
+    marker.color.r, marker.color.g, marker.color.b, marker.color.a = r, g, b, a
+    marker.text = threat.id
+    return marker
+
+
+def threats_to_marker_array(threats: Iterable[Threat], frame_id: str,
+                            stamp: Optional[Time] = None) -> MarkerArray:
+    """Return the full threat set as one MarkerArray: DELETEALL first, then one ADD each.
+
+    Applying it with :func:`apply_marker_array` yields exactly ``threats``
+    (named ``'ns/id'``, ids from :func:`marker_ids`), whatever came before:
+    right for RViz and for late joiners of a transient-local topic.
+    """
+    threats = list(threats)
+    ids = marker_ids(threats)
+    clear = Marker()
+    clear.header.frame_id = frame_id
+    if stamp is not None:
+        clear.header.stamp = stamp
+    clear.action = Marker.DELETEALL
+    markers = [clear]
+    for threat in threats:
+        _, marker_id = ids[threat.id]
+        markers.append(threat_to_marker(threat, marker_id, frame_id, stamp))
+    return MarkerArray(markers=markers)
+
+
+# -------------------------------------------------------------------------- poses
+
+
+def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """Return the yaw [rad] (rotation about +z, REP 103) of a quaternion.
+
+    Raises :class:`MessageError` when the quaternion is not finite or zero.
+    """
+    if not _finite(x, y, z, w):
+        raise MessageError(f'orientation ({x}, {y}, {z}, {w}) is not finite')
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    if norm < 1e-9:
+        raise MessageError('orientation is a zero quaternion')
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def quaternion_from_yaw(yaw: float) -> Tuple[float, float, float, float]:
+    """Return the quaternion ``(x, y, z, w)`` of a rotation by ``yaw`` [rad] about +z."""
+    return 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+
+
+def pose_to_pose2d(msg: PoseStamped, frame_id: Optional[str] = None) -> Pose2D:
+    """Return the planar pose (x, y [m], heading [rad]) of a PoseStamped.
+
+    Raises :class:`MessageError` for a non-finite position, a NaN or zero
+    quaternion, or (when ``frame_id`` is given) another frame.
+    """
+    if frame_id is not None and msg.header.frame_id != frame_id:
+        raise MessageError(f'frame {msg.header.frame_id!r} is not the planning frame '
+                           f'{frame_id!r}')
+    p = msg.pose.position
+    if not _finite(p.x, p.y):
+        raise MessageError(f'position ({p.x}, {p.y}) is not finite')
+    q = msg.pose.orientation
+    yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
+    return Pose2D(x=float(p.x), y=float(p.y), heading_rad=yaw)
+
+
+def pose2d_to_pose_stamped(pose: Pose2D, frame_id: str,
+                           stamp: Optional[Time] = None) -> PoseStamped:
+    """Return a PoseStamped of a planar pose (no heading: identity orientation)."""
+    msg = PoseStamped()
+    msg.header.frame_id = frame_id
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.pose.position.x = float(pose.x)
+    msg.pose.position.y = float(pose.y)
+    yaw = 0.0 if pose.heading_rad is None else float(pose.heading_rad)
+    q = msg.pose.orientation
+    q.x, q.y, q.z, q.w = quaternion_from_yaw(yaw)
+    return msg
+
+
+# -------------------------------------------------------------------------- paths
+
+
+def _headings(trajectory, t: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Return the direction of travel [rad] at each sample (held while standing still)."""
+    v = np.asarray(trajectory.velocity(t), dtype=float)
+    still = np.hypot(v[:, 0], v[:, 1]) < _STILL_SPEED
+    if np.any(still) and len(xy) > 1:
+        diff = np.diff(xy, axis=0)
+        fd = np.vstack([diff, diff[-1:]])
+        v = np.where(still[:, None], fd, v)
+        still = np.hypot(v[:, 0], v[:, 1]) < _STILL_SPEED
+    yaw = np.arctan2(v[:, 1], v[:, 0])
+    for i in range(len(yaw)):
+        if still[i]:
+            yaw[i] = yaw[i - 1] if i > 0 else 0.0
+    return yaw
+
+
+def drone_plan_to_path(drone_plan: DronePlan, frame_id: str, stamp: Time,
+                       path_dt: float) -> Path:
+    """Return a drone's trajectory as a nav_msgs/Path.
+
+    Poses every ``path_dt`` [s] from ``t = 0`` to arrival (the last one at
+    the goal exactly), each stamped ``stamp + t``, oriented along the
+    direction of travel; ``header.stamp`` is ``stamp``.
+    """
+    if not (path_dt > 0.0 and math.isfinite(path_dt)):
+        raise ValueError(f'path_dt must be a finite number > 0 s, got {path_dt}')
+    t, xy = drone_plan.trajectory.sample(path_dt)
+    yaw = _headings(drone_plan.trajectory, t, xy)
+    start_ns = time_to_ns(stamp)
+    path = Path()
+    path.header.frame_id = frame_id
+    path.header.stamp = stamp
+    poses = []
+    for ti, (x, y), heading in zip(t, xy, yaw):
+        pose = PoseStamped()
+        pose.header.frame_id = frame_id
+        pose.header.stamp = ns_to_time(start_ns + int(round(float(ti) * _NS_PER_S)))
+        pose.pose.position.x = float(x)
+        pose.pose.position.y = float(y)
+        q = pose.pose.orientation
+        q.x, q.y, q.z, q.w = quaternion_from_yaw(float(heading))
+        poses.append(pose)
+    path.poses = poses
+    return path
+
+
+def plan_to_paths(plan: Plan, frame_id: str, stamp: Time, path_dt: float) -> Dict[str, Path]:
+    """Return ``{drone id: Path}`` for every drone of a successful plan, all with ``stamp``."""
+    return {d.id: drone_plan_to_path(d, frame_id, stamp, path_dt) for d in plan.drones}
+
+
+def path_start_ns(msg: Path) -> int:
+    """Return the stamp of a path's first pose [ns] (``t = 0`` of the trajectory)."""
+    if not msg.poses:
+        raise MessageError('path has no poses')
+    return time_to_ns(msg.poses[0].header.stamp)
+
+
+def path_to_arrays(msg: Path) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return ``(t [s] from the first pose's stamp, xy [m] (n, 2), yaw [rad])`` of a Path.
+
+    Raises :class:`MessageError` for an empty path, non-finite values, a
+    zero quaternion or stamps that go back in time.
+    """
+    start = path_start_ns(msg)
+    n = len(msg.poses)
+    t = np.empty(n)
+    xy = np.empty((n, 2))
+    yaw = np.empty(n)
+    for i, pose in enumerate(msg.poses):
+        t[i] = (time_to_ns(pose.header.stamp) - start) / _NS_PER_S
+        p = pose.pose.position
+        if not _finite(p.x, p.y):
+            raise MessageError(f'pose {i}: position ({p.x}, {p.y}) is not finite')
+        xy[i] = (p.x, p.y)
+        q = pose.pose.orientation
+        try:
+            yaw[i] = yaw_from_quaternion(q.x, q.y, q.z, q.w)
+        except MessageError as err:
+            raise MessageError(f'pose {i}: {err}') from None
+    if n > 1 and np.any(np.diff(t) < 0.0):
+        raise MessageError('pose stamps go back in time')
+    return t, xy, yaw
+
+
+# -------------------------------------------------------------------- diagnostics
+
+
+def _kv(key: str, value) -> KeyValue:
+    if isinstance(value, float):
+        text = f'{value:.6g}'
+    else:
+        text = str(value)
+    return KeyValue(key=key, value=text)
+
+
+def plan_to_diagnostic_status(plan: Plan, name: str, hardware_id: str = '',
+                              extra: Optional[Dict[str, object]] = None) -> DiagnosticStatus:
+    """Return the DiagnosticStatus reporting one replan.
+
+    Level OK for a plan that is safe to fly, ERROR (message = failure text)
+    otherwise. Values: status, failure, failure_code, planning_time_s, nodes,
+    min_separation_m, min_strike_clearance_m, exposure_m/<drone>,
+    length_m/<drone>, plus ``extra``.
+    """
+    d = plan.diagnostics
+    status = DiagnosticStatus()
+    status.name = name
+    status.hardware_id = hardware_id
+    if plan.ok:
+        status.level = DiagnosticStatus.OK
+        status.message = f'planned {len(plan.drones)} drones in {plan.planning_time_s:.3f} s'
+    else:
+        status.level = DiagnosticStatus.ERROR
+        status.message = f'planning failed: {plan.failure}'
+    values = [
+        _kv('status', plan.status),
+        _kv('failure', plan.failure or ''),
+        _kv('failure_code', plan.failure_code or ''),
+        _kv('method', plan.method),
+        _kv('seed', plan.seed),
+        _kv('planning_time_s', float(plan.planning_time_s)),
+        _kv('nodes', d.nodes),
+        _kv('min_separation_m', float(d.min_separation_m)),
+        _kv('min_strike_clearance_m', float(d.min_strike_clearance_m)),
+    ]
+    for dp in plan.drones:
+        values.append(_kv(f'exposure_m/{dp.id}', float(dp.exposure_m)))
+        values.append(_kv(f'length_m/{dp.id}', float(dp.length_m)))
+    for key, value in (extra or {}).items():
+        values.append(_kv(key, value))
+    status.values = values
+    return status
+
+
+def diagnostic_values(status: DiagnosticStatus) -> Dict[str, str]:
+    """Return a DiagnosticStatus's key/values as a dict."""
+    return {kv.key: kv.value for kv in status.values}
