@@ -1,0 +1,264 @@
+"""Independent audit of a plan against its scenario.
+
+This module checks the *flown* trajectories of a plan, densely sampled,
+against every constraint of the scenario. It deliberately uses none of the
+planner's own modules (geometry, trajectory, verify, ...): only the value
+types of :mod:`formation_planner_ros.core.model` and
+:mod:`formation_planner_ros.core.result`, and numpy. Tests and benchmarks
+count a plan as *verified* only when :func:`audit_plan` returns no
+violation; ``plan.ok`` alone is never trusted.
+
+Checks, per drone (samples every ``dt`` = 0.1 s from ``Trajectory.sample``,
+or the samples of a plan JSON):
+
+- every number finite; time stamps start at 0, strictly increase, and no
+  step exceeds ``dt`` [s];
+- the first sample is the drone's start (or its replan pose) and the last
+  its goal, to ``tol_m`` [m]; the callable trajectory agrees at both ends;
+- every sample strictly outside every strike zone (distance > radius);
+- every sample inside the bounds (when the scenario has bounds);
+- the sampled length <= ``L_max`` (when the scenario has one);
+
+and for every pair of drones, at every time stamp of either drone, the
+distance >= ``d_min`` (a drone that arrived holds its goal).
+"""
+
+from dataclasses import dataclass
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from formation_planner_ros.core.model import Pose2D, Scenario, STRIKE
+from formation_planner_ros.core.result import Plan
+
+AUDIT_DT_S = 0.1
+TOL_M = 1e-6
+_TIME_TOL_S = 1e-9
+
+
+@dataclass(frozen=True)
+class SampledPath:
+    """One drone's trajectory as samples: times ``t`` [s], positions ``xy`` [m].
+
+    ``ends_xy`` holds the positions the callable trajectory gives at
+    ``t = 0`` and at arrival (``None`` when there is no callable, e.g. a
+    plan read from JSON).
+    """
+
+    drone_id: str
+    t: np.ndarray
+    xy: np.ndarray
+    ends_xy: Optional[np.ndarray] = None
+
+
+def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
+               poses: Optional[Mapping[str, Pose2D]] = None,
+               dt: float = AUDIT_DT_S, tol_m: float = TOL_M) -> List[str]:
+    """Return every constraint violation of ``plan`` (empty list = pass).
+
+    ``plan`` is a :class:`Plan` (its trajectories are sampled every ``dt``
+    [s]) or a plan JSON dict (its samples are used as written). ``poses``
+    are the replan poses the plan started from (default: the drones'
+    starts). A plan that is not ``ok`` is itself a violation.
+    """
+    status, failure, paths = _paths_of(plan, dt)
+    if status != 'ok':
+        return ['plan status is %r: %s' % (status, failure)]
+    violations = _check_drone_set(paths, scenario)
+    by_id = {p.drone_id: p for p in paths}
+    starts = _start_points(scenario, poses)
+    sound = []
+    for drone in scenario.drones:
+        path = by_id.get(drone.id)
+        if path is None:
+            continue
+        problems = _check_numbers_and_time(path, dt)
+        violations.extend(problems)
+        if problems:
+            continue
+        sound.append(path)
+        violations.extend(_check_ends(path, starts[drone.id], drone.goal, tol_m))
+        violations.extend(_check_strike_zones(path, scenario))
+        violations.extend(_check_bounds(path, scenario))
+        violations.extend(_check_length(path, scenario))
+    violations.extend(_check_separation(sound, scenario.min_separation_m))
+    return violations
+
+
+def sampled_length_m(xy: np.ndarray) -> float:
+    """Return the length [m] of the polyline through the samples ``xy``."""
+    if len(xy) < 2:
+        return 0.0
+    return float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
+
+
+def min_pairwise_distance_m(paths: Sequence[SampledPath]) -> float:
+    """Return the least distance [m] between any two drones at any common time stamp."""
+    if len(paths) < 2:
+        return float('inf')
+    times = np.unique(np.concatenate([p.t for p in paths]))
+    pos = np.stack([_position_at(p, times) for p in paths])
+    best = float('inf')
+    for i in range(len(paths)):
+        d = np.linalg.norm(pos[i + 1:] - pos[i], axis=2)
+        if d.size:
+            best = min(best, float(d.min()))
+    return best
+
+
+def _paths_of(plan, dt: float) -> Tuple[str, Optional[str], List[SampledPath]]:
+    """Return ``(status, failure, sampled paths)`` of a Plan or a plan JSON dict."""
+    if isinstance(plan, Plan):
+        paths = []
+        for d in plan.drones:
+            t, xy = d.trajectory.sample(dt)
+            ends = np.asarray(d.trajectory(np.array([0.0, d.trajectory.arrival_s])),
+                              dtype=float)
+            paths.append(SampledPath(d.id, np.asarray(t, float), np.asarray(xy, float),
+                                     ends))
+        return plan.status, plan.failure, paths
+    paths = []
+    for d in plan.get('drones', []):
+        traj = d.get('trajectory', {})
+        t = np.asarray(traj.get('t', []), dtype=float)
+        xy = np.column_stack([np.asarray(traj.get('x', []), dtype=float),
+                              np.asarray(traj.get('y', []), dtype=float)]) \
+            if len(traj.get('x', [])) == len(traj.get('y', [])) else np.zeros((0, 2))
+        if len(xy) != len(t):
+            xy = np.full((len(t), 2), np.nan)
+        paths.append(SampledPath(str(d.get('id')), t, xy))
+    return plan.get('status'), plan.get('failure'), paths
+
+
+def _start_points(scenario: Scenario,
+                  poses: Optional[Mapping[str, Pose2D]]) -> Dict[str, np.ndarray]:
+    """Return each drone's expected first position [m] (replan pose or start)."""
+    starts = {}
+    for d in scenario.drones:
+        if poses and d.id in poses:
+            starts[d.id] = np.array([poses[d.id].x, poses[d.id].y], dtype=float)
+        else:
+            starts[d.id] = np.asarray(d.start, dtype=float)
+    return starts
+
+
+def _check_drone_set(paths: Sequence[SampledPath], scenario: Scenario) -> List[str]:
+    """Return violations for missing, unknown or duplicated drones."""
+    ids = [p.drone_id for p in paths]
+    wanted = [d.id for d in scenario.drones]
+    out = ['%s: no trajectory in the plan' % i for i in wanted if i not in ids]
+    out += ['%s: trajectory of a drone the scenario does not have' % i
+            for i in ids if i not in wanted]
+    out += ['%s: %d trajectories' % (i, ids.count(i)) for i in set(ids) if ids.count(i) > 1]
+    return out
+
+
+def _check_numbers_and_time(path: SampledPath, dt: float) -> List[str]:
+    """Return violations of finiteness and of the time stamps' order and spacing."""
+    name = path.drone_id
+    if len(path.t) < 2 or path.xy.shape != (len(path.t), 2):
+        return ['%s: fewer than two samples or x/y/t of different lengths' % name]
+    out = []
+    if not (np.all(np.isfinite(path.t)) and np.all(np.isfinite(path.xy))):
+        return ['%s: trajectory holds non-finite numbers' % name]
+    if path.ends_xy is not None and not np.all(np.isfinite(path.ends_xy)):
+        out.append('%s: trajectory callable gives non-finite positions' % name)
+    if abs(path.t[0]) > _TIME_TOL_S:
+        out.append('%s: first time stamp %.6g s, not 0' % (name, path.t[0]))
+    steps = np.diff(path.t)
+    if np.any(steps <= 0.0):
+        k = int(np.argmax(steps <= 0.0))
+        out.append('%s: time stamps not increasing at sample %d (t = %.6g s)'
+                   % (name, k + 1, path.t[k + 1]))
+    if np.any(steps > dt + _TIME_TOL_S):
+        k = int(np.argmax(steps))
+        out.append('%s: time step %.6g s > %.6g s at t = %.6g s'
+                   % (name, steps[k], dt, path.t[k]))
+    return out
+
+
+def _check_ends(path: SampledPath, start: np.ndarray, goal, tol_m: float) -> List[str]:
+    """Return violations of the start and goal positions (samples and callable)."""
+    name = path.drone_id
+    goal = np.asarray(goal, dtype=float)
+    out = []
+    err0 = float(np.linalg.norm(path.xy[0] - start))
+    err1 = float(np.linalg.norm(path.xy[-1] - goal))
+    if err0 > tol_m:
+        out.append('%s: starts %.6g m from its start (%.3f, %.3f)'
+                   % (name, err0, start[0], start[1]))
+    if err1 > tol_m:
+        out.append('%s: ends %.6g m from its goal (%.3f, %.3f)'
+                   % (name, err1, goal[0], goal[1]))
+    if path.ends_xy is not None:
+        c0 = float(np.linalg.norm(path.ends_xy[0] - path.xy[0]))
+        c1 = float(np.linalg.norm(path.ends_xy[1] - path.xy[-1]))
+        if c0 > tol_m or c1 > tol_m:
+            out.append('%s: trajectory callable is %.6g m / %.6g m off its first/last '
+                       'sample' % (name, c0, c1))
+    return out
+
+
+def _check_strike_zones(path: SampledPath, scenario: Scenario) -> List[str]:
+    """Return one violation per strike zone that a sample touches or enters."""
+    out = []
+    for threat in scenario.threats:
+        if threat.kind != STRIKE:
+            continue
+        d = np.linalg.norm(path.xy - np.asarray(threat.center, dtype=float), axis=1)
+        inside = d <= threat.radius
+        if np.any(inside):
+            k = int(np.argmin(d))
+            out.append('%s: enters strike zone %s at t = %.2f s (%.3f m inside, '
+                       '%d samples)' % (path.drone_id, threat.id, path.t[k],
+                                        threat.radius - d[k], int(inside.sum())))
+    return out
+
+
+def _check_bounds(path: SampledPath, scenario: Scenario) -> List[str]:
+    """Return a violation when a sample leaves the scenario's bounds."""
+    b = scenario.bounds
+    if b is None:
+        return []
+    x, y = path.xy[:, 0], path.xy[:, 1]
+    over = np.maximum.reduce([b.x_min - x, x - b.x_max, b.y_min - y, y - b.y_max])
+    if np.any(over > 0.0):
+        k = int(np.argmax(over))
+        return ['%s: leaves the bounds by %.3f m at t = %.2f s (%.3f, %.3f)'
+                % (path.drone_id, over[k], path.t[k], x[k], y[k])]
+    return []
+
+
+def _check_length(path: SampledPath, scenario: Scenario) -> List[str]:
+    """Return a violation when the sampled length exceeds ``L_max``."""
+    limit = scenario.max_path_length_m
+    if limit is None:
+        return []
+    length = sampled_length_m(path.xy)
+    if length > limit:
+        return ['%s: sampled length %.3f m > L_max %.3f m' % (path.drone_id, length, limit)]
+    return []
+
+
+def _check_separation(paths: Sequence[SampledPath], d_min: float) -> List[str]:
+    """Return one violation per pair of drones closer than ``d_min`` [m]."""
+    if len(paths) < 2:
+        return []
+    times = np.unique(np.concatenate([p.t for p in paths]))
+    pos = [_position_at(p, times) for p in paths]
+    out = []
+    for i in range(len(paths)):
+        for j in range(i + 1, len(paths)):
+            d = np.linalg.norm(pos[i] - pos[j], axis=1)
+            if np.any(d < d_min):
+                k = int(np.argmin(d))
+                out.append('%s-%s: %.3f m apart at t = %.2f s (< d_min %.3f m)'
+                           % (paths[i].drone_id, paths[j].drone_id, d[k], times[k], d_min))
+    return out
+
+
+def _position_at(path: SampledPath, times: np.ndarray) -> np.ndarray:
+    """Return positions [m] at ``times`` [s]: samples, linear between, goal after arrival."""
+    x = np.interp(times, path.t, path.xy[:, 0])
+    y = np.interp(times, path.t, path.xy[:, 1])
+    return np.column_stack([x, y])

@@ -1,0 +1,247 @@
+"""Tests of the independent audit on hand-made trajectories.
+
+Every check of :func:`formation_planner_ros.tools.audit.audit_plan` is shown
+to pass a good plan and to fail a plan built to violate exactly that check.
+"""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.interpolate import CubicSpline
+
+from formation_planner_ros.core.model import (
+    Bounds, DETECTION, Drone, Pose2D, Scenario, STRIKE, Threat)
+from formation_planner_ros.core.result import DronePlan, Plan, Trajectory
+from formation_planner_ros.tools.audit import (
+    audit_plan, min_pairwise_distance_m, sampled_length_m, SampledPath)
+
+A_START, A_GOAL = (100.0, 100.0), (900.0, 100.0)
+B_START, B_GOAL = (100.0, 200.0), (900.0, 200.0)
+
+
+def make_scenario(**changes) -> Scenario:
+    """Return a two-drone scenario: one strike zone above, one detection zone across."""
+    base = Scenario(
+        name='audit-test',
+        drones=(Drone('a', A_START, A_GOAL), Drone('b', B_START, B_GOAL)),
+        threats=(Threat('s1', STRIKE, (500.0, 600.0), 100.0),
+                 Threat('d1', DETECTION, (500.0, 150.0), 120.0)),
+        min_separation_m=10.0,
+        bounds=Bounds(0.0, 0.0, 1000.0, 1000.0),
+        max_path_length_m=1000.0,
+        horizon_s=100.0)
+    return replace(base, **changes)
+
+
+def make_trajectory(points, arrival_s=100.0) -> Trajectory:
+    """Return a cubic spline through ``points`` at evenly spaced times up to ``arrival_s``."""
+    xy = np.asarray(points, dtype=float)
+    t = np.linspace(0.0, arrival_s, len(xy))
+    return Trajectory(knots_t=t, knots_xy=xy, spline=CubicSpline(t, xy))
+
+
+def make_plan(traj_a, traj_b, status='ok') -> Plan:
+    """Return an ok plan of drones a and b flying ``traj_a`` and ``traj_b``."""
+    drones = tuple(
+        DronePlan(id=name, waypoints=traj.knots_xy, trajectory=traj,
+                  length_m=sampled_length_m(traj.sample(0.1)[1]), exposure_m=0.0, cost=0.0)
+        for name, traj in (('a', traj_a), ('b', traj_b)))
+    return Plan(scenario='audit-test', status=status, seed=0, planning_time_s=0.0,
+                drones=drones)
+
+
+def straight(start, goal, arrival_s=100.0) -> Trajectory:
+    """Return a straight constant-speed trajectory from ``start`` to ``goal``."""
+    return make_trajectory([start, np.add(start, goal) / 2.0, goal], arrival_s)
+
+
+def good_plan() -> Plan:
+    """Return the plan that satisfies every constraint of :func:`make_scenario`."""
+    return make_plan(straight(A_START, A_GOAL), straight(B_START, B_GOAL))
+
+
+def plan_json(plan: Plan, dt=0.1) -> dict:
+    """Return ``plan`` in the plan JSON layout of the CLI."""
+    drones = []
+    for d in plan.drones:
+        t, xy = d.trajectory.sample(dt)
+        drones.append({'id': d.id, 'waypoints': d.waypoints.tolist(),
+                       'trajectory': {'t': t.tolist(), 'x': xy[:, 0].tolist(),
+                                      'y': xy[:, 1].tolist()},
+                       'length_m': d.length_m, 'exposure_m': d.exposure_m})
+    return {'scenario': plan.scenario, 'status': plan.status, 'failure': plan.failure,
+            'seed': plan.seed, 'planning_time_s': plan.planning_time_s, 'drones': drones}
+
+
+def only(violations, fragment):
+    """Assert ``violations`` holds exactly one message, containing ``fragment``."""
+    assert len(violations) == 1, violations
+    assert fragment in violations[0], violations
+
+
+def test_good_plan_passes_and_crosses_the_detection_zone():
+    """A plan meeting every constraint passes, though it flies through a detection zone."""
+    scenario = make_scenario()
+    plan = good_plan()
+    assert audit_plan(plan, scenario) == []
+    assert audit_plan(plan_json(plan), scenario) == []
+    t, xy = plan.drones[0].trajectory.sample(0.1)
+    assert np.min(np.linalg.norm(xy - [500.0, 150.0], axis=1)) < 120.0
+
+
+def test_failed_plan_is_a_violation():
+    """A plan that says failed is never verified."""
+    plan = replace(good_plan(), status='failed', failure='uav1: node limit', drones=())
+    only(audit_plan(plan, make_scenario()), 'node limit')
+
+
+def test_wrong_start_fails():
+    """Starting 1 mm from the start is caught."""
+    bad = straight((100.0, 100.001), A_GOAL)
+    only(audit_plan(make_plan(bad, straight(B_START, B_GOAL)), make_scenario()),
+         'a: starts')
+
+
+def test_wrong_goal_fails():
+    """Ending 1 mm from the goal is caught."""
+    bad = straight(A_START, (900.001, 100.0))
+    only(audit_plan(make_plan(bad, straight(B_START, B_GOAL)), make_scenario()),
+         'a: ends')
+
+
+def test_replan_pose_is_the_expected_start():
+    """A replan from a pose must start at that pose, not at the scenario start."""
+    pose = (300.0, 120.0)
+    plan = make_plan(straight(pose, A_GOAL), straight(B_START, B_GOAL))
+    scenario = make_scenario()
+    assert audit_plan(plan, scenario, poses={'a': Pose2D(*pose)}) == []
+    only(audit_plan(plan, scenario), 'a: starts')
+
+
+def test_callable_disagreeing_with_its_knots_fails():
+    """A spline that does not pass through its own first knot is caught."""
+    t = np.array([0.0, 50.0, 100.0])
+    knots = np.array([A_START, (500.0, 100.0), A_GOAL])
+    shifted = knots + [[0.0, 3.0], [0.0, 0.0], [0.0, 0.0]]
+    bad = Trajectory(knots_t=t, knots_xy=knots, spline=CubicSpline(t, shifted))
+    only(audit_plan(make_plan(bad, straight(B_START, B_GOAL)), make_scenario()),
+         'callable')
+
+
+def test_entering_a_strike_zone_fails():
+    """A curve through a strike zone is caught with the zone's name."""
+    bad = make_trajectory([A_START, (300.0, 300.0), (500.0, 520.0), (700.0, 300.0), A_GOAL])
+    low = Drone('b', (100.0, 20.0), (900.0, 20.0))
+    scenario = make_scenario(max_path_length_m=None, drones=(Drone('a', A_START, A_GOAL), low))
+    only(audit_plan(make_plan(bad, straight(low.start, low.goal)), scenario),
+         'strike zone s1')
+
+
+def test_touching_a_strike_zone_counts_as_entering():
+    """A sample exactly on the circle (distance == radius) is a violation."""
+    scenario = make_scenario(
+        threats=(Threat('s2', STRIKE, (500.0, 0.0), 100.0),))
+    plan = good_plan()
+    t, xy = plan.drones[0].trajectory.sample(0.1)
+    assert np.min(np.linalg.norm(xy - [500.0, 0.0], axis=1)) == pytest.approx(100.0)
+    only(audit_plan(plan, scenario), 'strike zone s2')
+
+
+def test_spline_overshoot_between_knots_is_caught():
+    """Knots all clear of a zone but the cubic between them bulges into it: caught."""
+    low = Drone('b', (100.0, 20.0), (900.0, 20.0))
+    scenario = make_scenario(threats=(Threat('s3', STRIKE, (500.0, 370.0), 100.0),),
+                             drones=(Drone('a', A_START, A_GOAL), low),
+                             max_path_length_m=None)
+    points = [A_START, (300.0, 100.0), (400.0, 250.0), (600.0, 250.0), (700.0, 100.0),
+              A_GOAL]
+    bad = make_trajectory(points)
+    knot_d = np.linalg.norm(bad.knots_xy - [500.0, 370.0], axis=1)
+    assert np.all(knot_d > 150.0)
+    only(audit_plan(make_plan(bad, straight(low.start, low.goal)), scenario),
+         'strike zone s3')
+
+
+def test_leaving_the_bounds_fails():
+    """A curve dipping below y = 0 is caught."""
+    bad = make_trajectory([A_START, (500.0, -10.0), A_GOAL])
+    only(audit_plan(make_plan(bad, straight(B_START, B_GOAL)), make_scenario()),
+         'leaves the bounds')
+
+
+def test_no_bounds_means_no_bounds_check():
+    """Without bounds in the scenario the same curve passes."""
+    bad = make_trajectory([A_START, (500.0, -10.0), A_GOAL])
+    scenario = make_scenario(bounds=None)
+    assert audit_plan(make_plan(bad, straight(B_START, B_GOAL)), scenario) == []
+
+
+def test_too_long_fails():
+    """A detour longer than L_max is caught; the same detour passes a looser limit."""
+    bad = make_trajectory([A_START, (500.0, 420.0), A_GOAL])
+    plan = make_plan(bad, straight((100.0, 50.0), (900.0, 50.0)))
+    scenario = make_scenario(drones=(Drone('a', A_START, A_GOAL),
+                                     Drone('b', (100.0, 50.0), (900.0, 50.0))))
+    only(audit_plan(plan, scenario), 'L_max')
+    assert audit_plan(plan, replace(scenario, max_path_length_m=1200.0)) == []
+
+
+def test_drones_too_close_fail():
+    """Two drones flying 5 m apart violate d_min = 10 m."""
+    near = straight((100.0, 105.0), (900.0, 105.0))
+    scenario = make_scenario(drones=(Drone('a', A_START, A_GOAL),
+                                     Drone('b', (100.0, 105.0), (900.0, 105.0))))
+    only(audit_plan(make_plan(straight(A_START, A_GOAL), near), scenario), 'a-b')
+
+
+def test_arrived_drone_holds_its_goal():
+    """A drone that arrived early is an obstacle at its goal for the others."""
+    a = straight(A_START, (500.0, 100.0), arrival_s=50.0)
+    b = straight((100.0, 300.0), (500.0, 104.0), arrival_s=100.0)
+    scenario = make_scenario(drones=(Drone('a', A_START, (500.0, 100.0)),
+                                     Drone('b', (100.0, 300.0), (500.0, 104.0))))
+    only(audit_plan(make_plan(a, b), scenario), 'a-b')
+    paths = [SampledPath(d.id, *d.trajectory.sample(0.1)) for d in make_plan(a, b).drones]
+    assert min_pairwise_distance_m(paths) == pytest.approx(4.0)
+
+
+def test_non_finite_trajectory_fails():
+    """A spline with a NaN coefficient is caught."""
+    traj = straight(A_START, A_GOAL)
+    traj.spline.c[0, 1, 0] = np.nan
+    violations = audit_plan(make_plan(traj, straight(B_START, B_GOAL)), make_scenario())
+    only(violations, 'non-finite')
+
+
+def test_json_times_not_increasing_fail():
+    """Plan JSON with a repeated time stamp is caught."""
+    data = plan_json(good_plan())
+    t = data['drones'][0]['trajectory']['t']
+    t[5] = t[4]
+    violations = audit_plan(data, make_scenario())
+    assert violations and all(v.startswith('a: ') for v in violations), violations
+    assert any('not increasing' in v for v in violations), violations
+
+
+def test_json_time_step_over_dt_fails():
+    """Plan JSON sampled every 0.2 s is coarser than the 0.1 s the audit requires."""
+    data = plan_json(good_plan(), dt=0.2)
+    violations = audit_plan(data, make_scenario())
+    assert len(violations) == 2 and all('time step' in v for v in violations), violations
+
+
+def test_json_nan_fails():
+    """Plan JSON with a NaN position is caught."""
+    data = plan_json(good_plan())
+    data['drones'][1]['trajectory']['x'][7] = float('nan')
+    only(audit_plan(data, make_scenario()), 'b: trajectory holds non-finite')
+
+
+def test_missing_and_unknown_drones_fail():
+    """A plan must carry exactly the scenario's drones."""
+    data = plan_json(good_plan())
+    data['drones'][1]['id'] = 'zz'
+    violations = audit_plan(data, make_scenario())
+    assert any('b: no trajectory' in v for v in violations), violations
+    assert any('zz: trajectory of a drone' in v for v in violations), violations
