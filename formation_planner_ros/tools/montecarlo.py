@@ -1,0 +1,180 @@
+"""Scenario generators of the paper's Monte-Carlo study and of the scaling grid.
+
+The paper's setting (its Table 2, Figures 10 and 11): the four drones of
+scenario 1, strike zones of radius 150 m with centres uniform in
+[400, 1600]^2 m, turn limit theta_r = pi/3 per node, d_min = 10 m,
+T = 150 s, bounds [0, 2000]^2 m, L_max = 4500 m. Centres come from a seeded
+numpy Generator; ``d_cent`` (minimum distance between centres [m]) is met by
+rejection sampling. A draw that puts a start or a goal inside a strike zone
+(inflated by the planner's safety margin) is drawn again; in the paper's
+setting this cannot happen (every start and goal is >= 250 m from the
+centre square), it matters for the formation generator of the scaling grid.
+"""
+
+from dataclasses import replace
+import math
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
+
+from formation_planner_ros.core.model import (
+    Bounds, Drone, METHOD_GUIDED, PlannerConfig, Scenario, STRIKE, Threat)
+
+PAPER_GOALS = ((1600.0, 1850.0), (1600.0, 1750.0), (1550.0, 1900.0), (1450.0, 1900.0))
+PAPER_STARTS_1 = ((150.0, 100.0), (250.0, 100.0), (100.0, 150.0), (100.0, 250.0))
+PAPER_STARTS_2 = ((600.0, 500.0), (750.0, 800.0), (300.0, 1250.0), (1150.0, 250.0))
+PAPER_TABLE1 = (
+    ((429.32, 1316.68), 122.62), ((948.22, 781.19), 121.13),
+    ((781.02, 1288.78), 117.98), ((1184.42, 1292.42), 127.91),
+    ((1548.32, 527.10), 137.13), ((1522.88, 1217.87), 121.22),
+    ((949.46, 955.91), 121.47), ((688.57, 654.59), 106.24))
+
+MC_RADIUS_M = 150.0
+MC_CENTRE_RANGE_M = (400.0, 1600.0)
+MC_THETA_R_RAD = math.pi / 3.0
+MC_D_MIN_M = 10.0
+MC_HORIZON_S = 150.0
+MC_BOUNDS = Bounds(0.0, 0.0, 2000.0, 2000.0)
+MC_L_MAX_M = 4500.0
+
+SCALING_RADIUS_M = 40.0
+SCALING_D_CENT_M = 100.0
+SCALING_SPACING_M = 40.0
+
+_MAX_DRAWS = 50
+_BATCHES = 8
+_BATCH = 64
+
+
+class SamplingError(RuntimeError):
+    """No threat layout met ``d_cent`` (and the start/goal rule) within the draw limit."""
+
+
+def paper_drones(dispersed: bool = False) -> Tuple[Drone, ...]:
+    """Return the paper's four drones: scenario 1 starts, or scenario 2's dispersed ones."""
+    starts = PAPER_STARTS_2 if dispersed else PAPER_STARTS_1
+    return tuple(Drone('uav%d' % (i + 1), s, g)
+                 for i, (s, g) in enumerate(zip(starts, PAPER_GOALS)))
+
+
+def paper_scenario(number: int = 1, method: str = METHOD_GUIDED) -> Scenario:
+    """Return the paper's scenario 1 or 2 built from its Table 1 (8 strike zones)."""
+    threats = tuple(Threat('t%d' % (i + 1), STRIKE, c, r)
+                    for i, (c, r) in enumerate(PAPER_TABLE1))
+    return Scenario(name='paper-scenario-%d' % number,
+                    drones=paper_drones(dispersed=number == 2), threats=threats,
+                    horizon_s=MC_HORIZON_S, min_separation_m=MC_D_MIN_M,
+                    max_turn_rad=MC_THETA_R_RAD, bounds=MC_BOUNDS,
+                    max_path_length_m=MC_L_MAX_M,
+                    planner=PlannerConfig(method=method))
+
+
+def with_method(scenario: Scenario, method: str) -> Scenario:
+    """Return ``scenario`` planned with ``method`` (``'paper'`` or ``'guided'``)."""
+    return replace(scenario, planner=replace(scenario.planner, method=method))
+
+
+def monte_carlo_scenario(seed: int, n_threats: int, d_cent: float = 0.0,
+                         theta_r: float = MC_THETA_R_RAD,
+                         method: str = METHOD_GUIDED,
+                         radius: float = MC_RADIUS_M) -> Scenario:
+    """Return one random scenario of the paper's Monte Carlo.
+
+    ``seed`` and ``n_threats`` seed the generator together, so rows of
+    different threat counts are independent draws. ``d_cent`` [m] is the
+    least distance between threat centres, ``theta_r`` [rad] the turn limit.
+    Raises :class:`SamplingError` when ``d_cent`` cannot be met.
+    """
+    rng = np.random.default_rng([int(seed), int(n_threats), int(round(d_cent))])
+    config = PlannerConfig(method=method)
+    drones = paper_drones()
+    centres = sample_centres(rng, n_threats, d_cent, radius + config.safety_margin_m,
+                             [p for d in drones for p in (d.start, d.goal)])
+    threats = tuple(Threat('t%d' % (i + 1), STRIKE, (float(c[0]), float(c[1])), radius)
+                    for i, c in enumerate(centres))
+    return Scenario(name='mc-n%d-dcent%g-s%d' % (n_threats, d_cent, seed), drones=drones,
+                    threats=threats, horizon_s=MC_HORIZON_S, min_separation_m=MC_D_MIN_M,
+                    max_turn_rad=theta_r, bounds=MC_BOUNDS, max_path_length_m=MC_L_MAX_M,
+                    planner=config)
+
+
+def sample_centres(rng: np.random.Generator, n: int, d_cent: float, keep_out_m: float,
+                   points: Sequence[Tuple[float, float]],
+                   low_high: Tuple[float, float] = MC_CENTRE_RANGE_M) -> np.ndarray:
+    """Return ``n`` centres [m] uniform in the square ``low_high``^2, by rejection.
+
+    Every pair of centres is >= ``d_cent`` [m] apart and every centre is
+    > ``keep_out_m`` [m] from each of ``points`` (starts and goals). A
+    centre that breaks a rule is drawn again; after too many draws the whole
+    layout starts over, and :class:`SamplingError` ends a hopeless request.
+    """
+    low, high = low_high
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    for _ in range(_MAX_DRAWS):
+        centres = []
+        for _ in range(n):
+            c = _draw_centre(rng, low, high, centres, d_cent, keep_out_m, pts)
+            if c is None:
+                break
+            centres.append(c)
+        if len(centres) == n:
+            return np.array(centres, dtype=float).reshape(-1, 2)
+    raise SamplingError('cannot place %d centres %.0f m apart in [%g, %g]^2'
+                        % (n, d_cent, low, high))
+
+
+def _draw_centre(rng, low, high, centres, d_cent, keep_out_m, pts) -> Optional[np.ndarray]:
+    """Return the first admissible centre [m] of a few batches of draws, or None."""
+    for _ in range(_BATCHES):
+        cand = rng.uniform(low, high, size=(_BATCH, 2))
+        ok = np.ones(_BATCH, dtype=bool)
+        if pts.size:
+            ok &= _min_distance(cand, pts) > keep_out_m
+        if centres and d_cent > 0.0:
+            ok &= _min_distance(cand, np.asarray(centres)) >= d_cent
+        if np.any(ok):
+            return cand[int(np.argmax(ok))]
+    return None
+
+
+def _min_distance(cand: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Return, per candidate [m], the distance to the nearest of ``pts`` [m]."""
+    return np.min(np.linalg.norm(cand[:, None, :] - pts[None, :, :], axis=2), axis=1)
+
+
+def formation_drones(n_drones: int, spacing: float = SCALING_SPACING_M) -> Tuple[Drone, ...]:
+    """Return ``n_drones`` drones in a square grid near (100, 100) flying to one near (1600, 1600).
+
+    The goal grid is the start grid shifted by (1500, 1500) m, so the
+    formation keeps its shape; neighbours are ``spacing`` [m] apart.
+    """
+    cols = int(math.ceil(math.sqrt(n_drones)))
+    drones = []
+    for k in range(n_drones):
+        start = (100.0 + spacing * (k % cols), 100.0 + spacing * (k // cols))
+        goal = (start[0] + 1500.0, start[1] + 1500.0)
+        drones.append(Drone('uav%d' % (k + 1), start, goal))
+    return tuple(drones)
+
+
+def formation_scenario(n_drones: int, n_threats: int, seed: int,
+                       method: str = METHOD_GUIDED,
+                       radius: float = SCALING_RADIUS_M,
+                       d_cent: float = SCALING_D_CENT_M) -> Scenario:
+    """Return a scaling-grid scenario: ``n_drones`` in formation, ``n_threats`` strike zones.
+
+    Threats have radius ``radius`` [m], centres uniform in [400, 1600]^2 m at
+    least ``d_cent`` [m] apart (so passages stay open at 64 threats) and clear
+    of every start and goal; the other settings are the paper's.
+    """
+    rng = np.random.default_rng([int(seed), int(n_threats), int(n_drones), 7])
+    config = PlannerConfig(method=method)
+    drones = formation_drones(n_drones)
+    centres = sample_centres(rng, n_threats, d_cent, radius + config.safety_margin_m + 20.0,
+                             [p for d in drones for p in (d.start, d.goal)])
+    threats = tuple(Threat('t%d' % (i + 1), STRIKE, (float(c[0]), float(c[1])), radius)
+                    for i, c in enumerate(centres))
+    return Scenario(name='formation-d%d-n%d-s%d' % (n_drones, n_threats, seed),
+                    drones=drones, threats=threats, horizon_s=MC_HORIZON_S,
+                    min_separation_m=MC_D_MIN_M, max_turn_rad=MC_THETA_R_RAD,
+                    bounds=MC_BOUNDS, max_path_length_m=MC_L_MAX_M, planner=config)
