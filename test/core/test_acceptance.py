@@ -1,0 +1,103 @@
+"""Acceptance: the paper's two scenarios plan and pass the independent audit.
+
+For each of 20 seeds and both methods (``'paper'`` and ``'guided'``), the
+real planner must return an ok plan whose sampled trajectories meet every
+constraint, checked by :mod:`formation_planner_ros.tools.audit` (not by the
+planner's own flag). A mid-flight replan around a pop-up threat is checked
+the same way from the replan poses.
+"""
+
+from dataclasses import replace
+import math
+import os
+
+import numpy as np
+import pytest
+
+from formation_planner_ros.core import load_scenario, plan
+from formation_planner_ros.core.model import (
+    METHOD_GUIDED, METHOD_PAPER, Pose2D, STRIKE, Threat)
+from formation_planner_ros.tools.audit import audit_plan
+from formation_planner_ros.tools.montecarlo import paper_scenario, with_method
+
+SEEDS = range(20)
+METHODS = (METHOD_PAPER, METHOD_GUIDED)
+SCENARIO_DIR = os.path.join(os.path.dirname(__file__), '..', '..', 'config', 'scenarios')
+
+
+def load_paper_scenario(number):
+    """Return the paper's scenario ``number`` from config/scenarios (Table 1 as a fallback)."""
+    path = os.path.join(SCENARIO_DIR, 'paper_scenario%d.yaml' % number)
+    if os.path.exists(path):
+        return load_scenario(path)
+    return paper_scenario(number)
+
+
+@pytest.mark.parametrize('number', (1, 2))
+def test_paper_scenario_file_matches_table_1(number):
+    """The scenario file holds the paper's drones, Table 1 threats and constraints."""
+    loaded = load_paper_scenario(number)
+    table = paper_scenario(number)
+    assert [(d.id, d.start, d.goal) for d in loaded.drones] == \
+        [(d.id, d.start, d.goal) for d in table.drones]
+    assert [(t.kind, t.center, t.radius) for t in loaded.threats] == \
+        [(t.kind, t.center, t.radius) for t in table.threats]
+    assert loaded.bounds == table.bounds
+    assert (loaded.horizon_s, loaded.min_separation_m) == (150.0, 10.0)
+    assert loaded.max_turn_rad == pytest.approx(math.pi / 3.0)
+
+
+@pytest.mark.parametrize('method', METHODS)
+@pytest.mark.parametrize('number', (1, 2))
+def test_paper_scenario_plans_and_passes_audit_for_20_seeds(number, method):
+    """Every seed gives an ok plan whose sampled trajectories meet every constraint."""
+    scenario = with_method(load_paper_scenario(number), method)
+    problems = []
+    for seed in SEEDS:
+        result = plan(scenario, seed=seed)
+        if not result.ok:
+            problems.append('seed %d: planner failed: %s' % (seed, result.failure))
+            continue
+        problems.extend('seed %d: %s' % (seed, v) for v in audit_plan(result, scenario))
+    assert problems == []
+
+
+def test_plans_depend_on_the_seed_only():
+    """The same seed gives the same trajectories; another seed other step lengths."""
+    scenario = load_paper_scenario(1)
+    first, again, other = plan(scenario, seed=3), plan(scenario, seed=3), plan(scenario, seed=4)
+    assert first.ok and again.ok and other.ok
+    for a, b in zip(first.drones, again.drones):
+        assert np.array_equal(a.trajectory.sample(0.1)[1], b.trajectory.sample(0.1)[1])
+    assert any(not np.array_equal(a.waypoints, b.waypoints)
+               for a, b in zip(first.drones, other.drones))
+
+
+def _poses_at(result, t_s):
+    """Return each drone's pose [m, rad] at time ``t_s`` [s] of ``result``."""
+    poses = {}
+    for d in result.drones:
+        x, y = d.trajectory(t_s)
+        vx, vy = d.trajectory.velocity(t_s)
+        poses[d.id] = Pose2D(float(x), float(y), math.atan2(float(vy), float(vx)))
+    return poses
+
+
+@pytest.mark.parametrize('method', METHODS)
+def test_replan_mid_flight_around_a_pop_up_threat(method):
+    """At t = 40 s a strike zone pops up on uav1's way; the replan from the poses is safe."""
+    scenario = with_method(load_paper_scenario(1), method)
+    first = plan(scenario, seed=1)
+    assert first.ok
+    poses = _poses_at(first, 40.0)
+    ahead = first.drone('uav1').trajectory(60.0)
+    here = np.array([poses['uav1'].x, poses['uav1'].y])
+    radius = 0.5 * float(np.linalg.norm(ahead - here))
+    popup = Threat('popup', STRIKE, (float(ahead[0]), float(ahead[1])), radius)
+    replanned_scenario = replace(scenario, threats=scenario.threats + (popup,))
+    t, xy = first.drone('uav1').trajectory.sample(0.1)
+    assert np.any(np.linalg.norm(xy[t > 40.0] - ahead, axis=1) <= radius)  # old plan hits it
+    result = plan(replanned_scenario, seed=2, poses=poses, horizon_s=110.0)
+    assert result.ok, result.failure
+    assert audit_plan(result, replanned_scenario, poses=poses) == []
+    assert audit_plan(result, replanned_scenario) != []  # it starts at the poses, not at t=0

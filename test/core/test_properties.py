@@ -1,0 +1,54 @@
+"""Property test: no false successes on the paper's Monte-Carlo scenarios.
+
+Hypothesis draws 500 scenarios of the paper's kind (2..20 strike zones of
+radius 150 m, centres uniform in [400, 1600]^2 m, scenario-1 drones, several
+turn limits and both methods). Every plan the real planner calls ok must
+pass the independent audit; every failed plan must say why and carry no
+trajectory. A second test makes sure the property is not vacuous: most of
+those scenarios do plan.
+"""
+
+import math
+
+from hypothesis import event, given, HealthCheck, settings, strategies as st
+
+from formation_planner_ros.core import plan
+from formation_planner_ros.core.model import METHOD_GUIDED, METHOD_PAPER
+from formation_planner_ros.core.result import (
+    FAIL_INPUT, FAIL_INTERNAL, FAIL_NO_DIRECTION, FAIL_NO_ROUTE, FAIL_NODE_LIMIT,
+    FAIL_PATH_LENGTH, FAIL_QP, FAIL_SEPARATION, FAIL_TRAJECTORY)
+from formation_planner_ros.tools.audit import audit_plan
+from formation_planner_ros.tools.montecarlo import monte_carlo_scenario
+
+FAILURE_CODES = (FAIL_NO_ROUTE, FAIL_NO_DIRECTION, FAIL_NODE_LIMIT, FAIL_QP, FAIL_TRAJECTORY,
+                 FAIL_SEPARATION, FAIL_PATH_LENGTH, FAIL_INPUT, FAIL_INTERNAL)
+THETA_R = (math.pi / 6.0, math.pi / 4.0, math.pi / 3.0, math.pi / 2.0, 2.0 * math.pi / 3.0)
+
+
+@settings(max_examples=500, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(n_threats=st.integers(2, 20), seed=st.integers(0, 2 ** 31 - 1),
+       method=st.sampled_from((METHOD_PAPER, METHOD_GUIDED)),
+       theta_r=st.sampled_from(THETA_R), d_cent=st.sampled_from((0.0, 0.0, 200.0)))
+def test_every_ok_plan_passes_the_audit(n_threats, seed, method, theta_r, d_cent):
+    """A plan that says ok meets every constraint; a failed one says why."""
+    scenario = monte_carlo_scenario(seed, n_threats, d_cent=d_cent, theta_r=theta_r,
+                                    method=method)
+    result = plan(scenario, seed=seed)
+    event('%s %s' % (method, result.status if result.ok else result.failure_code))
+    if result.ok:
+        assert audit_plan(result, scenario) == []
+    else:
+        assert result.failure and result.failure_code in FAILURE_CODES, result
+        assert result.drones == ()
+
+
+def test_most_monte_carlo_scenarios_plan_ok():
+    """The property above is not vacuous: guided mode plans most 2..20-threat scenarios."""
+    verified = 0
+    cases = [(seed, n) for n in range(2, 21, 2) for seed in range(4)]
+    for seed, n in cases:
+        scenario = monte_carlo_scenario(1000 + seed, n)
+        result = plan(scenario, seed=seed)
+        verified += result.ok and audit_plan(result, scenario) == []
+    assert verified >= 0.9 * len(cases)
