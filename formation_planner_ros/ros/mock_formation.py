@@ -1,0 +1,297 @@
+"""
+Mock formation: simulated drones that fly the planned paths.
+
+Each drone is the paper's kinematic unicycle (``x' = V cos theta``,
+``y' = V sin theta``, ``theta' = u`` with ``|u| <= max_turn_rate_rad_s``).
+It follows its latest ``/<drone>/planned_path`` by the time stamps of the
+poses: the commanded velocity is the path's own velocity over the next step
+(exact feed-forward) plus a correction of the position error, and the
+heading turns towards it at most at the turn-rate limit. Before a path
+arrives a drone hovers; after the last pose it holds the goal. The node
+publishes ``/<drone>/pose`` at ``rate_hz``.
+
+With ``time_scale`` other than 1 the node owns simulated time: every step
+advances the simulation by ``time_scale / rate_hz`` seconds, and it
+publishes ``/clock`` so that the other nodes, run with ``use_sim_time``,
+share that time.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Dict, List, Optional, Sequence, Tuple
+
+from builtin_interfaces.msg import Time as TimeMsg
+from formation_planner_ros.core.model import Pose2D
+from formation_planner_ros.ros.conversions import (
+    MessageError, ns_to_time, path_start_ns, path_to_arrays, pose2d_to_pose_stamped)
+from formation_planner_ros.ros.node_support import (
+    float_descriptor, NodeInputError, plain_descriptor, run_node)
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+import numpy as np
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+NODE_NAME = 'mock_formation'
+
+#: QoS of ``/<drone>/planned_path``: a late subscriber gets the current plan.
+PATH_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: QoS of ``/<drone>/pose``: reliable; transient-local so a late subscriber
+#: (the replanner, a recorder) gets the latest pose at once.
+POSE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: QoS of ``/clock`` (the subscriber in rclpy's TimeSource is best effort, depth 1).
+CLOCK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE)
+
+
+@dataclass
+class UnicycleState:
+    """Planar state of one simulated drone: position [m], heading [rad], speed [m/s]."""
+
+    x: float
+    y: float
+    heading_rad: float
+    speed_mps: float = 0.0
+
+
+@dataclass(frozen=True)
+class TimedPath:
+    """A path as times [s] (shape ``(n,)``, non-decreasing) and positions [m] ``(n, 2)``."""
+
+    t: np.ndarray
+    xy: np.ndarray
+
+    def position(self, t: float) -> np.ndarray:
+        """Return the position [m] at time ``t`` [s], held at the ends."""
+        if self.t.size == 1 or t <= self.t[0]:
+            return self.xy[0].copy()
+        if t >= self.t[-1]:
+            return self.xy[-1].copy()
+        return np.array([np.interp(t, self.t, self.xy[:, 0]),
+                         np.interp(t, self.t, self.xy[:, 1])])
+
+
+def wrap_angle(angle: float) -> float:
+    """Return ``angle`` [rad] wrapped to ``(-pi, pi]``."""
+    return math.atan2(math.sin(angle), math.cos(angle))
+
+
+def step_unicycle(state: UnicycleState, path: Optional[TimedPath], hold: np.ndarray,
+                  t: float, dt: float, max_turn_rate: float, max_speed: float,
+                  correction_time_s: float) -> UnicycleState:
+    """
+    Return the state after one step of ``dt`` [s] from time ``t`` [s].
+
+    The reference is ``path`` (or the hold point ``hold`` [m] without one).
+    The commanded velocity [m/s] is the reference's displacement over the
+    step divided by ``dt`` (feed-forward) plus the position error divided by
+    ``correction_time_s``; the heading turns towards it by at most
+    ``max_turn_rate * dt`` [rad] and the drone advances by the part of the
+    commanded displacement along its new heading, at most ``max_speed * dt``.
+    On the reference, the drone lands exactly on the next reference point.
+    """
+    position = np.array([state.x, state.y])
+    if path is None:
+        now_ref, next_ref = hold, hold
+    else:
+        now_ref, next_ref = path.position(t), path.position(t + dt)
+    feed_forward = (next_ref - now_ref) / dt
+    error = now_ref - position
+    command = feed_forward + error / max(correction_time_s, dt)
+    wanted = command * dt
+    if float(np.hypot(*wanted)) < 1e-9:
+        return UnicycleState(state.x, state.y, state.heading_rad, 0.0)
+    wanted_heading = math.atan2(wanted[1], wanted[0])
+    max_turn = max_turn_rate * dt
+    turn = min(max(wrap_angle(wanted_heading - state.heading_rad), -max_turn), max_turn)
+    heading = wrap_angle(state.heading_rad + turn)
+    direction = np.array([math.cos(heading), math.sin(heading)])
+    advance = min(max(float(wanted @ direction), 0.0), max_speed * dt)
+    new = position + advance * direction
+    return UnicycleState(float(new[0]), float(new[1]), heading, advance / dt)
+
+
+def timed_path_from_msg(msg: Path) -> Optional[TimedPath]:
+    """Return the path's absolute stamps [s] and positions [m]; ``None`` if it is unusable."""
+    try:
+        t, xy, _ = path_to_arrays(msg)
+        start_s = path_start_ns(msg) * 1e-9
+    except MessageError:
+        return None
+    return TimedPath(start_s + t, xy)
+
+
+def time_msg(seconds: float) -> TimeMsg:
+    """Return ``seconds`` [s] as a builtin_interfaces/Time."""
+    return ns_to_time(int(round(seconds * 1e9)))
+
+
+def pose_msg(state: UnicycleState, stamp: TimeMsg, frame_id: str) -> PoseStamped:
+    """Return the drone's pose as a PoseStamped with a yaw-only quaternion."""
+    return pose2d_to_pose_stamped(Pose2D(state.x, state.y, state.heading_rad), frame_id, stamp)
+
+
+class MockFormation(Node):
+    """Simulates the formation's drones and publishes their poses (and ``/clock``)."""
+
+    def __init__(self, **kwargs):
+        """Declare and check the parameters, create publishers, subscriptions and the timer."""
+        super().__init__(NODE_NAME, **kwargs)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.declare_parameter('drones', ['uav1', 'uav2', 'uav3', 'uav4'], plain_descriptor(
+            'Names of the simulated drones; topics are /<drone>/pose and '
+            '/<drone>/planned_path.', read_only=True))
+        self.declare_parameter('starts', [150.0, 100.0, 250.0, 100.0, 100.0, 150.0,
+                                          100.0, 250.0], plain_descriptor(
+            'Start positions x1, y1, x2, y2, ... [m], one pair per drone.', read_only=True))
+        self.declare_parameter('headings_rad', [0.0], plain_descriptor(
+            'Initial headings [rad] (ENU, from +x), one per drone; one value applies to all.',
+            read_only=True))
+        self.declare_parameter('frame_id', 'map', plain_descriptor(
+            'Frame of the published poses.', read_only=True))
+        self.declare_parameter('rate_hz', 20.0, float_descriptor(
+            'Simulation steps and pose messages per second of wall time [Hz].', 1.0, 200.0,
+            read_only=True))
+        self.declare_parameter('time_scale', 1.0, float_descriptor(
+            'Simulated seconds per wall second; other than 1 the node publishes /clock.',
+            0.1, 100.0, read_only=True))
+        self.declare_parameter('publish_clock', False, plain_descriptor(
+            'Own simulated time and publish /clock even when time_scale is 1.',
+            read_only=True))
+        self.declare_parameter('max_turn_rate_rad_s', 0.8, float_descriptor(
+            'Turn-rate limit of the unicycle [rad/s].', 0.01, 10.0))
+        self.declare_parameter('max_speed_mps', 60.0, float_descriptor(
+            'Speed limit of the unicycle [m/s].', 0.1, 500.0))
+        self.declare_parameter('correction_time_s', 1.0, float_descriptor(
+            'Time constant of the position-error correction [s].', 0.01, 100.0))
+        self._drones, starts, headings = self._read_formation()
+        self._frame_id = self.get_parameter('frame_id').value
+        rate_hz = self.get_parameter('rate_hz').value
+        self._time_scale = self.get_parameter('time_scale').value
+        self._owns_time = (self._time_scale != 1.0
+                           or self.get_parameter('publish_clock').value)
+        self._step_s = self._time_scale / rate_hz
+        self._states = {name: UnicycleState(start[0], start[1], heading)
+                        for name, start, heading in zip(self._drones, starts, headings)}
+        self._holds = {name: np.array(start, dtype=float)
+                       for name, start in zip(self._drones, starts)}
+        self._paths: Dict[str, Optional[TimedPath]] = dict.fromkeys(self._drones)
+        self._sim_time_s = 0.0
+        self._last_wall_s: Optional[float] = None
+        self._pose_pubs = {name: self.create_publisher(PoseStamped, f'/{name}/pose', POSE_QOS)
+                           for name in self._drones}
+        for name in self._drones:
+            self.create_subscription(
+                Path, f'/{name}/planned_path',
+                lambda msg, drone=name: self._on_path(drone, msg), PATH_QOS)
+        self._clock_pub = (self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
+                           if self._owns_time else None)
+        self._timer = self.create_timer(1.0 / rate_hz, self.step,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
+        mode = (f'simulated time at {self._time_scale:g}x, publishing /clock'
+                if self._owns_time else 'node clock time')
+        self.get_logger().info(
+            f'simulating {len(self._drones)} drones ({", ".join(self._drones)}) at '
+            f'{rate_hz:g} Hz, {mode}')
+
+    def _read_formation(self) -> Tuple[List[str], List[Tuple[float, float]], List[float]]:
+        """Return drone names, start points [m] and headings [rad] from the parameters."""
+        drones = list(self.get_parameter('drones').value)
+        starts = list(self.get_parameter('starts').value)
+        headings = list(self.get_parameter('headings_rad').value)
+        if not drones or len(set(drones)) != len(drones) or not all(drones):
+            raise NodeInputError(f'parameter drones: need distinct non-empty names, '
+                                 f'got {drones}')
+        if len(starts) != 2 * len(drones):
+            raise NodeInputError(
+                f'parameter starts: need {2 * len(drones)} numbers (x, y for each of '
+                f'{len(drones)} drones), got {len(starts)}')
+        if len(headings) == 1:
+            headings = headings * len(drones)
+        if len(headings) != len(drones):
+            raise NodeInputError(
+                f'parameter headings_rad: need 1 or {len(drones)} values, got {len(headings)}')
+        values = [float(v) for v in starts + headings]
+        if not all(math.isfinite(v) for v in values):
+            raise NodeInputError('parameters starts and headings_rad must be finite numbers')
+        pairs = [(float(starts[2 * i]), float(starts[2 * i + 1])) for i in range(len(drones))]
+        return drones, pairs, [float(h) for h in headings]
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        """Reject parameter values that make no sense (the ranges are checked by rclpy)."""
+        for parameter in parameters:
+            if parameter.name in ('drones',) and not all(parameter.value or ['']):
+                return SetParametersResult(successful=False,
+                                           reason='drones: names must not be empty')
+            if parameter.name == 'frame_id' and not parameter.value:
+                return SetParametersResult(successful=False,
+                                           reason='frame_id must not be empty')
+        return SetParametersResult(successful=True)
+
+    @property
+    def drones(self) -> List[str]:
+        """Return the names of the simulated drones."""
+        return list(self._drones)
+
+    @property
+    def sim_time_s(self) -> float:
+        """Return the current simulated time [s] (when the node owns time)."""
+        return self._sim_time_s
+
+    def state(self, drone: str) -> UnicycleState:
+        """Return the current state of ``drone``."""
+        return self._states[drone]
+
+    def _on_path(self, drone: str, msg: Path) -> None:
+        """Store the drone's latest path; an empty or disordered path means hover."""
+        path = timed_path_from_msg(msg)
+        if path is None and msg.poses:
+            self.get_logger().warn(f'{drone}: unusable path ignored, hovering')
+        state = self._states[drone]
+        self._holds[drone] = np.array([state.x, state.y])
+        self._paths[drone] = path
+
+    def _now_s(self) -> float:
+        """Return the time [s] of this step and advance it; node clock without owned time."""
+        if self._owns_time:
+            self._sim_time_s += self._step_s
+            return self._sim_time_s
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def step(self) -> None:
+        """Advance every drone by one step and publish the poses (and the clock)."""
+        previous = self._sim_time_s if self._owns_time else self._last_wall_s
+        now = self._now_s()
+        self._last_wall_s = now
+        dt = self._step_s if self._owns_time else (
+            0.0 if previous is None else now - previous)
+        if self._clock_pub is not None:
+            self._clock_pub.publish(ClockMsg(clock=time_msg(now)))
+        max_rate = self.get_parameter('max_turn_rate_rad_s').value
+        max_speed = self.get_parameter('max_speed_mps').value
+        correction = self.get_parameter('correction_time_s').value
+        if dt > 0.0:
+            for name in self._drones:
+                self._states[name] = step_unicycle(
+                    self._states[name], self._paths[name], self._holds[name],
+                    now - dt, dt, max_rate, max_speed, correction)
+        stamp = time_msg(now)
+        for name in self._drones:
+            self._pose_pubs[name].publish(pose_msg(self._states[name], stamp, self._frame_id))
+
+
+def main(args: Optional[Sequence[str]] = None) -> int:
+    """Run the mock formation until Ctrl-C; return the exit code."""
+    return run_node(MockFormation, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,86 @@
+"""
+Shared plumbing of the helper nodes: parameter descriptors and ``main()``.
+
+Used by ``mock_formation``, ``threat_publisher`` and ``path_echo``: one
+place that turns a bad parameter into a one-line message instead of a
+traceback, and that shuts rclpy down the same way in every node.
+"""
+
+import sys
+from typing import Callable, Optional, Sequence
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+EXIT_OK = 0
+EXIT_BAD_INPUT = 2
+
+
+class NodeInputError(ValueError):
+    """Bad node input (parameters, files): the message names what is wrong."""
+
+
+def float_descriptor(description: str, from_value: float, to_value: float,
+                     read_only: bool = False) -> ParameterDescriptor:
+    """Return a descriptor for a float parameter limited to ``[from_value, to_value]``."""
+    return ParameterDescriptor(
+        description=description, read_only=read_only,
+        floating_point_range=[FloatingPointRange(
+            from_value=float(from_value), to_value=float(to_value), step=0.0)])
+
+
+def int_descriptor(description: str, from_value: int, to_value: int,
+                   read_only: bool = False) -> ParameterDescriptor:
+    """Return a descriptor for an integer parameter limited to ``[from_value, to_value]``."""
+    return ParameterDescriptor(
+        description=description, read_only=read_only,
+        integer_range=[IntegerRange(from_value=int(from_value), to_value=int(to_value), step=1)])
+
+
+def plain_descriptor(description: str, read_only: bool = False) -> ParameterDescriptor:
+    """Return a descriptor with only a description (strings, arrays, booleans)."""
+    return ParameterDescriptor(description=description, read_only=read_only)
+
+
+def optional_list(node: Node, name: str) -> list:
+    """Return the value of a declared array parameter, ``[]`` when it was never set."""
+    return list(node.get_parameter_or(name, Parameter(name, value=[])).value or [])
+
+
+def run_node(make_node: Callable[[], Node],
+             args: Optional[Sequence[str]] = None,
+             after_spin: Optional[Callable[[Node], int]] = None) -> int:
+    """
+    Init rclpy, spin the node ``make_node()`` builds, shut down; return an exit code.
+
+    A rejected parameter or bad input file ends the process with one line on
+    stderr naming the problem and exit code 2, never a traceback. Ctrl-C and
+    an external shutdown end it with exit code 0. Spinning also stops when
+    the node sets its attribute ``finished`` (``path_echo --once``);
+    ``after_spin``, when given, then returns the exit code.
+    """
+    rclpy.init(args=args)
+    node = None
+    code = EXIT_OK
+    try:
+        node = make_node()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not getattr(node, 'finished', False):
+            executor.spin_once(timeout_sec=0.2)
+        if after_spin is not None:
+            code = after_spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (NodeInputError, ParameterException) as error:
+        print(f'error: {error}', file=sys.stderr)
+        code = EXIT_BAD_INPUT
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

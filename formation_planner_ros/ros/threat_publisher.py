@@ -1,0 +1,262 @@
+"""
+Threat publisher: pops up the threats of a scenario at their own times.
+
+The threats come from the scenario YAML named by the parameter
+``scenario_file`` (each threat's ``appear_s``, default 0, and an optional
+``disappear_s`` this node reads besides the core loader), or from the
+parameters ``threats`` / ``threat_kinds`` (handy for tests). Whenever the
+set of active threats changes, the node publishes the FULL current set on
+``/threats`` (one DELETEALL, then one ADD per threat), reliable and
+transient-local, so that a late subscriber gets the current set. The
+service ``~/clear`` (std_srvs/Trigger) deletes every threat for good.
+
+Times are on the node clock: with ``use_sim_time`` they count from
+simulated time 0 (the mission start of ``mock_formation``), otherwise from
+the moment the node started.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import List, Optional, Sequence, Tuple
+
+from formation_planner_ros.core import load_scenario, scenario_from_dict, ScenarioError
+from formation_planner_ros.core.model import STRIKE, Threat, THREAT_KINDS
+from formation_planner_ros.ros.conversions import threats_to_marker_array
+from formation_planner_ros.ros.node_support import (
+    float_descriptor, NodeInputError, optional_list, plain_descriptor, run_node)
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
+import yaml
+
+NODE_NAME = 'threat_publisher'
+
+#: QoS of ``/threats``: the full current set, kept for late subscribers.
+THREATS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+#: Numbers per threat in the ``threats`` parameter: x, y, radius, appear_s.
+THREAT_FIELDS = 4
+
+
+@dataclass(frozen=True)
+class ScheduledThreat:
+    """A threat with its pop-up time and, optionally, the time it goes away [s]."""
+
+    threat: Threat
+    appear_s: float
+    disappear_s: Optional[float] = None
+
+    def active(self, t: float) -> bool:
+        """Return True when the threat exists at time ``t`` [s] of the schedule."""
+        return self.appear_s <= t and (self.disappear_s is None or t < self.disappear_s)
+
+
+def _pop_disappear_times(data, source: str) -> List[Optional[float]]:
+    """Remove ``disappear_s`` from the threats of a parsed scenario; return them in order."""
+    threats = data.get('threats') if isinstance(data, dict) else None
+    if not isinstance(threats, list):
+        return []
+    times = []
+    for index, item in enumerate(threats):
+        value = item.pop('disappear_s', None) if isinstance(item, dict) else None
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                  or not math.isfinite(value)):
+            raise NodeInputError(f'{source}: threats[{index}].disappear_s: must be a finite '
+                                 f'number [s], got {value!r}')
+        times.append(None if value is None else float(value))
+    return times
+
+
+def load_threat_schedule(path: str) -> Tuple[List[ScheduledThreat], str]:
+    """
+    Return the threats of the scenario file ``path`` with their times, and its frame.
+
+    The file is validated by the core loader; ``disappear_s`` is read here
+    and must be later than the threat's ``appear_s``. Raises
+    :class:`NodeInputError` naming the file, the field and the problem.
+    """
+    try:
+        with open(path, encoding='utf-8') as stream:
+            data = yaml.safe_load(stream)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        data = None
+    try:
+        if isinstance(data, dict):
+            disappear = _pop_disappear_times(data, path)
+            scenario = scenario_from_dict(data, source=path)
+        else:
+            disappear = []
+            scenario = load_scenario(path)  # raises the loader's clear message
+    except ScenarioError as error:
+        raise NodeInputError(str(error)) from None
+    schedule = []
+    for index, threat in enumerate(scenario.threats):
+        gone = disappear[index] if index < len(disappear) else None
+        if gone is not None and gone <= threat.appear_s:
+            raise NodeInputError(
+                f'{path}: threats[{index}].disappear_s: must be later than appear_s '
+                f'({threat.appear_s:g} s), got {gone:g} s')
+        schedule.append(ScheduledThreat(threat, threat.appear_s, gone))
+    return schedule, scenario.frame_id
+
+
+def schedule_from_parameters(values: Sequence[float],
+                             kinds: Sequence[str]) -> List[ScheduledThreat]:
+    """
+    Return the threats given as ``[x, y, radius, appear_s] * n`` [m, m, m, s].
+
+    ``kinds`` names each threat's kind (``strike`` or ``detection``); empty
+    means all strike. Raises :class:`NodeInputError` naming the problem.
+    """
+    values = [float(v) for v in values]
+    if len(values) % THREAT_FIELDS:
+        raise NodeInputError(
+            f'parameter threats: need {THREAT_FIELDS} numbers per threat (x, y, radius, '
+            f'appear_s), got {len(values)} numbers')
+    count = len(values) // THREAT_FIELDS
+    kinds = list(kinds) or [STRIKE] * count
+    if len(kinds) != count:
+        raise NodeInputError(f'parameter threat_kinds: need {count} kinds (one per threat), '
+                             f'got {len(kinds)}')
+    schedule = []
+    for index in range(count):
+        x, y, radius, appear = values[THREAT_FIELDS * index:THREAT_FIELDS * (index + 1)]
+        if not all(math.isfinite(v) for v in (x, y, radius, appear)):
+            raise NodeInputError(f'parameter threats: threat {index} has a non-finite number')
+        if radius <= 0.0:
+            raise NodeInputError(f'parameter threats: threat {index}: radius must be > 0 m, '
+                                 f'got {radius:g}')
+        if appear < 0.0:
+            raise NodeInputError(f'parameter threats: threat {index}: appear_s must be >= 0 s, '
+                                 f'got {appear:g}')
+        if kinds[index] not in THREAT_KINDS:
+            raise NodeInputError(f'parameter threat_kinds: threat {index}: unknown kind '
+                                 f'{kinds[index]!r} (allowed: {", ".join(THREAT_KINDS)})')
+        threat = Threat(id=f't{index + 1}', kind=kinds[index], center=(x, y), radius=radius,
+                        appear_s=appear)
+        schedule.append(ScheduledThreat(threat, appear))
+    return schedule
+
+
+class ThreatPublisher(Node):
+    """Publishes the full current threat set on ``/threats`` whenever it changes."""
+
+    def __init__(self, **kwargs):
+        """Declare and check the parameters, load the threats, start the timer and service."""
+        super().__init__(NODE_NAME, **kwargs)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.declare_parameter('scenario_file', '', plain_descriptor(
+            'Scenario YAML whose threats are published (appear_s, optional disappear_s).',
+            read_only=True))
+        self.declare_parameter('threats', Parameter.Type.DOUBLE_ARRAY, plain_descriptor(
+            'Threats x, y, radius [m], appear_s [s] per threat, used without scenario_file.',
+            read_only=True))
+        self.declare_parameter('threat_kinds', Parameter.Type.STRING_ARRAY, plain_descriptor(
+            'Kind per threat of the threats parameter (strike, detection); unset = strike.',
+            read_only=True))
+        self.declare_parameter('frame_id', '', plain_descriptor(
+            'Frame of the markers; empty = the scenario frame (or map).', read_only=True))
+        self.declare_parameter('check_period_s', 0.1, float_descriptor(
+            'How often the pop-up times are checked, on the node clock [s].', 0.001, 10.0,
+            read_only=True))
+        self._schedule, scenario_frame = self._read_schedule()
+        self._frame_id = self.get_parameter('frame_id').value or scenario_frame
+        self._publisher = self.create_publisher(MarkerArray, '/threats', THREATS_QOS)
+        self._clear_service = self.create_service(Trigger, '~/clear', self._on_clear)
+        self._origin_ns: Optional[int] = None
+        self._active: Optional[Tuple[str, ...]] = None
+        self._cleared = False
+        self.publications = 0
+        self._timer = self.create_timer(self.get_parameter('check_period_s').value,
+                                        self.update)
+        times = ', '.join(f'{s.threat.id}@{s.appear_s:g}s' for s in self._schedule)
+        self.get_logger().info(f'{len(self._schedule)} threats scheduled in frame '
+                               f'{self._frame_id!r}: {times or "none"}')
+
+    def _read_schedule(self) -> Tuple[List[ScheduledThreat], str]:
+        """Return the schedule from ``scenario_file`` or from the threat parameters."""
+        path = self.get_parameter('scenario_file').value
+        if path:
+            return load_threat_schedule(path)
+        values = optional_list(self, 'threats')
+        kinds = optional_list(self, 'threat_kinds')
+        return schedule_from_parameters(values, kinds), 'map'
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        """Reject a check period that is not positive (the range is checked by rclpy)."""
+        for parameter in parameters:
+            if parameter.name == 'check_period_s' and not parameter.value > 0.0:
+                return SetParametersResult(successful=False,
+                                           reason='check_period_s must be > 0 s')
+        return SetParametersResult(successful=True)
+
+    @property
+    def schedule(self) -> List[ScheduledThreat]:
+        """Return the scheduled threats."""
+        return list(self._schedule)
+
+    def elapsed_s(self) -> Optional[float]:
+        """
+        Return the schedule time [s] now, ``None`` before the clock runs.
+
+        With ``use_sim_time`` the schedule counts from simulated time 0,
+        otherwise from the first clock reading of the node.
+        """
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns <= 0:
+            return None
+        if self._origin_ns is None:
+            use_sim_time = self.get_parameter('use_sim_time').value
+            self._origin_ns = 0 if use_sim_time else now_ns
+        return (now_ns - self._origin_ns) * 1e-9
+
+    def active_threats(self, t: float) -> List[Threat]:
+        """Return the threats that exist at schedule time ``t`` [s]."""
+        if self._cleared:
+            return []
+        return [s.threat for s in self._schedule if s.active(t)]
+
+    def update(self) -> None:
+        """Publish the full threat set when it differs from the last one published."""
+        t = self.elapsed_s()
+        if t is None:
+            return
+        threats = self.active_threats(t)
+        names = tuple(th.id for th in threats)
+        if names == self._active:
+            return
+        self._publish(threats)
+        self._active = names
+        self.get_logger().info(f't = {t:.1f} s: {len(threats)} threats active '
+                               f'({", ".join(names) or "none"})')
+
+    def _publish(self, threats: List[Threat]) -> None:
+        """Publish ``threats`` as one DELETEALL followed by one ADD marker each."""
+        msg = threats_to_marker_array(threats, self._frame_id, self.get_clock().now().to_msg())
+        self._publisher.publish(msg)
+        self.publications += 1
+
+    def _on_clear(self, request, response):
+        """Delete every threat (for good) and say how many were removed."""
+        removed = len(self._active or ())
+        self._cleared = True
+        self._publish([])
+        self._active = ()
+        response.success = True
+        response.message = f'cleared {removed} threats'
+        self.get_logger().info(response.message)
+        return response
+
+
+def main(args: Optional[Sequence[str]] = None) -> int:
+    """Run the threat publisher until Ctrl-C; return the exit code."""
+    return run_node(ThreatPublisher, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
