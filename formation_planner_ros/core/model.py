@@ -90,6 +90,9 @@ class PlannerConfig:
     max_speed_ratio:
         Time coordination may change a drone's speed on a segment by at most
         this factor over or under its nominal speed.
+    attempts:
+        How often the random stages are retried with fresh random steps
+        before the plan fails (1 reproduces the paper's single run).
     """
 
     method: str = METHOD_GUIDED
@@ -99,6 +102,7 @@ class PlannerConfig:
     weights: Optional[Tuple[float, ...]] = None
     check_dt_s: float = 0.1
     max_speed_ratio: float = 2.0
+    attempts: int = 3
 
 
 @dataclass(frozen=True)

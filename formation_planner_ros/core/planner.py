@@ -1,13 +1,303 @@
-"""Public entry point of the planning core (being written)."""
+"""Public entry point of the planning core: :func:`plan`.
 
-from typing import Mapping, Optional
+Stages, each timed in ``plan.diagnostics.stage_times_s``:
 
-from formation_planner_ros.core.model import Pose2D, Scenario
-from formation_planner_ros.core.result import Plan
+1. ``route`` (guided mode): the shortest safe route of every drone on the
+   tangent visibility graph of the strike zones (:mod:`.route`).
+2. ``nodes``: the paper's node iteration with one PIQP solve per node
+   (:mod:`.nodes`), for two variants when detection zones exist: crossing
+   them, and avoiding them as if they were strike zones. Per drone the
+   cheaper safe variant by ``f_i = eta L_i + (1 - eta) L_equ`` is kept.
+3. ``trajectory``: cubic curves through the nodes, checked on the flown
+   curve against strike zones, bounds and ``L_max`` and repaired
+   (:mod:`.trajectory`).
+4. ``separation``: time coordination until every pair keeps ``d_min``
+   (:mod:`.timing`).
+
+A failure at any stage is a plan with ``status == 'failed'`` and a reason;
+a random stage that failed is retried with fresh random steps up to
+``PlannerConfig.attempts`` times. :func:`plan` never raises on bad input or
+internal errors: those become failed plans too, so a caller in a control
+loop always gets an answer.
+"""
+
+from dataclasses import dataclass
+import math
+from time import perf_counter
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple
+
+import numpy as np
+
+from formation_planner_ros.core import geometry
+from formation_planner_ros.core.model import METHOD_GUIDED, METHODS, Pose2D, Scenario
+from formation_planner_ros.core.nodes import DroneTask, plan_nodes
+from formation_planner_ros.core.qp import DeviationQP
+from formation_planner_ros.core.result import (
+    Diagnostics, DronePlan, FAIL_INPUT, FAIL_INTERNAL, FAIL_NO_ROUTE, FAIL_PATH_LENGTH,
+    FAIL_SEPARATION, FAIL_TRAJECTORY, Plan, STATUS_FAILED, STATUS_OK)
+from formation_planner_ros.core.timing import coordinate
+from formation_planner_ros.core.trajectory import smooth_path, SmoothResult
+from formation_planner_ros.core.verify import exposure_length
+
+ROUTE_CLEARANCE_FACTOR = 2.0   # route circles: real radius + (1 + this) x safety margin
+
+
+class PlanningFailure(Exception):
+    """A stage could not produce a safe result (carries code and reason)."""
+
+    def __init__(self, code: str, reason: str, retry: bool = True) -> None:
+        """Store the failure ``code`` and human-readable ``reason``."""
+        super().__init__(reason)
+        self.code = code
+        self.reason = reason
+        self.retry = retry
+
+
+@dataclass
+class _Start:
+    """A drone's state at the start of this plan ([m], [rad])."""
+
+    xy: np.ndarray
+    heading: Optional[float]
+    goal: np.ndarray
 
 
 def plan(scenario: Scenario, seed: int = 0,
          poses: Optional[Mapping[str, Pose2D]] = None,
          horizon_s: Optional[float] = None) -> Plan:
-    """Plan safe trajectories for every drone of ``scenario``."""
-    raise NotImplementedError('planner under construction')
+    """Plan safe trajectories for every drone of ``scenario``; return the plan.
+
+    ``poses`` optionally gives drones' current positions [m] and headings
+    [rad] for a replan mid-flight (drones not named start at their
+    ``start``); ``horizon_s`` [s] overrides the scenario's ``T``.
+    The same scenario, seed and poses always give the same plan.
+    """
+    t0 = perf_counter()
+    diag = Diagnostics()
+    method = scenario.planner.method
+    try:
+        starts = _starts(scenario, poses)
+        horizon = scenario.horizon_s if horizon_s is None else float(horizon_s)
+        _check_inputs(scenario, starts, horizon)
+        failure = None
+        for attempt in range(max(1, scenario.planner.attempts)):
+            diag.node_attempts = attempt + 1
+            try:
+                drones = _plan_once(scenario, starts, horizon, seed, attempt, diag)
+            except PlanningFailure as exc:
+                failure = exc
+                if not exc.retry:
+                    break
+                continue
+            diag.stage_times_s['total'] = perf_counter() - t0
+            return Plan(scenario=scenario.name, status=STATUS_OK, seed=seed,
+                        planning_time_s=perf_counter() - t0, drones=tuple(drones),
+                        method=method, diagnostics=diag)
+        code, reason = failure.code, failure.reason
+    except PlanningFailure as exc:
+        code, reason = exc.code, exc.reason
+    except Exception as exc:  # noqa: B902 - the planner answers, it does not crash its caller
+        code, reason = FAIL_INTERNAL, f'internal error: {type(exc).__name__}: {exc}'
+    diag.stage_times_s['total'] = perf_counter() - t0
+    return Plan(scenario=scenario.name, status=STATUS_FAILED, seed=seed,
+                planning_time_s=perf_counter() - t0, failure=reason, failure_code=code,
+                method=method, diagnostics=diag)
+
+
+def _starts(scenario: Scenario, poses: Optional[Mapping[str, Pose2D]]) -> List[_Start]:
+    """Return every drone's start state, from ``poses`` where given."""
+    poses = poses or {}
+    known = {d.id for d in scenario.drones}
+    unknown = sorted(set(poses) - known)
+    if unknown:
+        raise PlanningFailure(FAIL_INPUT, f'pose given for unknown drone {unknown[0]!r}',
+                              retry=False)
+    out = []
+    for d in scenario.drones:
+        pose = poses.get(d.id)
+        if pose is None:
+            xy, heading = d.start, d.heading_rad
+        else:
+            xy, heading = (pose.x, pose.y), pose.heading_rad
+        out.append(_Start(np.array(xy, dtype=float), heading, np.array(d.goal, dtype=float)))
+    return out
+
+
+def _check_inputs(scenario: Scenario, starts: Sequence[_Start], horizon: float) -> None:
+    """Raise :class:`PlanningFailure` for inputs no plan can satisfy."""
+    def fail(reason: str) -> None:
+        raise PlanningFailure(FAIL_INPUT, reason, retry=False)
+
+    if not scenario.drones:
+        fail('the scenario has no drones')
+    if scenario.planner.method not in METHODS:
+        fail(f'unknown planner method {scenario.planner.method!r} (one of {METHODS})')
+    if not (math.isfinite(horizon) and horizon > 0.0):
+        fail(f'horizon must be a finite time > 0 s, got {horizon}')
+    for d, s in zip(scenario.drones, starts):
+        values = [*s.xy, *s.goal] + ([] if s.heading is None else [s.heading])
+        if not all(math.isfinite(v) for v in values):
+            fail(f'{d.id}: non-finite start, goal or heading')
+        for t in scenario.strike_zones:
+            for what, p in (('starts', s.xy), ('goal is', s.goal)):
+                if math.hypot(p[0] - t.center[0], p[1] - t.center[1]) <= t.radius:
+                    fail(f'{d.id}: {what} inside strike zone {t.id}')
+        if scenario.bounds is not None:
+            for what, p in (('start', s.xy), ('goal', s.goal)):
+                if not scenario.bounds.contains(p):
+                    fail(f'{d.id}: {what} ({p[0]:.1f}, {p[1]:.1f}) is outside the area bounds')
+    if len(starts) > 1:
+        xy = np.array([s.xy for s in starts])
+        goals = np.array([s.goal for s in starts])
+        for what, pts in (('start', xy), ('goal', goals)):
+            i, j = np.triu_indices(len(pts), 1)
+            dist = np.hypot(*(pts[i] - pts[j]).T)
+            if dist.min() < scenario.min_separation_m:
+                k = int(np.argmin(dist))
+                fail(f'{scenario.drones[i[k]].id} and {scenario.drones[j[k]].id}: {what} '
+                     f'positions {dist[k]:.2f} m apart, closer than d_min='
+                     f'{scenario.min_separation_m:g} m')
+
+
+def _plan_once(scenario: Scenario, starts: Sequence[_Start], horizon: float, seed: int,
+               attempt: int, diag: Diagnostics) -> List[DronePlan]:
+    """Run all stages once with the random stream of ``attempt``; return the drone plans."""
+    cfg = scenario.planner
+    margin = cfg.safety_margin_m
+    stage = diag.stage_times_s
+    strike = geometry.circles_array(scenario.strike_zones)
+    detection = geometry.circles_array(scenario.detection_zones)
+    variants = [('cross', strike)]
+    if len(detection):
+        variants.append(('avoid', np.vstack([strike, detection])))
+    weights = None if cfg.weights is None else np.asarray(cfg.weights, dtype=float)
+    qp = DeviationQP()
+    n = len(starts)
+    best: List[Optional[Tuple[float, np.ndarray, float]]] = [None] * n
+    first_failure: List[Optional[Tuple[str, str]]] = [None] * n
+    routes: Dict[int, float] = {}
+    for v, (variant, hard) in enumerate(variants):
+        guides = [None] * n
+        if cfg.method == METHOD_GUIDED:
+            t_route = perf_counter()
+            guides = _routes(scenario, hard, starts, margin, variant == 'cross')
+            stage['route'] = stage.get('route', 0.0) + perf_counter() - t_route
+            for i, g in enumerate(guides):
+                if variant == 'cross' and g is not None:
+                    routes[i] = g[1]
+            guides = [None if g is None else g[0] for g in guides]
+        tasks = []
+        for i, (d, s) in enumerate(zip(scenario.drones, starts)):
+            rng = np.random.default_rng(np.random.SeedSequence([seed, attempt, i, v]))
+            tasks.append(DroneTask(d.id, s.xy, s.goal, s.heading, rng, guides[i]))
+        t_nodes = perf_counter()
+        outcome = plan_nodes(tasks, _inflate(hard, margin), hard, scenario.bounds, margin,
+                             scenario.max_turn_rad, cfg.step_range, cfg.max_nodes, qp, weights)
+        stage['nodes'] = stage.get('nodes', 0.0) + perf_counter() - t_nodes
+        stage['sectors'] = stage.get('sectors', 0.0) + outcome.sector_time_s
+        stage['qp'] = stage.get('qp', 0.0) + outcome.qp_time_s
+        diag.nodes += outcome.nodes
+        diag.qp_solves += outcome.qp_solves
+        for i, path in enumerate(outcome.paths):
+            if path is None:
+                if first_failure[i] is None:
+                    first_failure[i] = outcome.failures[i]
+                continue
+            length = geometry.polyline_length(path)
+            exposure = geometry.length_inside(path, detection)
+            if scenario.max_path_length_m is not None and length > scenario.max_path_length_m:
+                if first_failure[i] is None:
+                    first_failure[i] = (FAIL_PATH_LENGTH,
+                                        f'{scenario.drones[i].id}: node path {length:.0f} m '
+                                        f'exceeds L_max {scenario.max_path_length_m:g} m')
+                continue
+            cost = scenario.eta * length + (1.0 - scenario.eta) * exposure
+            if best[i] is None or cost < best[i][0] - 1e-9:
+                best[i] = (cost, path, exposure)
+    for i in range(n):
+        if best[i] is None:
+            code, reason = first_failure[i]
+            raise PlanningFailure(code, reason)
+    paths = [b[1] for b in best]
+    results = _trajectories(scenario, starts, paths, horizon, strike, diag)
+    return _drone_plans(scenario, results, paths, detection, routes)
+
+
+def _inflate(circles: np.ndarray, margin: float) -> np.ndarray:
+    """Return ``circles`` with radii grown by ``margin`` [m]."""
+    out = circles.copy()
+    out[:, 2] += margin
+    return out
+
+
+def _routes(scenario: Scenario, hard: np.ndarray, starts: Sequence[_Start], margin: float,
+            required: bool) -> List[Optional[Tuple[np.ndarray, float]]]:
+    """Return each drone's route polyline and length, or ``None`` where none exists.
+
+    Raises the ``no_route`` failure when ``required`` and a drone has none.
+    """
+    from formation_planner_ros.core.route import TangentGraph
+    graph = TangentGraph(_inflate(hard, (1.0 + ROUTE_CLEARANCE_FACTOR) * margin),
+                         scenario.bounds, hard_radii=hard[:, 2] + 1e-6)
+    out = []
+    for d, s in zip(scenario.drones, starts):
+        route = graph.shortest_route(s.xy, s.goal)
+        if route is None:
+            if required:
+                raise PlanningFailure(
+                    FAIL_NO_ROUTE, f'{d.id}: no route exists from ({s.xy[0]:.1f}, '
+                    f'{s.xy[1]:.1f}) to its goal ({s.goal[0]:.1f}, {s.goal[1]:.1f}) around '
+                    f'the strike zones', retry=False)
+            out.append(None)
+        else:
+            out.append((route.points, route.length_m))
+    return out
+
+
+def _trajectories(scenario: Scenario, starts: Sequence[_Start], paths: Sequence[np.ndarray],
+                  horizon: float, strike: np.ndarray, diag: Diagnostics) -> List[SmoothResult]:
+    """Return checked, time-coordinated trajectories of all drones."""
+    cfg = scenario.planner
+    stage = diag.stage_times_s
+    t_traj = perf_counter()
+
+    def smooth(i: int, lam: float) -> SmoothResult:
+        return smooth_path(paths[i], horizon, starts[i].heading, strike, scenario.bounds,
+                           scenario.max_path_length_m, cfg.check_dt_s, lam)
+
+    results = []
+    for i, d in enumerate(scenario.drones):
+        res = smooth(i, 0.0)
+        diag.trajectory_repairs += res.repairs
+        if res.trajectory is None:
+            stage['trajectory'] = stage.get('trajectory', 0.0) + perf_counter() - t_traj
+            code = FAIL_PATH_LENGTH if 'L_max' in res.reason else FAIL_TRAJECTORY
+            raise PlanningFailure(code, f'{d.id}: no safe trajectory: {res.reason}')
+        results.append(res)
+    stage['trajectory'] = stage.get('trajectory', 0.0) + perf_counter() - t_traj
+    t_sep = perf_counter()
+    timing = coordinate(results, [d.id for d in scenario.drones], scenario.min_separation_m,
+                        cfg.check_dt_s, smooth, cfg.max_speed_ratio)
+    stage['separation'] = stage.get('separation', 0.0) + perf_counter() - t_sep
+    diag.retiming_iterations += timing.iterations
+    if not timing.ok:
+        raise PlanningFailure(FAIL_SEPARATION, timing.reason)
+    diag.min_separation_m = timing.separation.min_separation_m
+    diag.min_strike_clearance_m = min(r.check.min_clearance_m for r in timing.results)
+    return timing.results
+
+
+def _drone_plans(scenario: Scenario, results: Sequence[SmoothResult],
+                 paths: Sequence[np.ndarray], detection: np.ndarray,
+                 routes: Mapping[int, float]) -> List[DronePlan]:
+    """Return the per-drone plans with length, exposure and cost."""
+    out = []
+    for i, (d, res, path) in enumerate(zip(scenario.drones, results, paths)):
+        _, xy = res.trajectory.sample(scenario.planner.check_dt_s)
+        exposure = exposure_length(xy, detection)
+        length = res.check.length_m
+        cost = scenario.eta * length + (1.0 - scenario.eta) * exposure
+        out.append(DronePlan(id=d.id, waypoints=path, trajectory=res.trajectory,
+                             length_m=length, exposure_m=exposure, cost=cost,
+                             route_length_m=routes.get(i), crosses_detection=exposure > 0.0))
+    return out

@@ -1,0 +1,177 @@
+"""Cubic trajectories through the node polylines, repaired until they pass the check.
+
+A plain cubic through the nodes overshoots at the corners and cuts into
+strike zones or leaves the area (``notes.md``). Here every interior node is
+kept as a knot and two more knots are put on its two segments, ``rho`` [m]
+before and after it: the cubic ``x(t), y(t)`` (``scipy.interpolate.
+CubicSpline``, one spline for both coordinates) then rounds the corner within
+``rho`` and follows the straight segments in between. Knot times follow the
+arc length of the polyline, warped by the time coordination (``lam``, see
+:func:`knot_times`). When the sampled curve fails the check near a corner,
+that corner's ``rho`` is halved (long segments also get a middle knot); the
+curve converges to the polyline, which keeps the safety margin, so the repair
+terminates. A curve that still fails is never returned.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Optional, Tuple
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from formation_planner_ros.core.model import Bounds
+from formation_planner_ros.core.result import Trajectory
+from formation_planner_ros.core.verify import check_trajectory, TrajectoryCheck
+
+RHO_MAX_M = 60.0         # largest corner rounding [m]
+RHO_FRACTION = 0.3       # rounding as a fraction of the shorter adjacent segment [-]
+MID_KNOT_M = 300.0       # segments longer than this get a middle knot on repair [m]
+MAX_REPAIRS = 12
+
+
+@dataclass(frozen=True)
+class SmoothResult:
+    """A checked trajectory, or why none could be made."""
+
+    trajectory: Optional[Trajectory]
+    check: Optional[TrajectoryCheck]
+    repairs: int
+    reason: str = ''
+
+
+def knot_times(s: np.ndarray, horizon_s: float, lam: float) -> np.ndarray:
+    """Return knot times [s] for arc lengths ``s`` [m] over ``horizon_s`` [s].
+
+    ``t(u) = T (u + lam u (1 - u))`` with ``u = s / L``: ``lam = 0`` flies at
+    constant speed, ``lam > 0`` slower first and faster later, ``lam < 0`` the
+    reverse; the speed stays within ``1/(1+|lam|)`` and ``1/(1-|lam|)`` of
+    nominal.
+    """
+    u = s / s[-1]
+    return horizon_s * (u + lam * u * (1.0 - u))
+
+
+def _knots(waypoints: np.ndarray, rho: np.ndarray, mid: np.ndarray) -> Tuple[
+        np.ndarray, np.ndarray]:
+    """Return knot positions [m] and their arc length along the polyline [m]."""
+    seg = np.diff(waypoints, axis=0)
+    seg_len = np.hypot(seg[:, 0], seg[:, 1])
+    s_nodes = np.concatenate([[0.0], np.cumsum(seg_len)])
+    points = [waypoints[0]]
+    s = [0.0]
+    m = len(seg_len)
+    for k in range(m):
+        u = seg[k] / seg_len[k]
+        first = rho[k] if k > 0 else 0.0          # rounding after node k
+        last = rho[k + 1] if k + 1 < m else 0.0   # rounding before node k + 1
+        if first > 0.0:
+            points.append(waypoints[k] + first * u)
+            s.append(s_nodes[k] + first)
+        if mid[k]:
+            points.append(waypoints[k] + 0.5 * seg_len[k] * u)
+            s.append(s_nodes[k] + 0.5 * seg_len[k])
+        if last > 0.0:
+            points.append(waypoints[k + 1] - last * u)
+            s.append(s_nodes[k + 1] - last)
+        points.append(waypoints[k + 1])
+        s.append(s_nodes[k + 1])
+    return np.array(points), np.array(s)
+
+
+def fit_trajectory(waypoints: np.ndarray, horizon_s: float, heading: Optional[float],
+                   rho: np.ndarray, mid: np.ndarray, lam: float = 0.0) -> Trajectory:
+    """Return the cubic trajectory through the knots of ``waypoints`` ([m], [s], [rad]).
+
+    The start velocity points along ``heading`` (or the first segment), the
+    end velocity along the last segment, both at the speed the time law gives.
+    """
+    knots_xy, s = _knots(waypoints, rho, mid)
+    t = knot_times(s, horizon_s, lam)
+    length = s[-1]
+    v_start = length / (horizon_s * (1.0 + lam))
+    v_end = length / (horizon_s * (1.0 - lam))
+    first = waypoints[1] - waypoints[0]
+    if heading is None:
+        heading = math.atan2(first[1], first[0])
+    d_start = np.array([math.cos(heading), math.sin(heading)])
+    last = waypoints[-1] - waypoints[-2]
+    d_end = last / np.hypot(last[0], last[1])
+    spline = CubicSpline(t, knots_xy, axis=0,
+                         bc_type=((1, v_start * d_start), (1, v_end * d_end)))
+    return Trajectory(knots_t=t, knots_xy=knots_xy, spline=spline)
+
+
+def initial_rounding(waypoints: np.ndarray) -> np.ndarray:
+    """Return the first corner rounding ``rho`` [m] per node (0 at start and goal)."""
+    seg = np.diff(waypoints, axis=0)
+    seg_len = np.hypot(seg[:, 0], seg[:, 1])
+    rho = np.zeros(len(waypoints))
+    if len(seg_len) > 1:
+        shorter = np.minimum(seg_len[:-1], seg_len[1:])
+        rho[1:-1] = np.minimum(RHO_FRACTION * shorter, RHO_MAX_M)
+    return rho
+
+
+def smooth_path(waypoints: np.ndarray, horizon_s: float, heading: Optional[float],
+                strike: np.ndarray, bounds: Optional[Bounds], max_length_m: Optional[float],
+                dt: float, lam: float = 0.0) -> SmoothResult:
+    """Fit a cubic trajectory through ``waypoints`` and repair it until it passes the check.
+
+    ``strike`` holds the strike zones at their real radii ``(k, 3)`` [m];
+    the result carries the passing trajectory, or ``None`` and the reason.
+    """
+    waypoints = _drop_duplicates(np.asarray(waypoints, dtype=float))
+    if len(waypoints) < 2:
+        waypoints = np.vstack([waypoints, waypoints + 1e-3])
+    rho = initial_rounding(waypoints)
+    mid = np.zeros(len(waypoints) - 1, dtype=bool)
+    check = None
+    for repair in range(MAX_REPAIRS + 1):
+        traj = fit_trajectory(waypoints, horizon_s, heading, rho, mid, lam)
+        check = check_trajectory(traj, strike, bounds, max_length_m, dt)
+        if check.ok:
+            return SmoothResult(traj, check, repair)
+        if len(check.violation_times) == 0:
+            break       # L_max: more knots do not shorten the path
+        _tighten(traj, waypoints, check.violation_times, rho, mid)
+    reason = '; '.join(check.problems) if check else 'no trajectory'
+    return SmoothResult(None, check, MAX_REPAIRS, reason)
+
+
+def _tighten(traj: Trajectory, waypoints: np.ndarray, times: np.ndarray, rho: np.ndarray,
+             mid: np.ndarray) -> None:
+    """Halve the rounding of the corners near the violation ``times`` [s], in place."""
+    node_t = np.interp(_node_arc(waypoints), *_arc_time(traj, waypoints))
+    seg = np.clip(np.searchsorted(node_t, times, side='right') - 1, 0, len(waypoints) - 2)
+    for k in np.unique(seg):
+        for corner in (k, k + 1):
+            if 0 < corner < len(waypoints) - 1:
+                rho[corner] *= 0.5
+        if np.hypot(*(waypoints[k + 1] - waypoints[k])) > MID_KNOT_M:
+            mid[k] = True
+
+
+def _node_arc(waypoints: np.ndarray) -> np.ndarray:
+    """Return the arc length [m] of every node along the polyline."""
+    seg = np.diff(waypoints, axis=0)
+    return np.concatenate([[0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
+
+
+def _arc_time(traj: Trajectory, waypoints: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Return matching ``(arc length [m], time [s])`` of the trajectory's knots."""
+    d = np.diff(traj.knots_xy, axis=0)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(d[:, 0], d[:, 1]))])
+    # Knots lie on the polyline, so their polyline arc length is monotone in s.
+    return s, traj.knots_t
+
+
+def _drop_duplicates(waypoints: np.ndarray) -> np.ndarray:
+    """Return ``waypoints`` without consecutive points closer than 1 mm."""
+    keep = [0]
+    for k in range(1, len(waypoints)):
+        if np.hypot(*(waypoints[k] - waypoints[keep[-1]])) > 1e-3:
+            keep.append(k)
+    if keep[-1] != len(waypoints) - 1:
+        keep[-1] = len(waypoints) - 1
+    return waypoints[keep]

@@ -1,0 +1,127 @@
+"""The planner's own check of flown trajectories against every constraint.
+
+Trajectories are sampled every ``dt`` [s]. A sampled check alone could miss a
+violation between two samples, so every margin is tightened by how far the
+drone (or a pair of drones) can move in half a sampling step: a trajectory
+that passes here satisfies the constraint on the continuous curve, not only
+at the samples.
+"""
+
+from dataclasses import dataclass, field
+import math
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from formation_planner_ros.core import geometry
+from formation_planner_ros.core.model import Bounds
+from formation_planner_ros.core.result import sample_times, Trajectory
+
+
+@dataclass
+class TrajectoryCheck:
+    """Outcome of :func:`check_trajectory`.
+
+    ``violation_times`` are the sample times [s] where a strike zone or the
+    bounds were too close (what the repair works on); ``problems`` are the
+    human-readable reasons, empty when the trajectory passed.
+    """
+
+    ok: bool
+    min_clearance_m: float
+    length_m: float
+    max_speed_mps: float
+    violation_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    problems: List[str] = field(default_factory=list)
+
+
+def check_trajectory(traj: Trajectory, strike: np.ndarray, bounds: Optional[Bounds],
+                     max_length_m: Optional[float], dt: float) -> TrajectoryCheck:
+    """Check one flown curve against strike zones, area bounds and ``L_max``.
+
+    ``strike`` is the ``(k, 3)`` circle set of strike zones at their real
+    radii [m]. Returns the check with the minimum clearance [m], the flown
+    length [m] and the peak speed [m/s].
+    """
+    t, xy = traj.sample(dt)
+    if not np.all(np.isfinite(xy)):
+        return TrajectoryCheck(False, -math.inf, math.inf, math.inf, t, ['non-finite samples'])
+    step = np.diff(xy, axis=0)
+    length = float(np.hypot(step[:, 0], step[:, 1]).sum())
+    speed = np.hypot(*traj.velocity(t).T)
+    v_max = float(speed.max()) if len(speed) else 0.0
+    slack = 0.5 * dt * v_max + 1e-6         # motion within half a sample [m]
+    problems = []
+    bad = np.zeros(len(t), dtype=bool)
+    clearance = geometry.points_clearance(xy, strike)
+    min_clearance = float(clearance.min()) if len(strike) else math.inf
+    if len(strike):
+        hit = clearance < slack
+        if hit.any():
+            bad |= hit
+            problems.append(f'comes within {min_clearance:.2f} m of a strike zone '
+                            f'(needs {slack:.2f} m) at t={t[np.argmax(hit)]:.1f} s')
+    if bounds is not None:
+        out = ((xy[:, 0] < bounds.x_min + slack) | (xy[:, 0] > bounds.x_max - slack)
+               | (xy[:, 1] < bounds.y_min + slack) | (xy[:, 1] > bounds.y_max - slack))
+        # The start and the goal themselves may sit closer to the edge than the slack.
+        out[0] = out[-1] = not (bounds.contains(xy[0]) and bounds.contains(xy[-1]))
+        if out.any():
+            bad |= out
+            problems.append(f'leaves the area bounds at t={t[np.argmax(out)]:.1f} s')
+    if max_length_m is not None and length > max_length_m:
+        problems.append(f'flown length {length:.1f} m exceeds L_max {max_length_m:.1f} m')
+    return TrajectoryCheck(not problems, min_clearance, length, v_max, t[bad], problems)
+
+
+@dataclass
+class SeparationCheck:
+    """Outcome of :func:`check_separation`.
+
+    ``violation`` is the sum over drone pairs of how far [m] their closest
+    approach falls short of the required distance (0 when all pairs pass);
+    ``worst`` names the pair ``(i, j)`` and time [s] of the worst shortfall.
+    """
+
+    ok: bool
+    min_separation_m: float
+    violation: float
+    worst: Optional[Tuple[int, int, float]] = None
+
+
+def positions_at(trajectories: Sequence[Trajectory], t: np.ndarray) -> np.ndarray:
+    """Return positions ``(n, len(t), 2)`` [m]; drones that arrived hold their goal."""
+    return np.stack([traj(t) for traj in trajectories])
+
+
+def check_separation(trajectories: Sequence[Trajectory], d_min: float, dt: float,
+                     max_speeds: Optional[Sequence[float]] = None) -> SeparationCheck:
+    """Check ``d_ij(t) >= d_min`` for every pair, from ``t = 0`` to the last arrival.
+
+    ``max_speeds`` [m/s] per drone tighten the requirement by the relative
+    motion within half a sample, so the result holds between samples too.
+    """
+    n = len(trajectories)
+    if n < 2:
+        return SeparationCheck(True, math.inf, 0.0)
+    end = max(traj.arrival_s for traj in trajectories)
+    t = sample_times(end, dt)
+    xy = positions_at(trajectories, t)
+    i, j = np.triu_indices(n, 1)
+    diff = xy[i] - xy[j]                                    # (pairs, samples, 2)
+    dist = np.hypot(diff[..., 0], diff[..., 1])
+    speeds = np.zeros(n) if max_speeds is None else np.asarray(max_speeds, dtype=float)
+    required = d_min + 0.5 * dt * (speeds[i] + speeds[j]) + 1e-6
+    pair_min = dist.min(axis=1)
+    shortfall = np.maximum(0.0, required - pair_min)
+    min_sep = float(pair_min.min())
+    if not shortfall.any():
+        return SeparationCheck(True, min_sep, 0.0)
+    k = int(np.argmax(shortfall))
+    worst_t = float(t[int(np.argmin(dist[k]))])
+    return SeparationCheck(False, min_sep, float(shortfall.sum()), (int(i[k]), int(j[k]), worst_t))
+
+
+def exposure_length(xy: np.ndarray, detection: np.ndarray) -> float:
+    """Return ``L_equ``: the length [m] of the sampled path inside detection zones."""
+    return geometry.length_inside(xy, detection)
