@@ -251,11 +251,11 @@ class _Parser:
                 optional: Tuple[str, ...]) -> Mapping[str, Any]:
         """Return ``data`` checked to be a mapping with exactly the allowed keys."""
         if not isinstance(data, dict):
-            what = 'the top level' if not path else 'this field'
+            what = 'the top level must' if not path else 'must'
             if data is None and not path:
                 self.fail(path, 'the file is empty: expected a mapping with keys '
                           + ', '.join(required))
-            self.fail(path, f'{what} must be a mapping (key: value), got {_describe(data)}')
+            self.fail(path, f'{what} be a mapping (key: value), got {_describe(data)}')
         allowed = required + optional
         for key in data:
             if not isinstance(key, str):
@@ -588,7 +588,7 @@ class _Validator:
                     if dist <= t.radius:
                         self.fail(path, f'{_fmt_point(point)} is inside strike zone {t.id!r} '
                                   f'(center {_fmt_point(t.center)}, radius {_fmt(t.radius)} m, '
-                                  f'distance {_fmt(dist)} m)')
+                                  f'distance {dist:.1f} m)')
         d_min = s.min_separation_m
         for key in ('start', 'goal'):
             for i, a in enumerate(s.drones):
@@ -596,6 +596,6 @@ class _Validator:
                     b = s.drones[j]
                     dist = math.dist(getattr(a, key), getattr(b, key))
                     if dist < d_min:
-                        self.fail(f'drones[{j}].{key}', f'{b.id!r} is {_fmt(dist)} m from '
+                        self.fail(f'drones[{j}].{key}', f'{b.id!r} is {dist:.1f} m from '
                                   f'{a.id!r} (drones[{i}]), closer than min_separation_m '
                                   f'{_fmt(d_min)} m')

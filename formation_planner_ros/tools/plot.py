@@ -17,6 +17,7 @@ from formation_planner_ros.core.result import Plan, sample_times
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 import numpy as np
 
 STRIKE_COLOR = '#d62728'
@@ -62,7 +63,8 @@ def _draw_world(ax, scenario: Scenario) -> None:
             ax.add_patch(Circle(threat.center, threat.radius, fill=False,
                                 edgecolor=DETECTION_COLOR, linestyle='--', linewidth=1.5,
                                 label=label))
-        ax.annotate(threat.id, threat.center, ha='center', va='center', fontsize=7,
+        text = threat.id if threat.appear_s <= 0.0 else f'{threat.id}\n@{threat.appear_s:g} s'
+        ax.annotate(text, threat.center, ha='center', va='center', fontsize=7,
                     color='0.2')
 
 
@@ -114,10 +116,15 @@ def _draw_distances(ax, scenario: Scenario, plan: Plan) -> None:
                 label=f'closest {d[k, n]:.1f} m ({labels[k]}, t = {t[n]:.1f} s)')
         ax.set_yscale('log')
         ax.set_ylim(bottom=min(d_min, float(d.min())) * 0.5)
+        ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f'{v:g}'))
+        ax.yaxis.set_minor_formatter(NullFormatter())
     else:
-        ax.text(0.5, 0.5, 'no trajectories', transform=ax.transAxes, ha='center')
+        ax.set_ylim(0.0, 3.0 * d_min)
+        ax.text(0.5, 0.5, 'no trajectories (planning failed)', transform=ax.transAxes,
+                ha='center')
     ax.set_xlabel('t [s]')
-    ax.set_ylabel('distance between drones [m] (log)')
+    ax.set_ylabel('distance between drones [m] (log scale)')
     ax.set_title('pairwise distances')
     ax.grid(True, which='both', alpha=0.3)
     ax.legend(fontsize=7, loc='best')
