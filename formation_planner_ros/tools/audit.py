@@ -1,4 +1,5 @@
-"""Independent audit of a plan against its scenario.
+"""
+Independent audit of a plan against its scenario.
 
 This module checks the *flown* trajectories of a plan, densely sampled,
 against every constraint of the scenario. It deliberately uses none of the
@@ -26,10 +27,9 @@ distance >= ``d_min`` (a drone that arrived holds its goal).
 from dataclasses import dataclass
 from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
-import numpy as np
-
 from formation_planner_ros.core.model import Pose2D, Scenario, STRIKE
 from formation_planner_ros.core.result import Plan
+import numpy as np
 
 AUDIT_DT_S = 0.1
 TOL_M = 1e-6
@@ -38,7 +38,8 @@ _TIME_TOL_S = 1e-9
 
 @dataclass(frozen=True)
 class SampledPath:
-    """One drone's trajectory as samples: times ``t`` [s], positions ``xy`` [m].
+    """
+    One drone's trajectory as samples: times ``t`` [s], positions ``xy`` [m].
 
     ``ends_xy`` holds the positions the callable trajectory gives at
     ``t = 0`` and at arrival (``None`` when there is no callable, e.g. a
@@ -54,7 +55,8 @@ class SampledPath:
 def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
                poses: Optional[Mapping[str, Pose2D]] = None,
                dt: float = AUDIT_DT_S, tol_m: float = TOL_M) -> List[str]:
-    """Return every constraint violation of ``plan`` (empty list = pass).
+    """
+    Return every constraint violation of ``plan`` (empty list = pass).
 
     ``plan`` is a :class:`Plan` (its trajectories are sampled every ``dt``
     [s]) or a plan JSON dict (its samples are used as written). ``poses``

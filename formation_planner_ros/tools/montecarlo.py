@@ -1,4 +1,5 @@
-"""Scenario generators of the paper's Monte-Carlo study and of the scaling grid.
+"""
+Scenario generators of the paper's Monte-Carlo study and of the scaling grid.
 
 The paper's setting (its Table 2, Figures 10 and 11): the four drones of
 scenario 1, strike zones of radius 150 m with centres uniform in
@@ -15,10 +16,9 @@ from dataclasses import replace
 import math
 from typing import Optional, Sequence, Tuple
 
-import numpy as np
-
 from formation_planner_ros.core.model import (
     Bounds, Drone, METHOD_GUIDED, PlannerConfig, Scenario, STRIKE, Threat)
+import numpy as np
 
 PAPER_GOALS = ((1600.0, 1850.0), (1600.0, 1750.0), (1550.0, 1900.0), (1450.0, 1900.0))
 PAPER_STARTS_1 = ((150.0, 100.0), (250.0, 100.0), (100.0, 150.0), (100.0, 250.0))
@@ -78,7 +78,8 @@ def monte_carlo_scenario(seed: int, n_threats: int, d_cent: float = 0.0,
                          theta_r: float = MC_THETA_R_RAD,
                          method: str = METHOD_GUIDED,
                          radius: float = MC_RADIUS_M) -> Scenario:
-    """Return one random scenario of the paper's Monte Carlo.
+    """
+    Return one random scenario of the paper's Monte Carlo.
 
     ``seed`` and ``n_threats`` seed the generator together, so rows of
     different threat counts are independent draws. ``d_cent`` [m] is the
@@ -101,7 +102,8 @@ def monte_carlo_scenario(seed: int, n_threats: int, d_cent: float = 0.0,
 def sample_centres(rng: np.random.Generator, n: int, d_cent: float, keep_out_m: float,
                    points: Sequence[Tuple[float, float]],
                    low_high: Tuple[float, float] = MC_CENTRE_RANGE_M) -> np.ndarray:
-    """Return ``n`` centres [m] uniform in the square ``low_high``^2, by rejection.
+    """
+    Return ``n`` centres [m] uniform in the square ``low_high``^2, by rejection.
 
     Every pair of centres is >= ``d_cent`` [m] apart and every centre is
     > ``keep_out_m`` [m] from each of ``points`` (starts and goals). A
@@ -143,7 +145,8 @@ def _min_distance(cand: np.ndarray, pts: np.ndarray) -> np.ndarray:
 
 
 def formation_drones(n_drones: int, spacing: float = SCALING_SPACING_M) -> Tuple[Drone, ...]:
-    """Return ``n_drones`` drones in a square grid near (100, 100) flying to one near (1600, 1600).
+    """
+    Return ``n_drones`` drones in a square grid near (100, 100) flying to one near (1600, 1600).
 
     The goal grid is the start grid shifted by (1500, 1500) m, so the
     formation keeps its shape; neighbours are ``spacing`` [m] apart.
@@ -161,7 +164,8 @@ def formation_scenario(n_drones: int, n_threats: int, seed: int,
                        method: str = METHOD_GUIDED,
                        radius: float = SCALING_RADIUS_M,
                        d_cent: float = SCALING_D_CENT_M) -> Scenario:
-    """Return a scaling-grid scenario: ``n_drones`` in formation, ``n_threats`` strike zones.
+    """
+    Return a scaling-grid scenario: ``n_drones`` in formation, ``n_threats`` strike zones.
 
     Threats have radius ``radius`` [m], centres uniform in [400, 1600]^2 m at
     least ``d_cent`` [m] apart (so passages stay open at 64 threats) and clear

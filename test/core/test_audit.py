@@ -1,4 +1,5 @@
-"""Tests of the independent audit on hand-made trajectories.
+"""
+Tests of the independent audit on hand-made trajectories.
 
 Every check of :func:`formation_planner_ros.tools.audit.audit_plan` is shown
 to pass a good plan and to fail a plan built to violate exactly that check.
@@ -6,15 +7,14 @@ to pass a good plan and to fail a plan built to violate exactly that check.
 
 from dataclasses import replace
 
-import numpy as np
-import pytest
-from scipy.interpolate import CubicSpline
-
 from formation_planner_ros.core.model import (
     Bounds, DETECTION, Drone, Pose2D, Scenario, STRIKE, Threat)
 from formation_planner_ros.core.result import DronePlan, Plan, Trajectory
 from formation_planner_ros.tools.audit import (
     audit_plan, min_pairwise_distance_m, sampled_length_m, SampledPath)
+import numpy as np
+import pytest
+from scipy.interpolate import CubicSpline
 
 A_START, A_GOAL = (100.0, 100.0), (900.0, 100.0)
 B_START, B_GOAL = (100.0, 200.0), (900.0, 200.0)

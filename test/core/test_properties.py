@@ -1,4 +1,5 @@
-"""Property test: no false successes on the paper's Monte-Carlo scenarios.
+"""
+Property test: no false successes on the paper's Monte-Carlo scenarios.
 
 Hypothesis draws 500 scenarios of the paper's kind (2..20 strike zones of
 radius 150 m, centres uniform in [400, 1600]^2 m, scenario-1 drones, several
@@ -10,8 +11,6 @@ those scenarios do plan.
 
 import math
 
-from hypothesis import event, given, HealthCheck, settings, strategies as st
-
 from formation_planner_ros.core import plan
 from formation_planner_ros.core.model import METHOD_GUIDED, METHOD_PAPER
 from formation_planner_ros.core.result import (
@@ -19,6 +18,7 @@ from formation_planner_ros.core.result import (
     FAIL_PATH_LENGTH, FAIL_QP, FAIL_SEPARATION, FAIL_TRAJECTORY)
 from formation_planner_ros.tools.audit import audit_plan
 from formation_planner_ros.tools.montecarlo import monte_carlo_scenario
+from hypothesis import event, given, HealthCheck, settings, strategies as st
 
 FAILURE_CODES = (FAIL_NO_ROUTE, FAIL_NO_DIRECTION, FAIL_NODE_LIMIT, FAIL_QP, FAIL_TRAJECTORY,
                  FAIL_SEPARATION, FAIL_PATH_LENGTH, FAIL_INPUT, FAIL_INTERNAL)
