@@ -205,9 +205,9 @@ def points_clearance(points: np.ndarray, circles: np.ndarray) -> np.ndarray:
     """Return, per point ``(s, 2)``, the distance [m] to the nearest circle boundary."""
     if len(circles) == 0:
         return np.full(len(points), math.inf)
-    dx = points[:, None, 0] - circles[None, :, 0]
-    dy = points[:, None, 1] - circles[None, :, 1]
-    return (np.hypot(dx, dy) - circles[None, :, 2]).min(axis=1)
+    dx = points[:, 0, None] - circles[None, :, 0]
+    dy = points[:, 1, None] - circles[None, :, 1]
+    return (np.sqrt(dx * dx + dy * dy) - circles[None, :, 2]).min(axis=1)
 
 
 def polyline_length(points: np.ndarray) -> float:

@@ -34,12 +34,14 @@ from formation_planner_ros.core.nodes import DroneTask, plan_nodes
 from formation_planner_ros.core.qp import DeviationQP
 from formation_planner_ros.core.result import (
     Diagnostics, DronePlan, FAIL_INPUT, FAIL_INTERNAL, FAIL_NO_ROUTE, FAIL_PATH_LENGTH,
-    FAIL_SEPARATION, FAIL_TRAJECTORY, Plan, STATUS_FAILED, STATUS_OK)
+    FAIL_SEPARATION, FAIL_TRAJECTORY, Plan, STATUS_FAILED, STATUS_OK, Trajectory)
 from formation_planner_ros.core.timing import coordinate
-from formation_planner_ros.core.trajectory import smooth_path, SmoothResult
+from formation_planner_ros.core.trajectory import (
+    drop_duplicates, fit_trajectory, smooth_path, SmoothResult)
 from formation_planner_ros.core.verify import exposure_length
 
-ROUTE_CLEARANCE_FACTOR = 2.0   # route circles: real radius + (1 + this) x safety margin
+ROUTE_CLEARANCE_FACTOR = 2.0        # route circles: real radius + (1 + this) x safety margin
+TRAJECTORY_CLEARANCE_FACTOR = 0.4   # flown curve keeps this x safety margin from strike zones
 
 
 class PlanningFailure(Exception):
@@ -260,15 +262,27 @@ def _trajectories(scenario: Scenario, starts: Sequence[_Start], paths: Sequence[
     cfg = scenario.planner
     stage = diag.stage_times_s
     t_traj = perf_counter()
+    clearance = TRAJECTORY_CLEARANCE_FACTOR * cfg.safety_margin_m
+    results: List[SmoothResult] = []
 
-    def smooth(i: int, lam: float) -> SmoothResult:
-        return smooth_path(paths[i], horizon, starts[i].heading, strike, scenario.bounds,
-                           scenario.max_path_length_m, cfg.check_dt_s, lam)
-
-    results = []
-    for i, d in enumerate(scenario.drones):
-        res = smooth(i, 0.0)
+    def refit(i: int, lam: float) -> SmoothResult:
+        warm = results[i] if i < len(results) else None
+        res = smooth_path(paths[i], horizon, starts[i].heading, strike, scenario.bounds,
+                          scenario.max_path_length_m, cfg.check_dt_s, lam, clearance,
+                          rho=None if warm is None else warm.rho,
+                          splits=None if warm is None else warm.splits)
         diag.trajectory_repairs += res.repairs
+        return res
+
+    def fit(i: int, lam: float) -> Trajectory:
+        res = results[i]
+        if res.rho is None:            # a drone holding its goal
+            return res.trajectory
+        return fit_trajectory(drop_duplicates(paths[i]), horizon, starts[i].heading, res.rho,
+                              res.splits, lam)
+
+    for i, d in enumerate(scenario.drones):
+        res = refit(i, 0.0)
         if res.trajectory is None:
             stage['trajectory'] = stage.get('trajectory', 0.0) + perf_counter() - t_traj
             code = FAIL_PATH_LENGTH if 'L_max' in res.reason else FAIL_TRAJECTORY
@@ -277,12 +291,12 @@ def _trajectories(scenario: Scenario, starts: Sequence[_Start], paths: Sequence[
     stage['trajectory'] = stage.get('trajectory', 0.0) + perf_counter() - t_traj
     t_sep = perf_counter()
     timing = coordinate(results, [d.id for d in scenario.drones], scenario.min_separation_m,
-                        cfg.check_dt_s, smooth, cfg.max_speed_ratio)
+                        cfg.check_dt_s, fit, refit, cfg.max_speed_ratio)
     stage['separation'] = stage.get('separation', 0.0) + perf_counter() - t_sep
     diag.retiming_iterations += timing.iterations
     if not timing.ok:
         raise PlanningFailure(FAIL_SEPARATION, timing.reason)
-    diag.min_separation_m = timing.separation.min_separation_m
+    diag.min_separation_m = timing.min_separation_m
     diag.min_strike_clearance_m = min(r.check.min_clearance_m for r in timing.results)
     return timing.results
 

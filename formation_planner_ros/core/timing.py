@@ -12,21 +12,25 @@ the time of the conflict.
 """
 
 from dataclasses import dataclass
-import math
-from typing import Callable, List, Optional, Sequence
+from typing import Callable, List, Optional, Sequence, Tuple
 
-from formation_planner_ros.core.result import Trajectory
+import numpy as np
+
+from formation_planner_ros.core.result import sample_times, Trajectory
 from formation_planner_ros.core.trajectory import SmoothResult
-from formation_planner_ros.core.verify import check_separation, SeparationCheck
 
 
 @dataclass
 class TimingOutcome:
-    """Result of :func:`coordinate`: the final curves and their separation check."""
+    """Result of :func:`coordinate`: the final curves and their separation.
+
+    ``min_separation_m`` is the closest approach [m] of any pair over the
+    samples; ``reason`` says which pair failed when not ``ok``.
+    """
 
     ok: bool
     results: List[SmoothResult]
-    separation: SeparationCheck
+    min_separation_m: float
     iterations: int
     lams: List[float]
     reason: str = ''
@@ -45,64 +49,132 @@ def warp_candidates(max_speed_ratio: float, steps: int = 5) -> List[float]:
     return out
 
 
+class PairTable:
+    """Closest approach of every drone pair on common sample times, updated per drone.
+
+    The required distance of a pair is ``d_min`` plus the relative motion
+    within half a sample, so a pair that passes here keeps ``d_min`` between
+    the samples as well.
+    """
+
+    def __init__(self, trajectories: Sequence[Trajectory], d_min: float, dt: float) -> None:
+        """Sample every trajectory on the common times [s] and tabulate all pairs."""
+        self.d_min = d_min
+        self.dt = dt
+        end = max(traj.arrival_s for traj in trajectories)
+        self.t = sample_times(end, dt)
+        n = len(trajectories)
+        self.xy = np.stack([traj(self.t) for traj in trajectories])
+        self.v_max = np.array([_max_speed(traj, self.t) for traj in trajectories])
+        self.pair_min = np.full((n, n), np.inf)
+        self.pair_t = np.zeros((n, n))
+        for k in range(n):
+            self._update_row(k)
+
+    def _update_row(self, k: int) -> None:
+        """Recompute the closest approach of drone ``k`` to every other drone."""
+        diff = self.xy - self.xy[k]
+        dist = np.sqrt(np.einsum('ijk,ijk->ij', diff, diff))
+        dist[k] = np.inf
+        arg = np.argmin(dist, axis=1)
+        best = dist[np.arange(len(dist)), arg]
+        self.pair_min[k, :] = best
+        self.pair_min[:, k] = best
+        self.pair_t[k, :] = self.t[arg]
+        self.pair_t[:, k] = self.t[arg]
+
+    def shortfall(self) -> np.ndarray:
+        """Return how far [m] each pair's closest approach falls short (0 when fine)."""
+        required = self.d_min + 0.5 * self.dt * (self.v_max[:, None] + self.v_max[None, :])
+        short = np.maximum(0.0, required + 1e-6 - self.pair_min)
+        np.fill_diagonal(short, 0.0)
+        return np.triu(short)
+
+    def violation(self) -> float:
+        """Return the summed shortfall of all pairs [m]."""
+        return float(self.shortfall().sum())
+
+    def worst(self) -> Tuple[int, int, float]:
+        """Return the pair ``(i, j)`` with the largest shortfall and its time [s]."""
+        short = self.shortfall()
+        i, j = np.unravel_index(int(np.argmax(short)), short.shape)
+        return int(i), int(j), float(self.pair_t[i, j])
+
+    def min_separation(self) -> float:
+        """Return the closest approach [m] of any pair."""
+        return float(self.pair_min.min()) if len(self.pair_min) > 1 else float('inf')
+
+    def replaced(self, k: int, traj: Trajectory) -> 'PairTable':
+        """Return a copy with drone ``k`` flying ``traj`` instead."""
+        other = PairTable.__new__(PairTable)
+        other.d_min, other.dt, other.t = self.d_min, self.dt, self.t
+        other.xy = self.xy.copy()
+        other.xy[k] = traj(self.t)
+        other.v_max = self.v_max.copy()
+        other.v_max[k] = _max_speed(traj, self.t)
+        other.pair_min = self.pair_min.copy()
+        other.pair_t = self.pair_t.copy()
+        other._update_row(k)
+        return other
+
+
+def _max_speed(traj: Trajectory, t: np.ndarray) -> float:
+    """Return the peak speed [m/s] of ``traj`` over the sample times ``t`` [s]."""
+    v = traj.velocity(t)
+    return float(np.sqrt(np.einsum('ij,ij->i', v, v)).max())
+
+
 def coordinate(results: Sequence[SmoothResult], names: Sequence[str], d_min: float,
-               dt: float, refit: Callable[[int, float], SmoothResult],
-               max_speed_ratio: float, max_iterations: int = 12) -> TimingOutcome:
+               dt: float, fit: Callable[[int, float], Trajectory],
+               refit: Callable[[int, float], SmoothResult], max_speed_ratio: float,
+               max_iterations: int = 12) -> TimingOutcome:
     """Re-time drones until ``d_ij(t) >= d_min`` for all pairs, or fail with a reason.
 
-    ``results`` are the checked curves at ``lam = 0``; ``refit(i, lam)``
-    returns drone ``i``'s curve re-timed with ``lam`` (checked against its own
-    constraints).
+    ``results`` are the checked curves at ``lam = 0``; ``fit(i, lam)`` returns
+    drone ``i``'s curve re-timed with ``lam`` (unchecked, cheap) and
+    ``refit(i, lam)`` the same curve checked and repaired against the drone's
+    own constraints. Candidates are tried smallest warp first and the first
+    that clears every pair wins; otherwise the one that reduces the total
+    shortfall most. Only the winner pays for the full check.
     """
     results = list(results)
     lams = [0.0] * len(results)
-
-    def separation(res: Sequence[SmoothResult]) -> SeparationCheck:
-        return check_separation([r.trajectory for r in res], d_min, dt,
-                                [r.check.max_speed_mps for r in res])
-
-    current = separation(results)
+    if len(results) < 2:
+        return TimingOutcome(True, results, float('inf'), 0, lams)
+    table = PairTable([r.trajectory for r in results], d_min, dt)
+    current = table.violation()
     candidates = warp_candidates(max_speed_ratio)
     iteration = 0
-    while not current.ok and iteration < max_iterations:
+    while current > 0.0 and iteration < max_iterations:
         iteration += 1
-        i, j, _ = current.worst
-        best: Optional[tuple] = None
-        for drone in (j, i):
-            for lam in candidates:
-                if lam == lams[drone]:
-                    continue
-                cand = refit(drone, lam)
-                if cand.trajectory is None:
-                    continue
-                trial = list(results)
-                trial[drone] = cand
-                sep = separation(trial)
-                if sep.violation < current.violation - 1e-9 and (
-                        best is None or sep.violation < best[0].violation):
-                    best = (sep, drone, lam, cand)
-                if sep.ok:
+        i, j, _ = table.worst()
+        accepted = None
+        ranked = []
+        for drone, lam in ((d, lam) for d in (j, i) for lam in candidates if lam != lams[d]):
+            trial = table.replaced(drone, fit(drone, lam))
+            violation = trial.violation()
+            if violation <= 0.0:
+                checked = refit(drone, lam)
+                if checked.trajectory is not None:
+                    accepted = (drone, lam, checked)
                     break
-            if best is not None and best[0].ok:
+            elif violation < current - 1e-9:
+                ranked.append((violation, drone, lam))
+        for _, drone, lam in ([] if accepted else sorted(ranked)):
+            checked = refit(drone, lam)
+            if checked.trajectory is not None:
+                accepted = (drone, lam, checked)
                 break
-        if best is None:
+        if accepted is None:
             break
-        current, drone, lam, cand = best
-        results[drone] = cand
+        drone, lam, checked = accepted
+        results[drone] = checked
         lams[drone] = lam
-    if current.ok:
-        return TimingOutcome(True, results, current, iteration, lams)
-    i, j, t = current.worst
+        table = table.replaced(drone, checked.trajectory)
+        current = table.violation()
+    if current <= 0.0:
+        return TimingOutcome(True, results, table.min_separation(), iteration, lams)
+    i, j, t = table.worst()
     reason = (f'{names[i]} and {names[j]}: closer than d_min={d_min:g} m at t={t:.1f} s '
               f'after {iteration} re-timing rounds')
-    return TimingOutcome(False, results, current, iteration, lams, reason)
-
-
-def trajectories(results: Sequence[SmoothResult]) -> List[Trajectory]:
-    """Return the trajectories of checked results."""
-    return [r.trajectory for r in results]
-
-
-def speed_limit_ok(lam: float, max_speed_ratio: float) -> bool:
-    """Return True when warp ``lam`` keeps speeds within ``max_speed_ratio`` of nominal."""
-    return abs(lam) <= 1.0 - 1.0 / max_speed_ratio + 1e-12 and not math.isnan(lam)
+    return TimingOutcome(False, results, table.min_separation(), iteration, lams, reason)

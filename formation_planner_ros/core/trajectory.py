@@ -6,9 +6,10 @@ kept as a knot and two more knots are put on its two segments, ``rho`` [m]
 before and after it: the cubic ``x(t), y(t)`` (``scipy.interpolate.
 CubicSpline``, one spline for both coordinates) then rounds the corner within
 ``rho`` and follows the straight segments in between. Knot times follow the
-arc length of the polyline, warped by the time coordination (``lam``, see
+arc length of the polyline (knots at most ``KNOT_SPACING_M`` apart, so that
+the cubic follows long segments), warped by the time coordination (``lam``, see
 :func:`knot_times`). When the sampled curve fails the check near a corner,
-that corner's ``rho`` is halved (long segments also get a middle knot); the
+that corner's ``rho`` is halved and the knots on its segments are doubled; the
 curve converges to the polyline, which keeps the safety margin, so the repair
 terminates. A curve that still fails is never returned.
 """
@@ -26,7 +27,7 @@ from formation_planner_ros.core.verify import check_trajectory, TrajectoryCheck
 
 RHO_MAX_M = 60.0         # largest corner rounding [m]
 RHO_FRACTION = 0.3       # rounding as a fraction of the shorter adjacent segment [-]
-MID_KNOT_M = 300.0       # segments longer than this get a middle knot on repair [m]
+KNOT_SPACING_M = 150.0   # largest distance between knots along a segment [m]
 MAX_REPAIRS = 12
 
 
@@ -38,6 +39,8 @@ class SmoothResult:
     check: Optional[TrajectoryCheck]
     repairs: int
     reason: str = ''
+    rho: Optional[np.ndarray] = None
+    splits: Optional[np.ndarray] = None
 
 
 def knot_times(s: np.ndarray, horizon_s: float, lam: float) -> np.ndarray:
@@ -52,41 +55,43 @@ def knot_times(s: np.ndarray, horizon_s: float, lam: float) -> np.ndarray:
     return horizon_s * (u + lam * u * (1.0 - u))
 
 
-def _knots(waypoints: np.ndarray, rho: np.ndarray, mid: np.ndarray) -> Tuple[
+def _knots(waypoints: np.ndarray, rho: np.ndarray, splits: np.ndarray) -> Tuple[
         np.ndarray, np.ndarray]:
-    """Return knot positions [m] and their arc length along the polyline [m]."""
+    """Return knot positions [m] and their arc length along the polyline [m].
+
+    Segment ``k`` gets knots ``rho`` after its first and before its last node
+    and ``splits[k] - 1`` evenly spaced knots in between.
+    """
     seg = np.diff(waypoints, axis=0)
     seg_len = np.hypot(seg[:, 0], seg[:, 1])
     s_nodes = np.concatenate([[0.0], np.cumsum(seg_len)])
-    points = [waypoints[0]]
-    s = [0.0]
     m = len(seg_len)
+    points = [waypoints[:1]]
+    s = [np.zeros(1)]
     for k in range(m):
-        u = seg[k] / seg_len[k]
         first = rho[k] if k > 0 else 0.0          # rounding after node k
         last = rho[k + 1] if k + 1 < m else 0.0   # rounding before node k + 1
-        if first > 0.0:
-            points.append(waypoints[k] + first * u)
-            s.append(s_nodes[k] + first)
-        if mid[k]:
-            points.append(waypoints[k] + 0.5 * seg_len[k] * u)
-            s.append(s_nodes[k] + 0.5 * seg_len[k])
-        if last > 0.0:
-            points.append(waypoints[k + 1] - last * u)
-            s.append(s_nodes[k + 1] - last)
-        points.append(waypoints[k + 1])
-        s.append(s_nodes[k + 1])
-    return np.array(points), np.array(s)
+        along = np.linspace(first, seg_len[k] - last, max(1, int(splits[k])) + 1)
+        along = np.unique(np.append(along[along > 1e-9], seg_len[k]))
+        points.append(waypoints[k] + along[:, None] * (seg[k] / seg_len[k]))
+        s.append(s_nodes[k] + along)
+    return np.vstack(points), np.concatenate(s)
+
+
+def initial_splits(waypoints: np.ndarray) -> np.ndarray:
+    """Return the first number of knot intervals per segment (knots <= KNOT_SPACING_M apart)."""
+    seg = np.diff(waypoints, axis=0)
+    return np.maximum(1, np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / KNOT_SPACING_M)).astype(int)
 
 
 def fit_trajectory(waypoints: np.ndarray, horizon_s: float, heading: Optional[float],
-                   rho: np.ndarray, mid: np.ndarray, lam: float = 0.0) -> Trajectory:
+                   rho: np.ndarray, splits: np.ndarray, lam: float = 0.0) -> Trajectory:
     """Return the cubic trajectory through the knots of ``waypoints`` ([m], [s], [rad]).
 
     The start velocity points along ``heading`` (or the first segment), the
     end velocity along the last segment, both at the speed the time law gives.
     """
-    knots_xy, s = _knots(waypoints, rho, mid)
+    knots_xy, s = _knots(waypoints, rho, splits)
     t = knot_times(s, horizon_s, lam)
     length = s[-1]
     v_start = length / (horizon_s * (1.0 + lam))
@@ -113,34 +118,50 @@ def initial_rounding(waypoints: np.ndarray) -> np.ndarray:
     return rho
 
 
+def hold_trajectory(start: np.ndarray, goal: np.ndarray, horizon_s: float) -> Trajectory:
+    """Return the trajectory of a drone already at its goal: it holds from 0 to ``horizon_s``."""
+    knots_xy = np.array([start, goal], dtype=float)
+    t = np.array([0.0, horizon_s])
+    spline = CubicSpline(t, knots_xy, axis=0, bc_type=((1, np.zeros(2)), (1, np.zeros(2))))
+    return Trajectory(knots_t=t, knots_xy=knots_xy, spline=spline)
+
+
 def smooth_path(waypoints: np.ndarray, horizon_s: float, heading: Optional[float],
                 strike: np.ndarray, bounds: Optional[Bounds], max_length_m: Optional[float],
-                dt: float, lam: float = 0.0) -> SmoothResult:
+                dt: float, lam: float = 0.0, min_clearance_m: float = 0.0,
+                rho: Optional[np.ndarray] = None,
+                splits: Optional[np.ndarray] = None) -> SmoothResult:
     """Fit a cubic trajectory through ``waypoints`` and repair it until it passes the check.
 
-    ``strike`` holds the strike zones at their real radii ``(k, 3)`` [m];
-    the result carries the passing trajectory, or ``None`` and the reason.
+    ``strike`` holds the strike zones at their real radii ``(k, 3)`` [m],
+    ``min_clearance_m`` the clearance [m] the flown curve must keep from them
+    beyond the sampling slack; ``rho``/``splits`` warm-start the knot layout
+    (from an earlier result of the same waypoints). The result carries the
+    passing trajectory, or ``None`` and the reason.
     """
-    waypoints = _drop_duplicates(np.asarray(waypoints, dtype=float))
+    raw = np.asarray(waypoints, dtype=float)
+    waypoints = drop_duplicates(raw)
     if len(waypoints) < 2:
-        waypoints = np.vstack([waypoints, waypoints + 1e-3])
-    rho = initial_rounding(waypoints)
-    mid = np.zeros(len(waypoints) - 1, dtype=bool)
+        traj = hold_trajectory(raw[0], raw[-1], horizon_s)
+        check = check_trajectory(traj, strike, bounds, max_length_m, dt, min_clearance_m)
+        return SmoothResult(traj if check.ok else None, check, 0, '; '.join(check.problems))
+    rho = initial_rounding(waypoints) if rho is None else rho.copy()
+    splits = initial_splits(waypoints) if splits is None else splits.copy()
     check = None
     for repair in range(MAX_REPAIRS + 1):
-        traj = fit_trajectory(waypoints, horizon_s, heading, rho, mid, lam)
-        check = check_trajectory(traj, strike, bounds, max_length_m, dt)
+        traj = fit_trajectory(waypoints, horizon_s, heading, rho, splits, lam)
+        check = check_trajectory(traj, strike, bounds, max_length_m, dt, min_clearance_m)
         if check.ok:
-            return SmoothResult(traj, check, repair)
+            return SmoothResult(traj, check, repair, rho=rho, splits=splits)
         if len(check.violation_times) == 0:
             break       # L_max: more knots do not shorten the path
-        _tighten(traj, waypoints, check.violation_times, rho, mid)
+        _tighten(traj, waypoints, check.violation_times, rho, splits)
     reason = '; '.join(check.problems) if check else 'no trajectory'
     return SmoothResult(None, check, MAX_REPAIRS, reason)
 
 
 def _tighten(traj: Trajectory, waypoints: np.ndarray, times: np.ndarray, rho: np.ndarray,
-             mid: np.ndarray) -> None:
+             splits: np.ndarray) -> None:
     """Halve the rounding of the corners near the violation ``times`` [s], in place."""
     node_t = np.interp(_node_arc(waypoints), *_arc_time(traj, waypoints))
     seg = np.clip(np.searchsorted(node_t, times, side='right') - 1, 0, len(waypoints) - 2)
@@ -148,8 +169,7 @@ def _tighten(traj: Trajectory, waypoints: np.ndarray, times: np.ndarray, rho: np
         for corner in (k, k + 1):
             if 0 < corner < len(waypoints) - 1:
                 rho[corner] *= 0.5
-        if np.hypot(*(waypoints[k + 1] - waypoints[k])) > MID_KNOT_M:
-            mid[k] = True
+        splits[k] *= 2
 
 
 def _node_arc(waypoints: np.ndarray) -> np.ndarray:
@@ -166,7 +186,7 @@ def _arc_time(traj: Trajectory, waypoints: np.ndarray) -> Tuple[np.ndarray, np.n
     return s, traj.knots_t
 
 
-def _drop_duplicates(waypoints: np.ndarray) -> np.ndarray:
+def drop_duplicates(waypoints: np.ndarray) -> np.ndarray:
     """Return ``waypoints`` without consecutive points closer than 1 mm."""
     keep = [0]
     for k in range(1, len(waypoints)):

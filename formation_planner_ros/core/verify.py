@@ -36,12 +36,14 @@ class TrajectoryCheck:
 
 
 def check_trajectory(traj: Trajectory, strike: np.ndarray, bounds: Optional[Bounds],
-                     max_length_m: Optional[float], dt: float) -> TrajectoryCheck:
+                     max_length_m: Optional[float], dt: float,
+                     min_clearance_m: float = 0.0) -> TrajectoryCheck:
     """Check one flown curve against strike zones, area bounds and ``L_max``.
 
     ``strike`` is the ``(k, 3)`` circle set of strike zones at their real
-    radii [m]. Returns the check with the minimum clearance [m], the flown
-    length [m] and the peak speed [m/s].
+    radii [m]; the curve must stay ``min_clearance_m`` [m] clear of them on
+    top of the sampling slack. Returns the check with the minimum clearance
+    [m], the flown length [m] and the peak speed [m/s].
     """
     t, xy = traj.sample(dt)
     if not np.all(np.isfinite(xy)):
@@ -56,11 +58,12 @@ def check_trajectory(traj: Trajectory, strike: np.ndarray, bounds: Optional[Boun
     clearance = geometry.points_clearance(xy, strike)
     min_clearance = float(clearance.min()) if len(strike) else math.inf
     if len(strike):
-        hit = clearance < slack
+        needed = slack + min_clearance_m
+        hit = clearance < needed
         if hit.any():
             bad |= hit
             problems.append(f'comes within {min_clearance:.2f} m of a strike zone '
-                            f'(needs {slack:.2f} m) at t={t[np.argmax(hit)]:.1f} s')
+                            f'(needs {needed:.2f} m) at t={t[np.argmax(hit)]:.1f} s')
     if bounds is not None:
         out = ((xy[:, 0] < bounds.x_min + slack) | (xy[:, 0] > bounds.x_max - slack)
                | (xy[:, 1] < bounds.y_min + slack) | (xy[:, 1] > bounds.y_max - slack))
