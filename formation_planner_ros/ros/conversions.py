@@ -1,4 +1,5 @@
-"""Conversions between ROS 2 messages and the planning core's value types.
+"""
+Conversions between ROS 2 messages and the planning core's value types.
 
 Pure functions: no node, no I/O. Units follow REP 103 (metres [m], radians
 [rad], ENU, yaw counter-clockwise from +x); times are in seconds [s] or in
@@ -19,13 +20,12 @@ from typing import Dict, Iterable, List, Optional, Tuple
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from formation_planner_ros.core.model import DETECTION, Pose2D, STRIKE, Threat, THREAT_KINDS
+from formation_planner_ros.core.result import DronePlan, Plan
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 import numpy as np
 from visualization_msgs.msg import Marker, MarkerArray
-
-from formation_planner_ros.core.model import DETECTION, Pose2D, STRIKE, Threat, THREAT_KINDS
-from formation_planner_ros.core.result import DronePlan, Plan
 
 #: Largest accepted difference between ``scale.x`` and ``scale.y`` [m].
 SCALE_TOLERANCE_M = 1e-3
@@ -51,12 +51,12 @@ class RejectedMarker:
     """A marker that was not applied, and why."""
 
     ns: str
-    id: int
+    marker_id: int
     reason: str
 
     def __str__(self) -> str:
         """Return ``'ns/id: reason'``."""
-        return f'marker {self.ns!r}/{self.id}: {self.reason}'
+        return f'marker {self.ns!r}/{self.marker_id}: {self.reason}'
 
 
 # --------------------------------------------------------------------------- time
@@ -86,7 +86,8 @@ def _finite(*values: float) -> bool:
 
 
 def marker_to_threat(marker: Marker, frame_id: str) -> Threat:
-    """Return the threat an ADD marker describes.
+    """
+    Return the threat an ADD marker describes.
 
     Raises :class:`MessageError` naming the problem when the marker is not a
     valid threat in the planning frame ``frame_id``.
@@ -114,7 +115,8 @@ def marker_to_threat(marker: Marker, frame_id: str) -> Threat:
 
 def apply_marker_array(current: Dict[str, Threat], msg: MarkerArray,
                        frame_id: str) -> Tuple[Dict[str, Threat], List[RejectedMarker]]:
-    """Return the threat set after ``msg``, and the markers that were not applied.
+    """
+    Return the threat set after ``msg``, and the markers that were not applied.
 
     ``current`` maps threat names (``'ns/id'``) to threats and is not
     modified. Markers apply in order: DELETEALL clears, DELETE removes (a
@@ -156,7 +158,8 @@ def apply_marker_array(current: Dict[str, Threat], msg: MarkerArray,
 
 
 def marker_ids(threats: Iterable[Threat]) -> Dict[str, Tuple[str, int]]:
-    """Return ``{threat.id: (ns, marker id)}``, unique within each ``ns``.
+    """
+    Return ``{threat.id: (ns, marker id)}``, unique within each ``ns``.
 
     A threat named ``'ns/N'`` keeps ``N`` (these names are served first);
     otherwise the trailing number of its name is used (``'T3'`` -> 3), else
@@ -218,7 +221,8 @@ def threat_to_marker(threat: Threat, marker_id: int, frame_id: str,
 
 def threats_to_marker_array(threats: Iterable[Threat], frame_id: str,
                             stamp: Optional[Time] = None) -> MarkerArray:
-    """Return the full threat set as one MarkerArray: DELETEALL first, then one ADD each.
+    """
+    Return the full threat set as one MarkerArray: DELETEALL first, then one ADD each.
 
     Applying it with :func:`apply_marker_array` yields exactly ``threats``
     (named ``'ns/id'``, ids from :func:`marker_ids`), whatever came before:
@@ -242,7 +246,8 @@ def threats_to_marker_array(threats: Iterable[Threat], frame_id: str,
 
 
 def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
-    """Return the yaw [rad] (rotation about +z, REP 103) of a quaternion.
+    """
+    Return the yaw [rad] (rotation about +z, REP 103) of a quaternion.
 
     Raises :class:`MessageError` when the quaternion is not finite or zero.
     """
@@ -261,7 +266,8 @@ def quaternion_from_yaw(yaw: float) -> Tuple[float, float, float, float]:
 
 
 def pose_to_pose2d(msg: PoseStamped, frame_id: Optional[str] = None) -> Pose2D:
-    """Return the planar pose (x, y [m], heading [rad]) of a PoseStamped.
+    """
+    Return the planar pose (x, y [m], heading [rad]) of a PoseStamped.
 
     Raises :class:`MessageError` for a non-finite position, a NaN or zero
     quaternion, or (when ``frame_id`` is given) another frame.
@@ -313,7 +319,8 @@ def _headings(trajectory, t: np.ndarray, xy: np.ndarray) -> np.ndarray:
 
 def drone_plan_to_path(drone_plan: DronePlan, frame_id: str, stamp: Time,
                        path_dt: float) -> Path:
-    """Return a drone's trajectory as a nav_msgs/Path.
+    """
+    Return a drone's trajectory as a nav_msgs/Path.
 
     Poses every ``path_dt`` [s] from ``t = 0`` to arrival (the last one at
     the goal exactly), each stamped ``stamp + t``, oriented along the
@@ -354,7 +361,8 @@ def path_start_ns(msg: Path) -> int:
 
 
 def path_to_arrays(msg: Path) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Return ``(t [s] from the first pose's stamp, xy [m] (n, 2), yaw [rad])`` of a Path.
+    """
+    Return ``(t [s] from the first pose's stamp, xy [m] (n, 2), yaw [rad])`` of a Path.
 
     Raises :class:`MessageError` for an empty path, non-finite values, a
     zero quaternion or stamps that go back in time.
@@ -393,7 +401,8 @@ def _kv(key: str, value) -> KeyValue:
 
 def plan_to_diagnostic_status(plan: Plan, name: str, hardware_id: str = '',
                               extra: Optional[Dict[str, object]] = None) -> DiagnosticStatus:
-    """Return the DiagnosticStatus reporting one replan.
+    """
+    Return the DiagnosticStatus reporting one replan.
 
     Level OK for a plan that is safe to fly, ERROR (message = failure text)
     otherwise. Values: status, failure, failure_code, planning_time_s, nodes,

@@ -1,0 +1,239 @@
+"""
+Parameters of the replanner node: declarations, validation, settings, scenario.
+
+Pure helpers (no node state): :data:`PARAMETERS` lists every parameter with
+its default and descriptor; :func:`settings_from_values` checks a full set of
+values and returns :class:`ReplannerSettings` or raises
+:class:`ParameterError` naming every problem; :func:`build_scenario` turns
+settings plus the current threats and goals into a core
+:class:`~formation_planner_ros.core.model.Scenario`.
+"""
+
+from dataclasses import dataclass
+import math
+import re
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+
+from formation_planner_ros.core.model import (
+    Bounds, Drone, METHOD_GUIDED, METHODS, PlannerConfig, Scenario, Threat)
+from formation_planner_ros.ros.node_support import (
+    float_descriptor, int_descriptor, plain_descriptor)
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.parameter import Parameter
+
+Point = Tuple[float, float]
+
+_NAME_RE = re.compile(r'[A-Za-z][A-Za-z0-9_]*')
+_BIG = 1.0e7
+
+
+class ParameterError(ValueError):
+    """Invalid replanner parameters; the message names each bad parameter and why."""
+
+
+def _array(description: str, read_only: bool = False) -> ParameterDescriptor:
+    return plain_descriptor(description, read_only=read_only)
+
+
+#: ``(name, default, descriptor)`` of every replanner parameter. Array
+#: defaults that may be empty are declared by type (``Parameter.Type``).
+PARAMETERS: Tuple[Tuple[str, Any, ParameterDescriptor], ...] = (
+    ('drones', ['uav1', 'uav2', 'uav3', 'uav4'],
+     _array('Names of the drones; topics are /<drone>/pose, /<drone>/goal, '
+            '/<drone>/planned_path.', read_only=True)),
+    ('starts', Parameter.Type.DOUBLE_ARRAY,
+     _array("Start positions x, y [m] per drone, used until each drone's first pose "
+            'arrives; empty = wait for the poses.')),
+    ('goals', Parameter.Type.DOUBLE_ARRAY,
+     _array('Goal positions x, y [m] per drone; empty = wait for /<drone>/goal. '
+            "A /<drone>/goal message overrides its drone's entry.")),
+    ('frame_id', 'map', plain_descriptor('Planning frame of every topic.', read_only=True)),
+    ('horizon_s', 150.0, float_descriptor(
+        'Mission time T to reach the goals [s], counted from the first plan.', 0.0, _BIG)),
+    ('min_horizon_s', 10.0, float_descriptor(
+        'Shortest horizon of a replan late in the mission [s].', 0.0, _BIG)),
+    ('min_separation_m', 10.0, float_descriptor(
+        'Minimum distance d_min between any two drones [m].', 0.0, _BIG)),
+    ('max_turn_rad', math.pi / 3.0, float_descriptor(
+        'Heading change allowed per path node theta_r [rad].', 0.0, math.pi)),
+    ('max_path_length_m', 0.0, float_descriptor(
+        'Longest allowed path L_max per drone [m]; 0 = no limit.', 0.0, _BIG)),
+    ('eta', 1.0, float_descriptor(
+        'Weight of length against detection exposure in the cost [0..1].', 0.0, 1.0)),
+    ('seed', 0, int_descriptor("Seed of the planner's random step lengths.", 0, 2 ** 31 - 1)),
+    ('path_dt', 0.5, float_descriptor(
+        'Time between the poses of a published path [s].', 0.0, 60.0)),
+    ('bounds', Parameter.Type.DOUBLE_ARRAY,
+     _array('Flight area xmin, ymin, xmax, ymax [m]; empty = unbounded.')),
+    ('method', METHOD_GUIDED, plain_descriptor(
+        f'Planning method, one of {", ".join(METHODS)}.')),
+    ('safety_margin_m', 5.0, float_descriptor(
+        'Inflation of every threat radius while choosing directions [m].', 0.0, _BIG)),
+    ('replan_period_s', 0.1, float_descriptor(
+        'Period of the replan check [s] (steady time): events within it coalesce '
+        'into one replan.', 0.001, 60.0, read_only=True)),
+)
+
+PARAMETER_NAMES = tuple(name for name, _, _ in PARAMETERS)
+
+
+@dataclass(frozen=True)
+class ReplannerSettings:
+    """Validated replanner parameters (lengths [m], angles [rad], times [s])."""
+
+    drones: Tuple[str, ...]
+    starts: Optional[Tuple[Point, ...]]
+    goals: Optional[Tuple[Point, ...]]
+    frame_id: str
+    horizon_s: float
+    min_horizon_s: float
+    min_separation_m: float
+    max_turn_rad: float
+    max_path_length_m: Optional[float]
+    eta: float
+    seed: int
+    path_dt: float
+    bounds: Optional[Bounds]
+    method: str
+    safety_margin_m: float
+    replan_period_s: float
+
+    def start_of(self, drone: str) -> Optional[Point]:
+        """Return the start parameter of ``drone`` [m], ``None`` when not given."""
+        return None if self.starts is None else self.starts[self.drones.index(drone)]
+
+    def goal_of(self, drone: str) -> Optional[Point]:
+        """Return the goal parameter of ``drone`` [m], ``None`` when not given."""
+        return None if self.goals is None else self.goals[self.drones.index(drone)]
+
+
+def _points(name: str, values: Optional[Sequence[float]], n: int,
+            problems: List[str]) -> Optional[Tuple[Point, ...]]:
+    values = list(values or [])
+    if not values:
+        return None
+    if len(values) != 2 * n:
+        problems.append(f'{name} has {len(values)} numbers, expected 2 per drone '
+                        f'(x, y for {n} drones = {2 * n}) or none')
+        return None
+    if not all(math.isfinite(v) for v in values):
+        problems.append(f'{name} contains a number that is not finite: {values}')
+        return None
+    return tuple((float(values[2 * i]), float(values[2 * i + 1])) for i in range(n))
+
+
+def _check_number(values: Mapping[str, Any], name: str, low: float, high: float,
+                  problems: List[str], low_open: bool = False) -> float:
+    value = values[name]
+    if not isinstance(value, (int, float)) or not math.isfinite(value):
+        problems.append(f'{name}={value!r} must be a finite number')
+        return float('nan')
+    if value < low or (low_open and value <= low) or value > high:
+        bracket = '(' if low_open else '['
+        problems.append(f'{name}={value} must be in {bracket}{low}, {high}]')
+    return float(value)
+
+
+def _check_drones(values: Mapping[str, Any], problems: List[str]) -> Tuple[str, ...]:
+    drones = tuple(values['drones'] or ())
+    if not drones:
+        problems.append('drones is empty: name at least one drone')
+    for name in drones:
+        if not _NAME_RE.fullmatch(name):
+            problems.append(f'drone name {name!r} is not a valid topic name (letters, digits, '
+                            '_; starts with a letter)')
+    if len(set(drones)) != len(drones):
+        problems.append(f'drones has duplicate names: {list(drones)}')
+    return drones
+
+
+def _check_bounds(values: Mapping[str, Any], problems: List[str]) -> Optional[Bounds]:
+    raw = list(values['bounds'] or [])
+    if not raw:
+        return None
+    if len(raw) != 4 or not all(math.isfinite(v) for v in raw):
+        problems.append(f'bounds={raw} must be 4 finite numbers xmin, ymin, xmax, ymax '
+                        'or empty')
+        return None
+    if not (raw[0] < raw[2] and raw[1] < raw[3]):
+        problems.append(f'bounds={raw} must have xmin < xmax and ymin < ymax')
+        return None
+    return Bounds(*(float(v) for v in raw))
+
+
+def settings_from_values(values: Mapping[str, Any]) -> ReplannerSettings:
+    """
+    Return validated settings from ``{parameter name: value}`` (all parameters).
+
+    Raises :class:`ParameterError` listing every problem, for example
+    ``'goals has 6 numbers, expected 2 per drone ...'``.
+    """
+    problems: List[str] = []
+    missing = [name for name in PARAMETER_NAMES if name not in values]
+    if missing:
+        raise ParameterError(f'missing parameters: {", ".join(missing)}')
+    drones = _check_drones(values, problems)
+    starts = _points('starts', values['starts'], len(drones), problems)
+    goals = _points('goals', values['goals'], len(drones), problems)
+    frame_id = values['frame_id']
+    if not isinstance(frame_id, str) or not frame_id:
+        problems.append('frame_id must be a non-empty string')
+    numbers = {
+        'horizon_s': (0.0, _BIG, True),
+        'min_horizon_s': (0.0, _BIG, True),
+        'min_separation_m': (0.0, _BIG, False),
+        'max_turn_rad': (0.0, math.pi, True),
+        'max_path_length_m': (0.0, _BIG, False),
+        'eta': (0.0, 1.0, False),
+        'path_dt': (0.0, 60.0, True),
+        'safety_margin_m': (0.0, _BIG, False),
+        'replan_period_s': (0.0, 60.0, True),
+    }
+    checked = {name: _check_number(values, name, low, high, problems, low_open)
+               for name, (low, high, low_open) in numbers.items()}
+    seed = values['seed']
+    if not isinstance(seed, int) or seed < 0:
+        problems.append(f'seed={seed!r} must be an integer >= 0')
+    method = values['method']
+    if method not in METHODS:
+        problems.append(f'method={method!r} is unknown (expected one of {", ".join(METHODS)})')
+    bounds = _check_bounds(values, problems)
+    if problems:
+        raise ParameterError('; '.join(problems))
+    return ReplannerSettings(
+        drones=drones, starts=starts, goals=goals, frame_id=frame_id,
+        horizon_s=checked['horizon_s'], min_horizon_s=checked['min_horizon_s'],
+        min_separation_m=checked['min_separation_m'], max_turn_rad=checked['max_turn_rad'],
+        max_path_length_m=checked['max_path_length_m'] or None, eta=checked['eta'],
+        seed=int(seed), path_dt=checked['path_dt'], bounds=bounds, method=method,
+        safety_margin_m=checked['safety_margin_m'],
+        replan_period_s=checked['replan_period_s'])
+
+
+def values_with(current: Mapping[str, Any], parameters: Sequence[Parameter]) -> Dict[str, Any]:
+    """Return ``current`` values updated by the parameters about to be set."""
+    values = dict(current)
+    for parameter in parameters:
+        values[parameter.name] = parameter.value
+    return values
+
+
+def build_scenario(settings: ReplannerSettings, starts: Mapping[str, Point],
+                   goals: Mapping[str, Point], threats: Sequence[Threat],
+                   name: str = 'replanner') -> Scenario:
+    """
+    Return the core scenario for the settings, per-drone starts/goals [m] and threats.
+
+    ``starts`` and ``goals`` must name every drone of ``settings``; headings
+    are left to the ``poses`` argument of the planner.
+    """
+    drones = tuple(Drone(id=d, start=tuple(starts[d]), goal=tuple(goals[d]))
+                   for d in settings.drones)
+    return Scenario(
+        name=name, drones=drones, threats=tuple(threats),
+        horizon_s=settings.horizon_s, min_separation_m=settings.min_separation_m,
+        max_turn_rad=settings.max_turn_rad, frame_id=settings.frame_id,
+        bounds=settings.bounds, max_path_length_m=settings.max_path_length_m,
+        eta=settings.eta,
+        planner=PlannerConfig(method=settings.method,
+                              safety_margin_m=settings.safety_margin_m))
