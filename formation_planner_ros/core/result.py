@@ -4,7 +4,7 @@ from dataclasses import dataclass, field
 from typing import Dict, Optional, Tuple
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import PPoly
 
 STATUS_OK = 'ok'
 STATUS_FAILED = 'failed'
@@ -23,7 +23,7 @@ FAIL_INTERNAL = 'internal'
 
 @dataclass(frozen=True)
 class Trajectory:
-    """A drone's flown curve ``(x(t), y(t))``: a cubic spline in time.
+    """A drone's flown curve ``(x(t), y(t))``: a C2 cubic spline in time.
 
     ``knots_t`` [s] and ``knots_xy`` [m] are the interpolated knots (the
     path nodes plus any knots the repair inserted); the curve starts at
@@ -33,7 +33,7 @@ class Trajectory:
 
     knots_t: np.ndarray
     knots_xy: np.ndarray
-    spline: CubicSpline
+    spline: PPoly
 
     @property
     def arrival_s(self) -> float:

@@ -19,7 +19,8 @@ import math
 from typing import Optional, Tuple
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import PPoly
+from scipy.linalg import solve_banded
 
 from formation_planner_ros.core.model import Bounds
 from formation_planner_ros.core.result import Trajectory
@@ -102,9 +103,40 @@ def fit_trajectory(waypoints: np.ndarray, horizon_s: float, heading: Optional[fl
     d_start = np.array([math.cos(heading), math.sin(heading)])
     last = waypoints[-1] - waypoints[-2]
     d_end = last / np.hypot(last[0], last[1])
-    spline = CubicSpline(t, knots_xy, axis=0,
-                         bc_type=((1, v_start * d_start), (1, v_end * d_end)))
+    spline = clamped_cubic(t, knots_xy, v_start * d_start, v_end * d_end)
     return Trajectory(knots_t=t, knots_xy=knots_xy, spline=spline)
+
+
+def clamped_cubic(t: np.ndarray, y: np.ndarray, v_start: np.ndarray,
+                  v_end: np.ndarray) -> PPoly:
+    """Return the C2 cubic spline through ``(t, y)`` with end velocities given.
+
+    The same curve as ``scipy.interpolate.CubicSpline(t, y, bc_type=((1,
+    v_start), (1, v_end)))``, built directly (one banded solve for the knot
+    velocities, then the Hermite coefficients) because the planner fits many
+    small splines and the generic constructor's overhead dominated.
+    """
+    h = np.diff(t)
+    slope = np.diff(y, axis=0) / h[:, None]
+    n = len(t)
+    m = np.empty_like(y)
+    m[0], m[-1] = v_start, v_end
+    if n > 2:
+        ab = np.zeros((3, n - 2))
+        ab[0, 1:] = h[:-2]                      # super-diagonal: h_{k-1}
+        ab[1] = 2.0 * (h[:-1] + h[1:])          # diagonal
+        ab[2, :-1] = h[2:]                      # sub-diagonal: h_{k+1}
+        rhs = 3.0 * (h[1:, None] * slope[:-1] + h[:-1, None] * slope[1:])
+        rhs[0] -= h[1] * m[0]
+        rhs[-1] -= h[-2] * m[-1]
+        m[1:-1] = solve_banded((1, 1), ab, rhs)
+    c = np.empty((4, n - 1, y.shape[1]))
+    hh = h[:, None]
+    c[0] = (m[:-1] + m[1:] - 2.0 * slope) / hh ** 2
+    c[1] = (3.0 * slope - 2.0 * m[:-1] - m[1:]) / hh
+    c[2] = m[:-1]
+    c[3] = y[:-1]
+    return PPoly.construct_fast(c, t)
 
 
 def initial_rounding(waypoints: np.ndarray) -> np.ndarray:
@@ -122,7 +154,7 @@ def hold_trajectory(start: np.ndarray, goal: np.ndarray, horizon_s: float) -> Tr
     """Return the trajectory of a drone already at its goal: it holds from 0 to ``horizon_s``."""
     knots_xy = np.array([start, goal], dtype=float)
     t = np.array([0.0, horizon_s])
-    spline = CubicSpline(t, knots_xy, axis=0, bc_type=((1, np.zeros(2)), (1, np.zeros(2))))
+    spline = clamped_cubic(t, knots_xy, np.zeros(2), np.zeros(2))
     return Trajectory(knots_t=t, knots_xy=knots_xy, spline=spline)
 
 
