@@ -13,6 +13,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -63,7 +64,11 @@ def run_node(make_node: Callable[[], Node],
     the node sets its attribute ``finished`` (``path_echo --once``);
     ``after_spin``, when given, then returns the exit code.
     """
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except _rclpy.RCLError as error:
+        print(f'error: cannot start ROS: {str(error).splitlines()[0]}', file=sys.stderr)
+        return EXIT_BAD_INPUT
     node = None
     code = EXIT_OK
     try:
