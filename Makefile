@@ -28,11 +28,12 @@ test: venv
 lint: venv
 	$(VENV_PY) -m pytest test/test_flake8.py test/test_pep257.py -q
 
-# Placeholder: the ROS engineer fills this in (replanner, mock_formation and
-# threat_publisher as separate processes on paper scenario 1, then a picture).
+# Paper scenario 1 live over ROS 2: replanner, threat_publisher and
+# mock_formation as separate processes (own ROS_DOMAIN_ID, localhost only,
+# simulated time at 10x), threats popping up mid-flight; writes
+# out/demo/demo_flight.png and prints a summary.
 demo: venv
-	$(VENV)/bin/formation-planner plan config/scenarios/paper_scenario1.yaml \
-		--out out/paper_scenario1_plan.json --plot out/paper_scenario1.png
+	$(VENV_PY) -m formation_planner_ros.tools.demo --output-dir out/demo
 
 clean:
 	rm -rf build install log out .pytest_cache

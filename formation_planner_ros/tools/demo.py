@@ -463,7 +463,7 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
     parser.add_argument('--domain-id', type=int,
                         default=int(os.environ.get('ROS_DOMAIN_ID', 90 + os.getpid() % 10)),
                         help='ROS_DOMAIN_ID of the demo (default: $ROS_DOMAIN_ID or 90-99)')
-    parser.add_argument('--output-dir', default='demo_output',
+    parser.add_argument('--output-dir', default=os.path.join('out', 'demo'),
                         help='folder for the picture and the node logs')
     parser.add_argument('--deadline-s', type=float, default=None,
                         help='wall-time limit [s] (default 2 T / time scale + 60)')
