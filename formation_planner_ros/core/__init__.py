@@ -1,4 +1,5 @@
-"""ROS-free planning core of formation_planner_ros (numpy, scipy, piqp).
+"""
+ROS-free planning core of formation_planner_ros (numpy, scipy, piqp).
 
 The one call most users need is :func:`plan`::
 
@@ -15,4 +16,4 @@ from formation_planner_ros.core.planner import plan  # noqa: F401
 from formation_planner_ros.core.result import (  # noqa: F401
     Diagnostics, DronePlan, Plan, STATUS_FAILED, STATUS_OK, Trajectory)
 from formation_planner_ros.core.scenario import (  # noqa: F401
-    load_scenario, ScenarioError, scenario_from_dict)
+    load_scenario, scenario_from_dict, ScenarioError)

@@ -1,4 +1,5 @@
-"""Planar geometry of the method: angles, tangent sectors, clearances, exposure.
+"""
+Planar geometry of the method: angles, tangent sectors, clearances, exposure.
 
 Angles are in radians [rad], counter-clockwise from +x; lengths in metres [m].
 A *circle set* is an ``(k, 3)`` array of rows ``[cx, cy, r]``.
@@ -12,9 +13,8 @@ per-node feasible region needs: union, complement, intersection.
 import math
 from typing import List, Optional, Sequence, Tuple
 
-import numpy as np
-
 from formation_planner_ros.core.model import Bounds
+import numpy as np
 
 Interval = Tuple[float, float]
 AngleSet = List[Interval]
@@ -101,7 +101,8 @@ def split_at(angle_set: AngleSet, cuts: Sequence[float]) -> AngleSet:
 
 
 def tangent_half_angle(distance: float, radius: float) -> Optional[float]:
-    """Return the half-angle [rad] of the tangent cone of a circle seen from a point.
+    """
+    Return the half-angle [rad] of the tangent cone of a circle seen from a point.
 
     ``distance`` is from the point to the centre [m]; ``None`` when the point is
     on or inside the circle (no tangents exist).
@@ -113,7 +114,8 @@ def tangent_half_angle(distance: float, radius: float) -> Optional[float]:
 
 def blocked_sectors(point: np.ndarray, circles: np.ndarray, reach: float,
                     reference: float = 0.0) -> Tuple[AngleSet, np.ndarray]:
-    """Return the directions whose step of length ``reach`` [m] may enter a circle.
+    """
+    Return the directions whose step of length ``reach`` [m] may enter a circle.
 
     For every circle the step can reach (its boundary is closer than
     ``reach``) the whole tangent cone seen from ``point`` is blocked, as in the
@@ -140,7 +142,8 @@ def blocked_sectors(point: np.ndarray, circles: np.ndarray, reach: float,
 
 def bounds_sectors(point: np.ndarray, bounds: Bounds, reach: float, margin: float,
                    reference: float = 0.0) -> AngleSet:
-    """Return the deviation angles whose step of ``reach`` [m] would leave the area.
+    """
+    Return the deviation angles whose step of ``reach`` [m] would leave the area.
 
     The area is ``bounds`` shrunk by ``margin`` [m]; because it is convex and
     the step starts inside, a step whose end is inside stays inside.
@@ -175,7 +178,8 @@ def point_segment_distance(p: np.ndarray, q: np.ndarray, points: np.ndarray) -> 
 
 
 def segment_clearance(p: np.ndarray, q: np.ndarray, circles: np.ndarray) -> float:
-    """Return the smallest distance [m] from segment ``p q`` to the circles' boundaries.
+    """
+    Return the smallest distance [m] from segment ``p q`` to the circles' boundaries.
 
     Negative when the segment enters a circle; ``inf`` without circles.
     """
@@ -185,7 +189,8 @@ def segment_clearance(p: np.ndarray, q: np.ndarray, circles: np.ndarray) -> floa
 
 
 def segments_clearance(starts: np.ndarray, ends: np.ndarray, circles: np.ndarray) -> np.ndarray:
-    """Return, per segment ``starts[i] ends[i]``, its clearance [m] to the circles.
+    """
+    Return, per segment ``starts[i] ends[i]``, its clearance [m] to the circles.
 
     Vectorised form of :func:`segment_clearance` for ``(s, 2)`` arrays.
     """
@@ -219,7 +224,8 @@ def polyline_length(points: np.ndarray) -> float:
 
 
 def length_inside(points: np.ndarray, circles: np.ndarray) -> float:
-    """Return the length [m] of the polyline ``points`` inside the union of circles.
+    """
+    Return the length [m] of the polyline ``points`` inside the union of circles.
 
     Exact for a polyline: per segment the chord inside every circle is an
     interval of the segment parameter, and overlapping zones count once.

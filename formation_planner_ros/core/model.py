@@ -1,4 +1,5 @@
-"""Value types of the planning core: drones, threats, bounds, scenarios.
+"""
+Value types of the planning core: drones, threats, bounds, scenarios.
 
 All lengths are in metres [m], angles in radians [rad] (ENU, REP 103:
 counter-clockwise from +x), times in seconds [s].
@@ -20,13 +21,14 @@ Point = Tuple[float, float]
 
 @dataclass(frozen=True)
 class Drone:
-    """One drone of the formation.
+    """
+    One drone of the formation.
 
     ``heading_rad`` is the initial heading [rad]; ``None`` means "pointing at
     the goal" (no turn constraint at the first node).
     """
 
-    id: str
+    id: str  # noqa: A003
     start: Point
     goal: Point
     heading_rad: Optional[float] = None
@@ -34,14 +36,15 @@ class Drone:
 
 @dataclass(frozen=True)
 class Threat:
-    """A circular pop-up threat.
+    """
+    A circular pop-up threat.
 
     ``kind`` is ``'strike'`` (must never be entered) or ``'detection'``
     (may be crossed, the length inside it is the exposure).
     ``appear_s`` is the pop-up time [s] used by the threat publisher.
     """
 
-    id: str
+    id: str  # noqa: A003
     kind: str
     center: Point
     radius: float
@@ -66,7 +69,8 @@ class Bounds:
 
 @dataclass(frozen=True)
 class PlannerConfig:
-    """Settings of the planner, as opposed to the world it plans in.
+    """
+    Settings of the planner, as opposed to the world it plans in.
 
     Attributes
     ----------
@@ -93,6 +97,7 @@ class PlannerConfig:
     attempts:
         How often the random stages are retried with fresh random steps
         before the plan fails (1 reproduces the paper's single run).
+
     """
 
     method: str = METHOD_GUIDED
@@ -107,7 +112,8 @@ class PlannerConfig:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A planning problem: formation, threats and constraints.
+    """
+    A planning problem: formation, threats and constraints.
 
     Attributes
     ----------
@@ -122,6 +128,7 @@ class Scenario:
     eta:
         Weight of length against exposure in ``f_i = eta L_i + (1 - eta)
         L_equ`` (in [0, 1]).
+
     """
 
     name: str

@@ -1,4 +1,5 @@
-"""The paper's iterative node planner: one convex QP per node for all drones.
+"""
+The paper's iterative node planner: one convex QP per node for all drones.
 
 At node ``k`` every drone that has not finished looks along its reference
 line (to its goal, or in guided mode to the furthest visible point of its
@@ -26,12 +27,11 @@ import math
 from time import perf_counter
 from typing import List, Optional, Sequence, Tuple
 
-import numpy as np
-
 from formation_planner_ros.core import geometry
 from formation_planner_ros.core.model import Bounds
 from formation_planner_ros.core.qp import DeviationQP
 from formation_planner_ros.core.result import FAIL_NO_DIRECTION, FAIL_NODE_LIMIT, FAIL_QP
+import numpy as np
 
 HALF_PI = 0.5 * math.pi
 TURN_PENALTY = 0.2      # weight of the turn from the current heading when choosing [-]
@@ -43,7 +43,7 @@ GRAZE_TOL_M = 1e-6      # tolerance on the tangent (grazing) directions [m]
 class DroneTask:
     """Input of the node planner for one drone ([m], [rad])."""
 
-    id: str
+    id: str  # noqa: A003
     start: np.ndarray
     goal: np.ndarray
     heading: Optional[float]
@@ -53,7 +53,8 @@ class DroneTask:
 
 @dataclass
 class NodeOutcome:
-    """Node polylines per drone; a drone that failed has ``None`` and a reason.
+    """
+    Node polylines per drone; a drone that failed has ``None`` and a reason.
 
     ``failures[i]`` is ``(code, reason)`` for drone ``i`` or ``None``.
     """
@@ -80,7 +81,8 @@ class _Step:
 
 def choose_interval(feasible: geometry.AngleSet,
                     heading_dev: Optional[float]) -> Optional[Tuple[float, float, float]]:
-    """Return ``(lo, hi, delta0)`` of the chosen interval of deviation angles [rad].
+    """
+    Return ``(lo, hi, delta0)`` of the chosen interval of deviation angles [rad].
 
     ``feasible`` is the set of safe deviations, ``heading_dev`` the current
     heading relative to the reference (``None`` when free). ``delta0`` is the
@@ -107,7 +109,8 @@ def choose_interval(feasible: geometry.AngleSet,
 
 def local_obstacles(pos: np.ndarray, obstacles: np.ndarray, hard: np.ndarray) -> Tuple[
         np.ndarray, Optional[int]]:
-    """Return the obstacles as seen from ``pos`` and the index of a hard circle containing it.
+    """
+    Return the obstacles as seen from ``pos`` and the index of a hard circle containing it.
 
     A drone inside an inflated circle but outside the real threat (a replan
     close to a threat) sees that circle shrunk to just below its distance, so
@@ -139,7 +142,8 @@ def plan_nodes(tasks: Sequence[DroneTask], obstacles: np.ndarray, hard: np.ndarr
                bounds: Optional[Bounds], bounds_margin: float, theta_r: float,
                step_range: Tuple[float, float], max_nodes: int, qp: DeviationQP,
                weights: Optional[np.ndarray] = None) -> NodeOutcome:
-    """Run the node iteration for all drones at once; return their node polylines.
+    """
+    Run the node iteration for all drones at once; return their node polylines.
 
     ``obstacles`` are the circles ``[cx, cy, r]`` to avoid, already inflated by
     the safety margin, ``hard`` the same circles at their real radii.

@@ -1,4 +1,5 @@
-"""Public entry point of the planning core: :func:`plan`.
+"""
+Public entry point of the planning core: :func:`plan`.
 
 Stages, each timed in ``plan.diagnostics.stage_times_s``:
 
@@ -26,8 +27,6 @@ import math
 from time import perf_counter
 from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
-import numpy as np
-
 from formation_planner_ros.core import geometry
 from formation_planner_ros.core.model import METHOD_GUIDED, METHODS, Pose2D, Scenario
 from formation_planner_ros.core.nodes import DroneTask, plan_nodes
@@ -39,6 +38,7 @@ from formation_planner_ros.core.timing import coordinate
 from formation_planner_ros.core.trajectory import (
     drop_duplicates, fit_trajectory, smooth_path, SmoothResult)
 from formation_planner_ros.core.verify import exposure_length
+import numpy as np
 
 ROUTE_CLEARANCE_FACTOR = 2.0        # route circles: real radius + (1 + this) x safety margin
 TRAJECTORY_CLEARANCE_FACTOR = 0.4   # flown curve keeps this x safety margin from strike zones
@@ -67,7 +67,8 @@ class _Start:
 def plan(scenario: Scenario, seed: int = 0,
          poses: Optional[Mapping[str, Pose2D]] = None,
          horizon_s: Optional[float] = None) -> Plan:
-    """Plan safe trajectories for every drone of ``scenario``; return the plan.
+    """
+    Plan safe trajectories for every drone of ``scenario``; return the plan.
 
     ``poses`` optionally gives drones' current positions [m] and headings
     [rad] for a replan mid-flight (drones not named start at their
@@ -234,7 +235,8 @@ def _inflate(circles: np.ndarray, margin: float) -> np.ndarray:
 
 def _routes(scenario: Scenario, hard: np.ndarray, starts: Sequence[_Start], margin: float,
             required: bool) -> List[Optional[Tuple[np.ndarray, float]]]:
-    """Return each drone's route polyline and length, or ``None`` where none exists.
+    """
+    Return each drone's route polyline and length, or ``None`` where none exists.
 
     Raises the ``no_route`` failure when ``required`` and a drone has none.
     """

@@ -1,4 +1,5 @@
-"""The per-node convex QP of the paper, solved with PIQP.
+"""
+The per-node convex QP of the paper, solved with PIQP.
 
 At node ``k`` every active drone ``i`` has a feasible deviation interval
 whose sine transform is ``a_i <= eps_i <= b_i``. The paper's problem is::
@@ -21,7 +22,8 @@ import piqp
 
 @dataclass(frozen=True)
 class QPResult:
-    """Outcome of one per-node QP.
+    """
+    Outcome of one per-node QP.
 
     ``eps`` holds ``sin(delta_i)`` per drone (clipped into ``[a_i, b_i]``
     against solver round-off) when ``ok``; otherwise ``reason`` says why.
@@ -51,7 +53,8 @@ def block_diagonal_g(n: int) -> np.ndarray:
 
 
 class DeviationQP:
-    """Dense PIQP solver for the per-node QP, reused across nodes.
+    """
+    Dense PIQP solver for the per-node QP, reused across nodes.
 
     The first solve of a given size calls ``setup``; later solves with the
     same number of drones and weights only ``update`` the bounds ``h``,
@@ -66,7 +69,8 @@ class DeviationQP:
 
     def solve(self, a: np.ndarray, b: np.ndarray,
               weights: Optional[np.ndarray] = None) -> QPResult:
-        """Solve ``min sum w_i eps_i^2`` s.t. ``a_i <= eps_i <= b_i``; return the result.
+        """
+        Solve ``min sum w_i eps_i^2`` s.t. ``a_i <= eps_i <= b_i``; return the result.
 
         ``a``, ``b`` are the sine-transformed bounds (in ``[-1, 1]``),
         ``weights`` the diagonal of ``E`` (ones when ``None``).

@@ -23,7 +23,8 @@ FAIL_INTERNAL = 'internal'
 
 @dataclass(frozen=True)
 class Trajectory:
-    """A drone's flown curve ``(x(t), y(t))``: a C2 cubic spline in time.
+    """
+    A drone's flown curve ``(x(t), y(t))``: a C2 cubic spline in time.
 
     ``knots_t`` [s] and ``knots_xy`` [m] are the interpolated knots (the
     path nodes plus any knots the repair inserted); the curve starts at
@@ -41,7 +42,8 @@ class Trajectory:
         return float(self.knots_t[-1])
 
     def __call__(self, t) -> np.ndarray:
-        """Return positions [m] at times ``t`` [s], shape ``t.shape + (2,)``.
+        """
+        Return positions [m] at times ``t`` [s], shape ``t.shape + (2,)``.
 
         Times are clamped to ``[0, arrival_s]``: before the start the drone
         is at its start, after arrival at its goal.
@@ -57,7 +59,8 @@ class Trajectory:
         return np.where(outside[..., None], 0.0, v)
 
     def sample(self, dt: float) -> Tuple[np.ndarray, np.ndarray]:
-        """Return ``(t, xy)`` sampled every ``dt`` [s] from 0 to arrival.
+        """
+        Return ``(t, xy)`` sampled every ``dt`` [s] from 0 to arrival.
 
         The last sample is at ``arrival_s`` exactly, the first sample is the
         first knot and the last the final knot, bit for bit.
@@ -82,7 +85,8 @@ def sample_times(end_s: float, dt: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class DronePlan:
-    """The plan of one drone.
+    """
+    The plan of one drone.
 
     ``waypoints`` are the node polyline [m] from the current position to the
     goal, ``length_m`` the length of the flown trajectory [m] (``L_i``),
@@ -91,7 +95,7 @@ class DronePlan:
     yardstick (``None`` when it was not computed).
     """
 
-    id: str
+    id: str  # noqa: A003
     waypoints: np.ndarray
     trajectory: Trajectory
     length_m: float
@@ -124,7 +128,8 @@ class Diagnostics:
 
 @dataclass(frozen=True)
 class Plan:
-    """The result of :func:`formation_planner_ros.core.plan`.
+    """
+    The result of :func:`formation_planner_ros.core.plan`.
 
     When ``status`` is ``'failed'``, ``failure`` says why (for example
     ``"uav3: no feasible direction at node 7"``), ``failure_code`` is one of

@@ -1,4 +1,5 @@
-"""Time coordination: re-time drones until every pair keeps ``d_min``.
+"""
+Time coordination: re-time drones until every pair keeps ``d_min``.
 
 The paths stay as planned; what changes is when each drone flies them. A
 drone's knot times follow ``t(u) = T (u + lam u (1 - u))``
@@ -12,17 +13,17 @@ the time of the conflict.
 """
 
 from dataclasses import dataclass
-from typing import Callable, List, Optional, Sequence, Tuple
-
-import numpy as np
+from typing import Callable, List, Sequence, Tuple
 
 from formation_planner_ros.core.result import sample_times, Trajectory
 from formation_planner_ros.core.trajectory import SmoothResult
+import numpy as np
 
 
 @dataclass
 class TimingOutcome:
-    """Result of :func:`coordinate`: the final curves and their separation.
+    """
+    Result of :func:`coordinate`: the final curves and their separation.
 
     ``min_separation_m`` is the closest approach [m] of any pair over the
     samples; ``reason`` says which pair failed when not ``ok``.
@@ -37,7 +38,8 @@ class TimingOutcome:
 
 
 def warp_candidates(max_speed_ratio: float, steps: int = 5) -> List[float]:
-    """Return the time warps ``lam`` to try, smallest first, alternating signs.
+    """
+    Return the time warps ``lam`` to try, smallest first, alternating signs.
 
     ``|lam| <= 1 - 1/max_speed_ratio`` keeps every speed within the ratio.
     """
@@ -50,7 +52,8 @@ def warp_candidates(max_speed_ratio: float, steps: int = 5) -> List[float]:
 
 
 class PairTable:
-    """Closest approach of every drone pair on common sample times, updated per drone.
+    """
+    Closest approach of every drone pair on common sample times, updated per drone.
 
     The required distance of a pair is ``d_min`` plus the relative motion
     within half a sample, so a pair that passes here keeps ``d_min`` between
@@ -128,7 +131,8 @@ def coordinate(results: Sequence[SmoothResult], names: Sequence[str], d_min: flo
                dt: float, fit: Callable[[int, float], Trajectory],
                refit: Callable[[int, float], SmoothResult], max_speed_ratio: float,
                max_iterations: int = 12) -> TimingOutcome:
-    """Re-time drones until ``d_ij(t) >= d_min`` for all pairs, or fail with a reason.
+    """
+    Re-time drones until ``d_ij(t) >= d_min`` for all pairs, or fail with a reason.
 
     ``results`` are the checked curves at ``lam = 0``; ``fit(i, lam)`` returns
     drone ``i``'s curve re-timed with ``lam`` (unchecked, cheap) and

@@ -1,4 +1,5 @@
-"""Cubic trajectories through the node polylines, repaired until they pass the check.
+"""
+Cubic trajectories through the node polylines, repaired until they pass the check.
 
 A plain cubic through the nodes overshoots at the corners and cuts into
 strike zones or leaves the area (``notes.md``). Here every interior node is
@@ -18,13 +19,12 @@ from dataclasses import dataclass
 import math
 from typing import Optional, Tuple
 
-import numpy as np
-from scipy.interpolate import PPoly
-from scipy.linalg import solve_banded
-
 from formation_planner_ros.core.model import Bounds
 from formation_planner_ros.core.result import Trajectory
 from formation_planner_ros.core.verify import check_trajectory, TrajectoryCheck
+import numpy as np
+from scipy.interpolate import PPoly
+from scipy.linalg import solve_banded
 
 RHO_MAX_M = 60.0         # largest corner rounding [m]
 RHO_FRACTION = 0.3       # rounding as a fraction of the shorter adjacent segment [-]
@@ -45,7 +45,8 @@ class SmoothResult:
 
 
 def knot_times(s: np.ndarray, horizon_s: float, lam: float) -> np.ndarray:
-    """Return knot times [s] for arc lengths ``s`` [m] over ``horizon_s`` [s].
+    """
+    Return knot times [s] for arc lengths ``s`` [m] over ``horizon_s`` [s].
 
     ``t(u) = T (u + lam u (1 - u))`` with ``u = s / L``: ``lam = 0`` flies at
     constant speed, ``lam > 0`` slower first and faster later, ``lam < 0`` the
@@ -58,7 +59,8 @@ def knot_times(s: np.ndarray, horizon_s: float, lam: float) -> np.ndarray:
 
 def _knots(waypoints: np.ndarray, rho: np.ndarray, splits: np.ndarray) -> Tuple[
         np.ndarray, np.ndarray]:
-    """Return knot positions [m] and their arc length along the polyline [m].
+    """
+    Return knot positions [m] and their arc length along the polyline [m].
 
     Segment ``k`` gets knots ``rho`` after its first and before its last node
     and ``splits[k] - 1`` evenly spaced knots in between.
@@ -87,7 +89,8 @@ def initial_splits(waypoints: np.ndarray) -> np.ndarray:
 
 def fit_trajectory(waypoints: np.ndarray, horizon_s: float, heading: Optional[float],
                    rho: np.ndarray, splits: np.ndarray, lam: float = 0.0) -> Trajectory:
-    """Return the cubic trajectory through the knots of ``waypoints`` ([m], [s], [rad]).
+    """
+    Return the cubic trajectory through the knots of ``waypoints`` ([m], [s], [rad]).
 
     The start velocity points along ``heading`` (or the first segment), the
     end velocity along the last segment, both at the speed the time law gives.
@@ -109,7 +112,8 @@ def fit_trajectory(waypoints: np.ndarray, horizon_s: float, heading: Optional[fl
 
 def clamped_cubic(t: np.ndarray, y: np.ndarray, v_start: np.ndarray,
                   v_end: np.ndarray) -> PPoly:
-    """Return the C2 cubic spline through ``(t, y)`` with end velocities given.
+    """
+    Return the C2 cubic spline through ``(t, y)`` with end velocities given.
 
     The same curve as ``scipy.interpolate.CubicSpline(t, y, bc_type=((1,
     v_start), (1, v_end)))``, built directly (one banded solve for the knot
@@ -163,7 +167,8 @@ def smooth_path(waypoints: np.ndarray, horizon_s: float, heading: Optional[float
                 dt: float, lam: float = 0.0, min_clearance_m: float = 0.0,
                 rho: Optional[np.ndarray] = None,
                 splits: Optional[np.ndarray] = None) -> SmoothResult:
-    """Fit a cubic trajectory through ``waypoints`` and repair it until it passes the check.
+    """
+    Fit a cubic trajectory through ``waypoints`` and repair it until it passes the check.
 
     ``strike`` holds the strike zones at their real radii ``(k, 3)`` [m],
     ``min_clearance_m`` the clearance [m] the flown curve must keep from them

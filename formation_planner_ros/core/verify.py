@@ -1,4 +1,5 @@
-"""The planner's own check of flown trajectories against every constraint.
+"""
+The planner's own check of flown trajectories against every constraint.
 
 Trajectories are sampled every ``dt`` [s]. A sampled check alone could miss a
 violation between two samples, so every margin is tightened by how far the
@@ -11,16 +12,16 @@ from dataclasses import dataclass, field
 import math
 from typing import List, Optional, Sequence, Tuple
 
-import numpy as np
-
 from formation_planner_ros.core import geometry
 from formation_planner_ros.core.model import Bounds
 from formation_planner_ros.core.result import sample_times, Trajectory
+import numpy as np
 
 
 @dataclass
 class TrajectoryCheck:
-    """Outcome of :func:`check_trajectory`.
+    """
+    Outcome of :func:`check_trajectory`.
 
     ``violation_times`` are the sample times [s] where a strike zone or the
     bounds were too close (what the repair works on); ``problems`` are the
@@ -38,7 +39,8 @@ class TrajectoryCheck:
 def check_trajectory(traj: Trajectory, strike: np.ndarray, bounds: Optional[Bounds],
                      max_length_m: Optional[float], dt: float,
                      min_clearance_m: float = 0.0) -> TrajectoryCheck:
-    """Check one flown curve against strike zones, area bounds and ``L_max``.
+    """
+    Check one flown curve against strike zones, area bounds and ``L_max``.
 
     ``strike`` is the ``(k, 3)`` circle set of strike zones at their real
     radii [m]; the curve must stay ``min_clearance_m`` [m] clear of them on
@@ -79,7 +81,8 @@ def check_trajectory(traj: Trajectory, strike: np.ndarray, bounds: Optional[Boun
 
 @dataclass
 class SeparationCheck:
-    """Outcome of :func:`check_separation`.
+    """
+    Outcome of :func:`check_separation`.
 
     ``violation`` is the sum over drone pairs of how far [m] their closest
     approach falls short of the required distance (0 when all pairs pass);
@@ -99,7 +102,8 @@ def positions_at(trajectories: Sequence[Trajectory], t: np.ndarray) -> np.ndarra
 
 def check_separation(trajectories: Sequence[Trajectory], d_min: float, dt: float,
                      max_speeds: Optional[Sequence[float]] = None) -> SeparationCheck:
-    """Check ``d_ij(t) >= d_min`` for every pair, from ``t = 0`` to the last arrival.
+    """
+    Check ``d_ij(t) >= d_min`` for every pair, from ``t = 0`` to the last arrival.
 
     ``max_speeds`` [m/s] per drone tighten the requirement by the relative
     motion within half a sample, so the result holds between samples too.
