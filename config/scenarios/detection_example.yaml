@@ -1,6 +1,8 @@
 # Detection zones may be crossed at a cost: with eta 0.5 the planner weighs
 # path length L_i against exposure L_equ (the length flown inside detection
 # zones) and keeps the cheaper safe path. Strike zones are never entered.
+# Here, with eta 0.5, going round d1 and d2 (about 40 m longer) is cheaper;
+# with eta 0.95 the drones fly straight through both (exposure ~770 m).
 # The second strike zone pops up 20 s into the flight (for threat_publisher).
 name: detection-example
 frame_id: map

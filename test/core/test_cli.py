@@ -185,3 +185,29 @@ def test_python_dash_m_runs_the_cli_as_a_process(tmp_path):
     assert proc.returncode == 2
     assert f"{bad}: threats[0].kind: unknown threat kind 'laser'" in proc.stderr
     assert 'Traceback' not in proc.stderr
+
+
+PLUGIN = '''
+"""A subcommand plugin written by a test."""
+
+
+def register(subparsers):
+    """Add the ``hello`` subcommand."""
+    p = subparsers.add_parser('hello')
+    p.add_argument('--times', type=int, default=1)
+    p.set_defaults(func=lambda args: print('hello ' * args.times) or 5)
+'''
+
+
+def test_plugin_modules_add_subcommands(tmp_path, monkeypatch, capsys):
+    (tmp_path / 'fp_hello_plugin.py').write_text(PLUGIN)
+    (tmp_path / 'fp_broken_plugin.py').write_text('import no_such_module_here\n')
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr('formation_planner_ros.tools.cli.PLUGIN_MODULES',
+                        ('fp_hello_plugin', 'fp_broken_plugin', 'fp_absent_plugin'))
+    code, out, err = run_cli(['hello', '--times', 2], capsys)
+    assert code == 5 and 'hello hello' in out
+    assert 'fp_broken_plugin unavailable' in err and 'no_such_module_here' in err
+    assert 'fp_absent_plugin' not in err  # not installed: silently no subcommand
+    code, _, _ = run_cli(['check', PAPER_1], capsys)
+    assert code == 0
