@@ -1,0 +1,406 @@
+"""
+Benchmarks ``formation-planner bench ...`` and the plan audit ``formation-planner audit``.
+
+Subcommands of ``bench`` (each with ``--quick``, ``--out DIR``,
+``--workers N``; results as DIR/NAME.json, DIR/NAME.csv and DIR/NAME.png):
+
+- ``latency``: p50/p99 planning time of the paper's scenarios 1 and 2 over
+  N seeds, both methods, with the planner's stage breakdown;
+- ``success``: the paper's Table 2 (2..20 threats x 100 runs): node-stage
+  rate, verified rate (ok AND the independent audit passes) and the paper's
+  column, both methods, mean length and optimality gap;
+- ``dcent``: success against threat count for several d_cent (Figure 10);
+- ``turn``: success against the turn limit theta_r (Figure 11);
+- ``runtime``: mean/p50/p99 planning time for 2..10 threats beside the
+  paper's runtime table, with the stage breakdown;
+- ``scaling``: planning time over a drones x threats grid with fitted growth
+  exponents;
+- ``ros-latency``: threat MarkerArray to every drone's new Path through a
+  real replanner node, against a same-size ping-pong (see ``bench_ros``);
+- ``report``: docs/RESULTS.md from the JSON results (see ``bench_report``).
+"""
+
+import math
+import os
+import sys
+from typing import Dict, List, Mapping, Sequence
+
+from formation_planner_ros.core.model import METHOD_GUIDED, METHOD_PAPER
+from formation_planner_ros.tools import bench_plots
+from formation_planner_ros.tools.bench_common import (
+    DEFAULT_WORKERS, exclusive_stages, payload_head, run_cases, summarise, write_outputs)
+import numpy as np
+
+PAPER_TABLE2 = {2: 100.0, 4: 100.0, 6: 89.0, 8: 91.0, 10: 70.0, 12: 64.0, 14: 63.0,
+                16: 55.0, 18: 60.0, 20: 49.0}
+PAPER_RUNTIME_S = {2: 0.0117, 4: 0.0159, 6: 0.0208, 8: 0.0380, 10: 0.0436}
+DEFAULT_OUT = os.path.join('out', 'bench')
+METHODS_BOTH = (METHOD_PAPER, METHOD_GUIDED)
+
+SUCCESS_COUNTS = tuple(range(2, 21, 2))
+SUCCESS_COUNTS_QUICK = (2, 8, 14, 20)
+DCENT_VALUES = (0.0, 100.0, 200.0, 300.0)
+DCENT_VALUES_QUICK = (0.0, 300.0)
+DCENT_COUNTS_QUICK = (4, 12, 20)
+TURN_DEGREES = (15, 30, 45, 60, 75, 90, 120, 150, 180)
+TURN_DEGREES_QUICK = (30, 60, 90)
+RUNTIME_COUNTS = (2, 4, 6, 8, 10)
+RUNTIME_COUNTS_QUICK = (2, 6, 10)
+SCALING_SIZES = (4, 8, 16, 32, 64)
+SCALING_SIZES_QUICK = (4, 8)
+
+
+def register(subparsers) -> None:
+    """Add ``bench`` (with its subcommands) and ``audit`` to the CLI's ``subparsers``."""
+    bench = subparsers.add_parser(
+        'bench', help='benchmarks: latency, success, dcent, turn, runtime, scaling, '
+                      'ros-latency, report',
+        description='Benchmarks against the paper; results as JSON, CSV and PNG.')
+    sub = bench.add_subparsers(dest='bench_command', metavar='BENCHMARK',
+                               parser_class=type(bench))
+    specs = (
+        ('latency', run_latency, 'p50/p99 planning time of the paper scenarios', 100),
+        ('success', run_success, "the paper's Table 2: success vs threat count", 100),
+        ('dcent', run_dcent, "the paper's Figure 10: success vs d_cent", 100),
+        ('turn', run_turn, "the paper's Figure 11: success vs theta_r", 100),
+        ('runtime', run_runtime, "the paper's runtime table, 2..10 threats", 100),
+        ('scaling', run_scaling, 'planning time over drones x threats', 3),
+    )
+    for name, func, text, runs in specs:
+        p = sub.add_parser(name, help=text, description=text)
+        _common_arguments(p, runs)
+        if name == 'turn':
+            p.add_argument('--threats', type=int, default=10,
+                           help='threat count of every run (default 10)')
+        p.set_defaults(func=func, bench_name=name)
+    _register_ros_latency(sub)
+    _register_report(sub)
+    bench.set_defaults(func=lambda args: _missing(bench))
+    _register_audit(subparsers)
+
+
+def _missing(parser) -> int:
+    """Print the usage of ``bench`` when no benchmark is named; return 2."""
+    parser.print_help(sys.stderr)
+    return 2
+
+
+def _common_arguments(p, runs: int) -> None:
+    """Add the options every benchmark takes."""
+    p.add_argument('--quick', action='store_true',
+                   help='a few runs on a few settings (seconds, for tests)')
+    p.add_argument('--out', default=DEFAULT_OUT, metavar='DIR',
+                   help='folder of the JSON/CSV/PNG results (default out/bench)')
+    p.add_argument('--workers', type=int, default=DEFAULT_WORKERS,
+                   help='worker processes (default 2: both cores)')
+    p.add_argument('--runs', type=int, default=None,
+                   help='runs (seeds) per setting (default %d, --quick fewer)' % runs)
+    p.add_argument('--seed', type=int, default=0, help='first seed (default 0)')
+    p.add_argument('--methods', default=','.join(METHODS_BOTH),
+                   help='comma-separated methods (default paper,guided)')
+
+
+def _register_ros_latency(sub) -> None:
+    """Add ``bench ros-latency`` (implemented in ``bench_ros``)."""
+    p = sub.add_parser('ros-latency', help='threat MarkerArray to new Paths vs a ping-pong',
+                       description='End-to-end replanning latency through a real '
+                                   'replanner node against a same-size ping-pong.')
+    p.add_argument('--quick', action='store_true', help='a few rounds (for tests)')
+    p.add_argument('--out', default=DEFAULT_OUT, metavar='DIR', help='results folder')
+    p.add_argument('--rounds', type=int, default=None,
+                   help='measured rounds (default 60, --quick 5)')
+    p.add_argument('--domain-id', type=int, default=None,
+                   help='ROS_DOMAIN_ID in 80..99 (default from the process id)')
+    p.set_defaults(func=_run_ros_latency, bench_name='ros-latency')
+
+
+def _run_ros_latency(args) -> int:
+    """Run ``bench ros-latency`` (import deferred: it needs rclpy)."""
+    from formation_planner_ros.tools import bench_ros
+    return bench_ros.run(args)
+
+
+def _register_report(sub) -> None:
+    """Add ``bench report`` (implemented in ``bench_report``)."""
+    p = sub.add_parser('report', help='write docs/RESULTS.md from the JSON results',
+                       description='Write docs/RESULTS.md (tables, plots, machine) from '
+                                   'the JSON results of the other benchmarks.')
+    p.add_argument('--results', default=DEFAULT_OUT, metavar='DIR',
+                   help='folder of the JSON results (default out/bench)')
+    p.add_argument('--docs', default='docs', metavar='DIR',
+                   help='folder of RESULTS.md, RESULTS_reading.md and the PNGs')
+    p.set_defaults(func=_run_report)
+
+
+def _run_report(args) -> int:
+    """Run ``bench report``."""
+    from formation_planner_ros.tools import bench_report
+    return bench_report.run(args)
+
+
+def _register_audit(subparsers) -> None:
+    """Add ``audit SCENARIO.yaml PLAN.json``: the independent check of a plan JSON."""
+    p = subparsers.add_parser(
+        'audit', help='check a plan JSON against its scenario, independently',
+        description='Check every constraint on the sampled trajectories of PLAN.json. '
+                    'Exit 0: all hold; 1: violations (listed); 2: bad input.')
+    p.add_argument('scenario', metavar='SCENARIO.yaml')
+    p.add_argument('plan', metavar='PLAN.json')
+    p.set_defaults(func=run_audit)
+
+
+def run_audit(args) -> int:
+    """Run ``formation-planner audit``; return 0 (pass), 1 (violations) or 2 (bad input)."""
+    from formation_planner_ros.core.plan_io import read_plan_json
+    from formation_planner_ros.core.scenario import load_scenario, ScenarioError
+    from formation_planner_ros.tools.audit import audit_plan
+    try:
+        scenario = load_scenario(args.scenario)
+        data = read_plan_json(args.plan)
+    except (ScenarioError, ValueError, OSError) as exc:
+        print('formation-planner: error: %s' % exc, file=sys.stderr)
+        return 2
+    violations = audit_plan(data, scenario)
+    for v in violations:
+        print(v)
+    print('%s: %s' % (args.plan, 'every constraint holds' if not violations
+                      else '%d violations' % len(violations)))
+    return 1 if violations else 0
+
+
+def _methods(args) -> List[str]:
+    """Return the methods named by ``--methods``."""
+    names = [m.strip() for m in args.methods.split(',') if m.strip()]
+    for m in names:
+        if m not in METHODS_BOTH:
+            raise SystemExit('formation-planner bench: unknown method %r' % m)
+    return names
+
+
+def _runs(args, default: int, quick: int) -> int:
+    """Return the runs per setting: ``--runs``, else the (quick) default."""
+    if args.runs is not None:
+        return max(1, args.runs)
+    return quick if args.quick else default
+
+
+def _argv(args) -> List[str]:
+    """Return the command line that reproduces this run (for the JSON)."""
+    argv = ['bench', args.bench_name]
+    if args.quick:
+        argv.append('--quick')
+    if args.runs is not None:
+        argv += ['--runs', str(args.runs)]
+    if getattr(args, 'threats', None) is not None and args.bench_name == 'turn':
+        argv += ['--threats', str(args.threats)]
+    if args.methods != ','.join(METHODS_BOTH):
+        argv += ['--methods', args.methods]
+    return argv
+
+
+def _mc_cases(methods, runs, seed, settings: Sequence[Mapping]) -> List[Dict]:
+    """Return Monte-Carlo cases: every method x setting x run."""
+    return [dict(kind='mc', method=m, seed=seed + k, **s)
+            for m in methods for s in settings for k in range(runs)]
+
+
+def _cells(records, keys: Sequence[str]) -> Dict[tuple, List[Dict]]:
+    """Return ``records`` grouped by the values of ``keys``, in first-seen order."""
+    cells: Dict[tuple, List[Dict]] = {}
+    for r in records:
+        cells.setdefault(tuple(r.get(k) for k in keys), []).append(r)
+    return cells
+
+
+def _finish(args, payload: Dict, rows: List[Dict], plot, table: List[str]) -> int:
+    """Write JSON/CSV/PNG, print the table and the paths; return 0."""
+    paths = write_outputs(args.out, args.bench_name, payload, rows)
+    png = os.path.join(args.out, args.bench_name + '.png')
+    plot(payload, png)
+    for line in table:
+        print(line)
+    print('wrote %s, %s, %s' % (paths['json'], paths['csv'], png))
+    return 0
+
+
+def _fmt(value, spec='%.1f') -> str:
+    """Return ``value`` formatted, or '-' for None."""
+    return '-' if value is None else spec % value
+
+
+def run_success(args) -> int:
+    """Run ``bench success``: the paper's Table 2 for both methods."""
+    counts = SUCCESS_COUNTS_QUICK if args.quick else SUCCESS_COUNTS
+    methods, runs = _methods(args), _runs(args, 100, 3)
+    cases = _mc_cases(methods, runs, args.seed, [{'n_threats': n} for n in counts])
+    records = run_cases(cases, args.workers, 'success')
+    rows = []
+    for (method, n), cell in _cells(records, ('method', 'n_threats')).items():
+        rows.append(dict(method=method, n_threats=n, paper_pct=PAPER_TABLE2.get(n),
+                         **summarise(cell)))
+    payload = payload_head('success', _argv(args), args.quick,
+                           {'counts': counts, 'runs': runs, 'methods': methods,
+                            'radius_m': 150.0, 'centres_m': [400.0, 1600.0]})
+    payload['rows'] = rows
+    table = ['%-7s %3s %6s %8s %8s %5s %9s %7s' % (
+        'method', 'n', 'paper', 'node%', 'verif%', 'false', 'length_m', 'gap%')]
+    for r in rows:
+        table.append('%-7s %3d %6s %8s %8s %5d %9s %7s' % (
+            r['method'], r['n_threats'], _fmt(r['paper_pct'], '%.0f'),
+            _fmt(r['node_stage_pct']), _fmt(r['verified_pct']), r['false_successes'],
+            _fmt(r['mean_length_m'], '%.0f'), _fmt(r['mean_gap_pct'], '%.2f')))
+    return _finish(args, payload, rows, bench_plots.plot_success, table)
+
+
+def run_dcent(args) -> int:
+    """Run ``bench dcent``: success vs threat count for several d_cent (Figure 10)."""
+    values = DCENT_VALUES_QUICK if args.quick else DCENT_VALUES
+    counts = DCENT_COUNTS_QUICK if args.quick else SUCCESS_COUNTS
+    methods, runs = _methods(args), _runs(args, 100, 2)
+    settings = [{'n_threats': n, 'd_cent': d} for d in values for n in counts]
+    records = run_cases(_mc_cases(methods, runs, args.seed, settings), args.workers, 'dcent')
+    rows = []
+    for (method, d, n), cell in _cells(records, ('method', 'd_cent', 'n_threats')).items():
+        rows.append(dict(method=method, d_cent=d, n_threats=n, **summarise(cell)))
+    payload = payload_head('dcent', _argv(args), args.quick,
+                           {'d_cent_m': values, 'counts': counts, 'runs': runs,
+                            'methods': methods})
+    payload['rows'] = rows
+    table = ['%-7s %6s %3s %7s %8s %8s' % ('method', 'd_cent', 'n', 'drawn', 'node%',
+                                           'verif%')]
+    for r in rows:
+        table.append('%-7s %6.0f %3d %7d %8s %8s' % (
+            r['method'], r['d_cent'], r['n_threats'], r['sampled'],
+            _fmt(r['node_stage_pct']), _fmt(r['verified_pct'])))
+    return _finish(args, payload, rows, bench_plots.plot_dcent, table)
+
+
+def run_turn(args) -> int:
+    """Run ``bench turn``: success vs the turn limit theta_r (Figure 11)."""
+    degrees = TURN_DEGREES_QUICK if args.quick else TURN_DEGREES
+    methods, runs = _methods(args), _runs(args, 100, 3)
+    settings = [{'n_threats': args.threats, 'theta_r': math.radians(d)} for d in degrees]
+    records = run_cases(_mc_cases(methods, runs, args.seed, settings), args.workers, 'turn')
+    rows = []
+    for (method, theta), cell in _cells(records, ('method', 'theta_r')).items():
+        rows.append(dict(method=method, theta_r_rad=theta,
+                         theta_r_deg=round(math.degrees(theta), 6),
+                         n_threats=args.threats, **summarise(cell)))
+    payload = payload_head('turn', _argv(args), args.quick,
+                           {'theta_r_deg': degrees, 'n_threats': args.threats, 'runs': runs,
+                            'methods': methods})
+    payload['rows'] = rows
+    table = ['%-7s %6s %8s %8s' % ('method', 'deg', 'node%', 'verif%')]
+    for r in rows:
+        table.append('%-7s %6.0f %8s %8s' % (r['method'], r['theta_r_deg'],
+                                             _fmt(r['node_stage_pct']),
+                                             _fmt(r['verified_pct'])))
+    return _finish(args, payload, rows, bench_plots.plot_turn, table)
+
+
+def run_runtime(args) -> int:
+    """Run ``bench runtime``: planning time for 2..10 threats beside the paper's table."""
+    counts = RUNTIME_COUNTS_QUICK if args.quick else RUNTIME_COUNTS
+    methods, runs = _methods(args), _runs(args, 100, 3)
+    cases = _mc_cases(methods, runs, args.seed, [{'n_threats': n} for n in counts])
+    records = run_cases(cases, args.workers, 'runtime')
+    rows = []
+    for (method, n), cell in _cells(records, ('method', 'n_threats')).items():
+        s = summarise(cell)
+        ratio = None if not s['mean_s'] else PAPER_RUNTIME_S[n] / s['mean_s']
+        rows.append(dict(method=method, n_threats=n, paper_mean_s=PAPER_RUNTIME_S[n],
+                         speedup_vs_paper=ratio, **s))
+    payload = payload_head('runtime', _argv(args), args.quick,
+                           {'counts': counts, 'runs': runs, 'methods': methods})
+    payload['rows'] = rows
+    table = ['%-7s %3s %9s %9s %9s %9s %8s' % ('method', 'n', 'paper_ms', 'mean_ms',
+                                               'p50_ms', 'p99_ms', 'verif%')]
+    for r in rows:
+        table.append('%-7s %3d %9.1f %9s %9s %9s %8s' % (
+            r['method'], r['n_threats'], 1e3 * r['paper_mean_s'],
+            _fmt(_ms(r['mean_s']), '%.2f'), _fmt(_ms(r['p50_s']), '%.2f'),
+            _fmt(_ms(r['p99_s']), '%.2f'), _fmt(r['verified_pct'])))
+    return _finish(args, payload, rows, bench_plots.plot_runtime, table)
+
+
+def run_latency(args) -> int:
+    """Run ``bench latency``: p50/p99 planning time of the paper's scenarios, both methods."""
+    methods, runs = _methods(args), _runs(args, 100, 5)
+    cases = [{'kind': 'paper', 'number': number, 'method': m, 'seed': args.seed + k}
+             for number in (1, 2) for m in methods for k in range(runs)]
+    records = run_cases(cases, args.workers, 'latency')
+    rows = []
+    for (number, method), cell in _cells(records, ('number', 'method')).items():
+        rows.append(dict(scenario='paper-scenario-%d' % number, method=method,
+                         **summarise(cell)))
+    payload = payload_head('latency', _argv(args), args.quick,
+                           {'runs': runs, 'methods': methods, 'scenarios': [1, 2]})
+    payload['rows'] = rows
+    payload['guided_over_paper_p50'] = _ratio(rows, 'paper-scenario-1', 'p50_s')
+    table = ['%-17s %-7s %8s %8s %8s %8s' % ('scenario', 'method', 'p50_ms', 'p99_ms',
+                                             'mean_ms', 'verif%')]
+    for r in rows:
+        table.append('%-17s %-7s %8s %8s %8s %8s' % (
+            r['scenario'], r['method'], _fmt(_ms(r['p50_s']), '%.2f'),
+            _fmt(_ms(r['p99_s']), '%.2f'), _fmt(_ms(r['mean_s']), '%.2f'),
+            _fmt(r['verified_pct'])))
+        table.append('    stages [ms]: ' + ', '.join(
+            '%s %.2f' % (k, 1e3 * v) for k, v in exclusive_stages(r['stage_mean_s']).items()))
+    if payload['guided_over_paper_p50'] is not None:
+        table.append('scenario 1 p50 guided / paper = %.2f' % payload['guided_over_paper_p50'])
+    return _finish(args, payload, rows, bench_plots.plot_latency, table)
+
+
+def run_scaling(args) -> int:
+    """Run ``bench scaling``: planning time over drones x threats, with growth exponents."""
+    sizes = SCALING_SIZES_QUICK if args.quick else SCALING_SIZES
+    methods = [METHOD_GUIDED] if args.methods == ','.join(METHODS_BOTH) else _methods(args)
+    runs = _runs(args, 3, 1)
+    cases = [{'kind': 'formation', 'method': m, 'n_drones': d, 'n_threats': n,
+              'seed': args.seed + k}
+             for m in methods for d in sizes for n in sizes for k in range(runs)]
+    records = run_cases(cases, args.workers, 'scaling')
+    rows = []
+    for (method, d, n), cell in _cells(records, ('method', 'n_drones', 'n_threats')).items():
+        rows.append(dict(method=method, n_drones=d, n_threats=n, **summarise(cell)))
+    payload = payload_head('scaling', _argv(args), args.quick,
+                           {'sizes': sizes, 'runs': runs, 'methods': methods,
+                            'threat_radius_m': 40.0, 'd_cent_m': 100.0})
+    payload['rows'] = rows
+    payload['fits'] = {m: fit_growth([r for r in rows if r['method'] == m]) for m in methods}
+    table = ['%-7s %6s %7s %9s %9s %8s' % ('method', 'drones', 'threats', 'p50_ms',
+                                           'max_ms', 'verif%')]
+    for r in rows:
+        table.append('%-7s %6d %7d %9s %9s %8s' % (
+            r['method'], r['n_drones'], r['n_threats'], _fmt(_ms(r['p50_s']), '%.1f'),
+            _fmt(_ms(r['max_s']), '%.1f'), _fmt(r['verified_pct'])))
+    for m, fit in payload['fits'].items():
+        table.append('%s: time ~ drones^%s x threats^%s' % (
+            m, _fmt(fit['drones_exponent'], '%.2f'), _fmt(fit['threats_exponent'], '%.2f')))
+    return _finish(args, payload, rows, bench_plots.plot_scaling, table)
+
+
+def fit_growth(rows: Sequence[Mapping]) -> Dict:
+    """Return the least-squares fit ``p50 = c drones^a threats^b`` over the grid's cells."""
+    pts = [(r['n_drones'], r['n_threats'], r['p50_s']) for r in rows if r.get('p50_s')]
+    if len({p[0] for p in pts}) < 2 or len({p[1] for p in pts}) < 2:
+        return {'drones_exponent': None, 'threats_exponent': None, 'coefficient_s': None,
+                'cells': len(pts)}
+    a = np.array([[1.0, math.log(d), math.log(n)] for d, n, _ in pts])
+    y = np.log([p[2] for p in pts])
+    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+    return {'drones_exponent': float(coef[1]), 'threats_exponent': float(coef[2]),
+            'coefficient_s': float(math.exp(coef[0])), 'cells': len(pts)}
+
+
+def _ratio(rows, scenario: str, key: str):
+    """Return guided / paper of ``key`` for ``scenario`` (None when either is missing)."""
+    by = {r['method']: r.get(key) for r in rows if r['scenario'] == scenario}
+    if by.get(METHOD_PAPER) and by.get(METHOD_GUIDED):
+        return by[METHOD_GUIDED] / by[METHOD_PAPER]
+    return None
+
+
+def _ms(seconds):
+    """Return ``seconds`` [s] in milliseconds (None stays None)."""
+    return None if seconds is None else 1e3 * seconds
