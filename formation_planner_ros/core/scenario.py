@@ -106,6 +106,17 @@ def load_scenario(path) -> Scenario:
 
     Raises :class:`ScenarioError` naming the file, the field and the problem.
     """
+    return scenario_from_dict(read_scenario_yaml(path), source=str(path))
+
+
+def read_scenario_yaml(path) -> Any:
+    """
+    Return the parsed YAML document of the file at ``path``, not yet validated.
+
+    For tools that take extra keys out before :func:`scenario_from_dict`; it
+    reads YAML as :func:`load_scenario` does (``1e3`` is a number, a key given
+    twice is an error) and raises :class:`ScenarioError` naming the file.
+    """
     source = str(path)
     try:
         with open(path, encoding='utf-8') as stream:
@@ -119,7 +130,7 @@ def load_scenario(path) -> Scenario:
                             f'at byte {exc.start})') from None
     except OSError as exc:
         raise ScenarioError(f'{source}: cannot read scenario: {exc.strerror}') from None
-    return scenario_from_dict(_parse_yaml(text, source), source=source)
+    return _parse_yaml(text, source)
 
 
 def load_scenario_text(text: str, source: str = '<text>') -> Scenario:

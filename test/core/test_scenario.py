@@ -8,9 +8,10 @@ import pathlib
 from formation_planner_ros.core.model import (
     Bounds, Drone, PlannerConfig, Scenario, STRIKE, Threat)
 from formation_planner_ros.core.scenario import (
-    dump_scenario, load_scenario, load_scenario_text, scenario_from_dict, scenario_to_dict,
-    ScenarioError, validate_scenario)
+    dump_scenario, load_scenario, load_scenario_text, read_scenario_yaml, scenario_from_dict,
+    scenario_to_dict, ScenarioError, validate_scenario)
 from formation_planner_ros.tools.cli import main
+from hypothesis import given, settings, strategies as st
 import pytest
 import yaml
 
@@ -368,3 +369,55 @@ def test_scenario_from_dict_names_its_source():
     data['eta'] = 2.0
     with pytest.raises(ScenarioError, match=r'^ros params: eta: must be in \[0, 1\], got 2$'):
         scenario_from_dict(data, source='ros params')
+
+
+# --------------------------------------------------------------------------- round trip
+
+
+@st.composite
+def scenarios(draw):
+    """Draw a valid scenario: drones on a grid (apart), threats away from them."""
+    n = draw(st.integers(1, 5))
+    drones = tuple(
+        Drone(f'uav{i}', (100.0 + 30.0 * i, draw(st.floats(0.0, 300.0))),
+              (1700.0 + 30.0 * i, draw(st.floats(1700.0, 2000.0))),
+              draw(st.none() | st.floats(-math.pi, math.pi)))
+        for i in range(n))
+    threats = tuple(
+        Threat(f't{k}', draw(st.sampled_from(('strike', 'detection'))),
+               (draw(st.floats(500.0, 1500.0)), draw(st.floats(500.0, 1500.0))),
+               draw(st.floats(1.0, 150.0)), draw(st.floats(0.0, 100.0)))
+        for k in range(draw(st.integers(0, 6))))
+    planner = PlannerConfig(
+        method=draw(st.sampled_from(('guided', 'paper'))),
+        step_range=tuple(sorted((draw(st.floats(0.05, 0.9)), draw(st.floats(0.05, 0.9))))),
+        max_nodes=draw(st.integers(1, 200)),
+        weights=draw(st.none() | st.just(tuple(float(i + 1) for i in range(n)))),
+        check_dt_s=draw(st.floats(0.01, 0.1)))
+    return Scenario(name=draw(st.text('abc-_ 1', min_size=1).filter(str.strip)),
+                    drones=drones, threats=threats,
+                    horizon_s=draw(st.floats(1.0, 1e4)),
+                    min_separation_m=draw(st.floats(0.1, 25.0)),
+                    max_turn_rad=draw(st.floats(0.01, math.pi)),
+                    bounds=draw(st.none() | st.just(Bounds(0.0, 0.0, 2100.0, 2100.0))),
+                    max_path_length_m=draw(st.none() | st.floats(1.0, 1e5)),
+                    eta=draw(st.floats(0.0, 1.0)), planner=planner)
+
+
+@settings(max_examples=60, deadline=None)
+@given(scenarios())
+def test_dump_then_load_gives_the_same_scenario(s):
+    validate_scenario(s)
+    assert scenario_from_dict(scenario_to_dict(s)) == s
+    assert load_scenario_text(dump_scenario(s)) == s
+
+
+def test_read_scenario_yaml_returns_the_raw_mapping(tmp_path):
+    data = valid_data()
+    data['threats'][0]['disappear_s'] = 30.0
+    raw = read_scenario_yaml(write(tmp_path, data))
+    assert raw['threats'][0]['disappear_s'] == 30.0
+    message = error_of(write(tmp_path, data))
+    assert 'threats[0].disappear_s: unknown key' in message
+    with pytest.raises(ScenarioError, match='duplicate key'):
+        read_scenario_yaml(write(tmp_path, 'a: 1\na: 2\n'))
