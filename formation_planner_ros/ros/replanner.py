@@ -146,7 +146,7 @@ class Replanner(Node):
     # ------------------------------------------------------------------ parameters
 
     def _parameter_values(self) -> Dict[str, object]:
-        return {name: self.get_parameter(name).value for name in PARAMETER_NAMES}
+        return {name: self.get_parameter_or(name).value for name in PARAMETER_NAMES}
 
     def _check_parameters(self, parameters) -> SetParametersResult:
         try:
@@ -197,6 +197,8 @@ class Replanner(Node):
             self._report_rejected('poses', [f'/{drone}/pose: {err}'])
             return
         with self._lock:
+            if drone not in self._poses and self._settings.start_of(drone) is None:
+                self._generation += 1   # the first pose of a drone without a start
             self._poses[drone] = pose
 
     def _on_goal(self, drone: str, msg: PoseStamped) -> None:
@@ -273,7 +275,8 @@ class Replanner(Node):
                                        throttle_duration_sec=5.0)
                 return None, 'waiting'
             generation = self._generation
-            self._planned_generation = generation
+            if not missing:
+                self._planned_generation = generation
             threats = [self._threats[k] for k in sorted(self._threats)]
             poses = {d: self._poses[d] for d in settings.drones if d in self._poses}
             goals = {d: self._goals.get(d) or settings.goal_of(d) for d in settings.drones}

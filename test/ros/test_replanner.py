@@ -1,0 +1,342 @@
+"""
+Tests of the replanner node over real rclpy and DDS, with the real planner.
+
+Each test runs the node (parameters from ``config/formation.yaml``, the
+paper's scenario 1) and a probe node on one executor of its own context,
+publishes threats, poses and goals as a user would and checks what comes
+back on the planned-path topics, ``/diagnostics`` and ``~/replan``.
+"""
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from formation_planner_ros.core.model import DETECTION, Pose2D, STRIKE, Threat
+from formation_planner_ros.ros.conversions import (
+    diagnostic_values, path_to_arrays, pose2d_to_pose_stamped, threats_to_marker_array,
+    time_to_ns)
+from formation_planner_ros.ros.params import ParameterError
+from formation_planner_ros.ros.replanner import (
+    DIAG_INPUT, DIAG_PLAN, DIAGNOSTICS_QOS, GOAL_QOS, PATH_QOS, Replanner, THREATS_QOS)
+from geometry_msgs.msg import PoseStamped
+from helpers import (
+    call_service, Collector, params_file_args, spin_for, spin_until, wait_for_discovery,
+    wait_for_service)
+from nav_msgs.msg import Path
+import numpy as np
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import Marker, MarkerArray
+
+DRONES = ('uav1', 'uav2', 'uav3', 'uav4')
+GOALS = {'uav1': (1600.0, 1850.0), 'uav2': (1600.0, 1750.0), 'uav3': (1550.0, 1900.0),
+         'uav4': (1450.0, 1900.0)}
+TIMEOUT_S = 20.0
+
+
+class Rig:
+    """The replanner under test, a probe node and their executor."""
+
+    def __init__(self, context, overrides=(), params_file=True):
+        self.replanner = Replanner(context=context,
+                                   cli_args=params_file_args() if params_file else None,
+                                   parameter_overrides=list(overrides))
+        self.probe = Node('probe', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.replanner)
+        self.executor.add_node(self.probe)
+        self.paths = {d: Collector(self.probe, Path, f'/{d}/planned_path', PATH_QOS)
+                      for d in DRONES}
+        self.diagnostics = Collector(self.probe, DiagnosticArray, '/diagnostics',
+                                     DIAGNOSTICS_QOS)
+        self.threat_pub = self.probe.create_publisher(MarkerArray, '/threats', THREATS_QOS)
+        self.pose_pubs = {d: self.probe.create_publisher(PoseStamped, f'/{d}/pose', 10)
+                          for d in DRONES}
+        self.goal_pubs = {d: self.probe.create_publisher(PoseStamped, f'/{d}/goal', GOAL_QOS)
+                          for d in DRONES}
+        for d in DRONES:
+            assert wait_for_discovery(self.probe, f'/{d}/planned_path', n_pubs=1, n_subs=1,
+                                      executor=self.executor)
+        assert wait_for_discovery(self.probe, '/threats', n_pubs=1, n_subs=1,
+                                  executor=self.executor)
+
+    def publications(self):
+        """Return how many path messages each drone received (the minimum over drones)."""
+        return min(len(c) for c in self.paths.values())
+
+    def wait_paths(self, count):
+        """Spin until every drone received ``count`` paths; return the last of each."""
+        assert spin_until(self.executor, lambda: self.publications() >= count, TIMEOUT_S), (
+            f'expected {count} path publications, got {self.publications()}')
+        return {d: c.last for d, c in self.paths.items()}
+
+    def plan_statuses(self):
+        """Return the DiagnosticStatus entries of replans received so far."""
+        return [s for m in self.diagnostics.messages for s in m.status if s.name == DIAG_PLAN]
+
+    def wait_plan_status(self, count):
+        """Spin until ``count`` replan diagnostics arrived; return the last one."""
+        assert spin_until(self.executor, lambda: len(self.plan_statuses()) >= count,
+                          TIMEOUT_S), 'no replan diagnostics'
+        return self.plan_statuses()[-1]
+
+    def publish_threats(self, threats):
+        """Publish the full threat set."""
+        self.threat_pub.publish(threats_to_marker_array(threats, 'map'))
+
+    def destroy(self):
+        """Destroy both nodes."""
+        self.executor.shutdown(timeout_sec=1.0)
+        self.replanner.destroy_node()
+        self.probe.destroy_node()
+
+
+@pytest.fixture
+def rig(ros_context):
+    """Yield a running replanner with scenario-1 parameters and a probe node."""
+    r = Rig(ros_context)
+    yield r
+    r.destroy()
+
+
+def _min_distance(path, center):
+    _, xy, _ = path_to_arrays(path)
+    return float(np.min(np.hypot(xy[:, 0] - center[0], xy[:, 1] - center[1])))
+
+
+def _stamp(path):
+    return time_to_ns(path.header.stamp)
+
+
+def test_initial_paths_arrive_together_and_reach_the_goals(rig):
+    paths = rig.wait_paths(1)
+    stamps = {_stamp(p) for p in paths.values()}
+    assert len(stamps) == 1, 'all drones are published with one stamp'
+    for drone, path in paths.items():
+        assert path.header.frame_id == 'map'
+        end = path.poses[-1].pose.position
+        assert (end.x, end.y) == pytest.approx(GOALS[drone])
+        t, _, _ = path_to_arrays(path)
+        assert t[-1] == pytest.approx(150.0, abs=1e-6), 'the whole horizon T = 150 s'
+        assert np.allclose(np.diff(t)[:-1], 0.5), 'poses every path_dt'
+    status = rig.wait_plan_status(1)
+    assert status.level == DiagnosticStatus.OK
+    values = diagnostic_values(status)
+    for key in ('planning_time_s', 'nodes', 'min_separation_m', 'min_strike_clearance_m',
+                'exposure_m/uav1'):
+        assert key in values
+    assert float(values['min_separation_m']) >= 10.0
+
+
+def test_late_subscriber_gets_the_current_plan(rig):
+    first = rig.wait_paths(1)
+    late = Collector(rig.probe, Path, '/uav3/planned_path', PATH_QOS)
+    assert spin_until(rig.executor, lambda: len(late) >= 1, TIMEOUT_S)
+    assert _stamp(late.last) == _stamp(first['uav3'])
+
+
+def test_threat_on_the_path_causes_new_paths_that_avoid_it(rig):
+    first = rig.wait_paths(1)
+    _, xy, _ = path_to_arrays(first['uav1'])
+    center = tuple(xy[len(xy) // 2])
+    radius = 80.0
+    assert _min_distance(first['uav1'], center) < radius, 'the threat blocks the first path'
+    rig.publish_threats([Threat('strike/1', STRIKE, center, radius),
+                         Threat('detection/1', DETECTION, (300.0, 1700.0), 100.0)])
+    second = rig.wait_paths(2)
+    assert len({_stamp(p) for p in second.values()}) == 1
+    assert _stamp(second['uav1']) > _stamp(first['uav1'])
+    for drone, path in second.items():
+        assert _min_distance(path, center) >= radius, f'{drone} enters the strike zone'
+        end = path.poses[-1].pose.position
+        assert (end.x, end.y) == pytest.approx(GOALS[drone])
+    status = rig.wait_plan_status(2)
+    assert status.level == DiagnosticStatus.OK
+    assert diagnostic_values(status)['threats'] == '2'
+    assert float(diagnostic_values(status)['min_strike_clearance_m']) >= 0.0
+    assert sorted(rig.replanner.threats) == ['detection/1', 'strike/1']
+
+
+def test_unchanged_threat_set_does_not_replan(rig):
+    rig.wait_paths(1)
+    threats = [Threat('strike/4', STRIKE, (1000.0, 300.0), 50.0)]
+    rig.publish_threats(threats)
+    rig.wait_paths(2)
+    rig.wait_plan_status(2)
+    rig.publish_threats(threats)
+    spin_for(rig.executor, 1.0)
+    assert rig.publications() == 2
+    assert len(rig.plan_statuses()) == 2
+
+
+def test_replan_starts_from_the_current_poses(rig):
+    rig.wait_paths(1)
+    poses = {'uav1': Pose2D(600.0, 500.0, 0.9), 'uav2': Pose2D(700.0, 480.0, 0.8),
+             'uav3': Pose2D(560.0, 560.0, 0.9), 'uav4': Pose2D(540.0, 640.0, 0.7)}
+    for drone, pose in poses.items():
+        rig.pose_pubs[drone].publish(pose2d_to_pose_stamped(pose, 'map'))
+    # The poses are kept, not replanned on; the ~/replan service plans from them.
+    client = rig.probe.create_client(Trigger, '/replanner/replan')
+    assert wait_for_service(client, rig.executor)
+    spin_for(rig.executor, 0.5)
+    response = call_service(client, Trigger.Request(), rig.executor)
+    assert response.success, response.message
+    assert 'published paths of 4 drones' in response.message
+    paths = rig.wait_paths(2)
+    for drone, pose in poses.items():
+        start = paths[drone].poses[0].pose.position
+        assert (start.x, start.y) == pytest.approx((pose.x, pose.y))
+        t, xy, yaw = path_to_arrays(paths[drone])
+        end = paths[drone].poses[-1].pose.position
+        assert (end.x, end.y) == pytest.approx(GOALS[drone])
+        assert t[-1] < 150.0, 'the horizon shrinks by the elapsed mission time'
+
+
+def test_failed_plan_keeps_the_last_path_and_reports_error(rig):
+    first = rig.wait_paths(1)
+    rig.publish_threats([Threat('strike/9', STRIKE, GOALS['uav1'], 60.0)])
+    status = rig.wait_plan_status(2)
+    assert status.level == DiagnosticStatus.ERROR
+    assert 'uav1' in status.message and 'goal' in status.message
+    assert diagnostic_values(status)['failure_code'] == 'input'
+    assert diagnostic_values(status)['last_plan_kept'] == 'True'
+    spin_for(rig.executor, 0.5)
+    assert rig.publications() == 1, 'a failed plan publishes nothing'
+    late = Collector(rig.probe, Path, '/uav1/planned_path', PATH_QOS)
+    assert spin_until(rig.executor, lambda: len(late) >= 1, TIMEOUT_S)
+    assert _stamp(late.last) == _stamp(first['uav1']), 'the last safe plan stays published'
+    # The next event (the threat goes away) plans again.
+    rig.publish_threats([])
+    rig.wait_paths(2)
+    assert rig.wait_plan_status(3).level == DiagnosticStatus.OK
+
+
+def test_replan_service_answers_and_republishes(rig):
+    first = rig.wait_paths(1)
+    client = rig.probe.create_client(Trigger, '/replanner/replan')
+    assert wait_for_service(client, rig.executor)
+    response = call_service(client, Trigger.Request(), rig.executor)
+    assert response.success, response.message
+    second = rig.wait_paths(2)
+    assert _stamp(second['uav2']) > _stamp(first['uav2'])
+    rig.publish_threats([Threat('strike/9', STRIKE, GOALS['uav2'], 60.0)])
+    rig.wait_plan_status(3)
+    response = call_service(client, Trigger.Request(), rig.executor)
+    assert not response.success
+    assert 'planning failed' in response.message and 'uav2' in response.message
+
+
+def test_goal_topic_moves_a_goal(rig):
+    rig.wait_paths(1)
+    goal = PoseStamped()
+    goal.header.frame_id = 'map'
+    goal.pose.position.x, goal.pose.position.y = 1800.0, 1500.0
+    goal.pose.orientation.w = 1.0
+    assert wait_for_discovery(rig.probe, '/uav4/goal', n_pubs=1, n_subs=1,
+                              executor=rig.executor)
+    rig.goal_pubs['uav4'].publish(goal)
+    paths = rig.wait_paths(2)
+    end = paths['uav4'].poses[-1].pose.position
+    assert (end.x, end.y) == pytest.approx((1800.0, 1500.0))
+    end = paths['uav1'].poses[-1].pose.position
+    assert (end.x, end.y) == pytest.approx(GOALS['uav1'])
+
+
+def test_bad_markers_and_poses_are_reported_and_ignored(rig):
+    rig.wait_paths(1)
+    bad = Marker()
+    bad.header.frame_id = 'map'
+    bad.ns = STRIKE
+    bad.id = 5
+    bad.type = Marker.CYLINDER
+    bad.pose.position.x = math.nan
+    bad.scale.x = bad.scale.y = 100.0
+    good = threats_to_marker_array([Threat('strike/2', STRIKE, (1200.0, 400.0), 50.0)], 'map')
+    rig.threat_pub.publish(MarkerArray(markers=list(good.markers) + [bad]))
+    pose = pose2d_to_pose_stamped(Pose2D(500.0, 500.0, 0.0), 'map')
+    pose.pose.orientation.w = 0.0
+    rig.pose_pubs['uav2'].publish(pose)
+
+    def inputs():
+        return {s.name: s for m in rig.diagnostics.messages for s in m.status
+                if s.name.startswith(DIAG_INPUT)}
+
+    assert spin_until(rig.executor, lambda: len(inputs()) >= 2, TIMEOUT_S), inputs()
+    threats = inputs()[f'{DIAG_INPUT} threats']
+    assert threats.level == DiagnosticStatus.WARN and 'not finite' in threats.message
+    poses = inputs()[f'{DIAG_INPUT} poses']
+    assert 'zero quaternion' in poses.message and '/uav2/pose' in poses.message
+    rig.wait_paths(2)
+    assert sorted(rig.replanner.threats) == ['strike/2'], 'the good marker still applies'
+
+
+def test_bad_parameter_sets_are_rejected_with_a_reason(rig):
+    rig.wait_paths(1)
+    client = AsyncParameterClient(rig.probe, 'replanner')
+    assert spin_until(rig.executor, lambda: client.services_are_ready(), TIMEOUT_S)
+
+    def set_params(*params):
+        future = client.set_parameters(list(params))
+        assert spin_until(rig.executor, future.done, TIMEOUT_S)
+        return future.result().results
+
+    cases = [
+        (Parameter('min_separation_m', value=-1.0), 'min_separation_m'),
+        (Parameter('goals', value=[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]), 'expected 2 per drone'),
+        (Parameter('method', value='astar'), "method='astar' is unknown"),
+        (Parameter('horizon_s', value=0.0), 'horizon_s=0.0 must be in (0.0'),
+        (Parameter('bounds', value=[0.0, 0.0, -5.0, 10.0]), 'xmin < xmax'),
+        (Parameter('drones', value=['a', 'b']), 'read-only'),
+    ]
+    for param, words in cases:
+        (result,) = set_params(param)
+        assert not result.successful, param.name
+        assert words in result.reason, result.reason
+    assert rig.replanner.get_parameter('min_separation_m').value == 10.0
+    (result,) = set_params(Parameter('min_separation_m', value=20.0))
+    assert result.successful, result.reason
+    assert rig.replanner.settings.min_separation_m == 20.0
+    rig.wait_paths(2)
+    status = rig.wait_plan_status(2)
+    assert float(diagnostic_values(status)['min_separation_m']) >= 20.0
+
+
+def test_bad_start_parameters_are_refused_with_the_reason(ros_context):
+    with pytest.raises(ParameterError, match='goals has 3 numbers, expected 2 per drone'):
+        Replanner(context=ros_context, cli_args=params_file_args(),
+                  parameter_overrides=[Parameter('goals', value=[1.0, 2.0, 3.0])])
+
+
+def test_without_starts_it_waits_for_the_poses(ros_context):
+    goals = [v for d in DRONES for v in GOALS[d]]
+    rig = Rig(ros_context, overrides=[Parameter('goals', value=goals)], params_file=False)
+    try:
+        client = rig.probe.create_client(Trigger, '/replanner/replan')
+        assert wait_for_service(client, rig.executor)
+        response = call_service(client, Trigger.Request(), rig.executor)
+        assert not response.success and 'pose or start of uav1' in response.message
+        spin_for(rig.executor, 0.5)
+        assert rig.publications() == 0
+        best_effort = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
+        pubs = {d: rig.probe.create_publisher(PoseStamped, f'/{d}/pose', best_effort)
+                for d in DRONES}
+        for d in DRONES:
+            assert wait_for_discovery(rig.probe, f'/{d}/pose', n_subs=1, executor=rig.executor)
+        starts = {'uav1': (150.0, 100.0), 'uav2': (250.0, 100.0), 'uav3': (100.0, 150.0),
+                  'uav4': (100.0, 250.0)}
+
+        def publish_poses():
+            for d, (x, y) in starts.items():
+                pubs[d].publish(pose2d_to_pose_stamped(Pose2D(x, y, 0.8), 'map'))
+            return rig.publications() >= 1
+
+        assert spin_until(rig.executor, publish_poses, TIMEOUT_S), 'no plan after the poses'
+        for d, (x, y) in starts.items():
+            first = rig.paths[d].last.poses[0].pose.position
+            assert (first.x, first.y) == pytest.approx((x, y))
+    finally:
+        rig.destroy()
