@@ -35,8 +35,7 @@ from formation_planner_ros.core.result import (
     Diagnostics, DronePlan, FAIL_INPUT, FAIL_INTERNAL, FAIL_NO_ROUTE, FAIL_PATH_LENGTH,
     FAIL_SEPARATION, FAIL_TRAJECTORY, Plan, STATUS_FAILED, STATUS_OK, Trajectory)
 from formation_planner_ros.core.timing import coordinate
-from formation_planner_ros.core.trajectory import (
-    drop_duplicates, fit_trajectory, smooth_path, SmoothResult)
+from formation_planner_ros.core.trajectory import retime, smooth_path, SmoothResult
 from formation_planner_ros.core.verify import exposure_length
 import numpy as np
 
@@ -277,11 +276,7 @@ def _trajectories(scenario: Scenario, starts: Sequence[_Start], paths: Sequence[
         return res
 
     def fit(i: int, lam: float) -> Trajectory:
-        res = results[i]
-        if res.rho is None:            # a drone holding its goal
-            return res.trajectory
-        return fit_trajectory(drop_duplicates(paths[i]), horizon, starts[i].heading, res.rho,
-                              res.splits, lam)
+        return retime(results[i].trajectory, horizon, starts[i].heading, lam)
 
     for i, d in enumerate(scenario.drones):
         res = refit(i, 0.0)

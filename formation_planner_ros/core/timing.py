@@ -1,15 +1,17 @@
 """
 Time coordination: re-time drones until every pair keeps ``d_min``.
 
-The paths stay as planned; what changes is when each drone flies them. A
-drone's knot times follow ``t(u) = T (u + lam u (1 - u))``
-(:func:`formation_planner_ros.core.trajectory.knot_times`). While a pair is
-too close, the planner tries, for the two drones of the worst pair (the
-later-listed one first), the warps ``lam`` in a fixed order and keeps the one
-that most reduces the total shortfall of all pairs; each candidate curve is
-refitted and re-checked against every constraint of its own. The search is
-deterministic and bounded; when no warp helps, it fails with the pair and
-the time of the conflict.
+The knots stay where the node planner put them; what changes is when each
+drone passes them. A drone's knot times follow ``t(u) = T (u + lam u (1 -
+u))`` (:func:`formation_planner_ros.core.trajectory.knot_times`), which keeps
+the arrival at ``T``. While pairs are too close, the planner tries, for the
+drones of those pairs (the one with the largest total shortfall first), the
+warps ``lam`` in a fixed order, smallest first: the first warp that clears
+every pair wins, otherwise the one that most reduces the total shortfall.
+A re-timed cubic bends slightly differently, so the winner is refitted and
+re-checked against every constraint of its own. The search is deterministic
+and bounded; when no warp helps it fails with the pair and the time of the
+conflict.
 """
 
 from dataclasses import dataclass
@@ -18,6 +20,9 @@ from typing import Callable, List, Sequence, Tuple
 from formation_planner_ros.core.result import sample_times, Trajectory
 from formation_planner_ros.core.trajectory import SmoothResult
 import numpy as np
+
+
+WARP_FRACTIONS = (0.05, 0.1, 0.2, 0.4, 0.7, 1.0)   # of the largest warp, tried in order
 
 
 @dataclass
@@ -37,16 +42,18 @@ class TimingOutcome:
     reason: str = ''
 
 
-def warp_candidates(max_speed_ratio: float, steps: int = 5) -> List[float]:
+def warp_candidates(max_speed_ratio: float) -> List[float]:
     """
     Return the time warps ``lam`` to try, smallest first, alternating signs.
 
-    ``|lam| <= 1 - 1/max_speed_ratio`` keeps every speed within the ratio.
+    ``|lam| <= 1 - 1/max_speed_ratio`` keeps every speed within the ratio. At
+    mid-path a warp shifts the drone by ``T lam / 4`` [s], so small warps
+    already separate two drones on the same curve; large ones come last.
     """
     limit = max(0.0, min(0.9, 1.0 - 1.0 / max_speed_ratio))
     out = []
-    for k in range(1, steps + 1):
-        lam = limit * k / steps
+    for fraction in WARP_FRACTIONS:
+        lam = limit * fraction
         out.extend((lam, -lam))
     return out
 
@@ -96,6 +103,13 @@ class PairTable:
     def violation(self) -> float:
         """Return the summed shortfall of all pairs [m]."""
         return float(self.shortfall().sum())
+
+    def involved(self) -> List[int]:
+        """Return the drones of too-close pairs, most total shortfall first."""
+        short = self.shortfall()
+        per_drone = short.sum(axis=0) + short.sum(axis=1)
+        order = np.argsort(-per_drone, kind='stable')
+        return [int(k) for k in order if per_drone[k] > 0.0]
 
     def worst(self) -> Tuple[int, int, float]:
         """Return the pair ``(i, j)`` with the largest shortfall and its time [s]."""
@@ -151,10 +165,10 @@ def coordinate(results: Sequence[SmoothResult], names: Sequence[str], d_min: flo
     iteration = 0
     while current > 0.0 and iteration < max_iterations:
         iteration += 1
-        i, j, _ = table.worst()
         accepted = None
         ranked = []
-        for drone, lam in ((d, lam) for d in (j, i) for lam in candidates if lam != lams[d]):
+        for drone, lam in ((d, lam) for d in table.involved() for lam in candidates
+                           if lam != lams[d]):
             trial = table.replaced(drone, fit(drone, lam))
             violation = trial.violation()
             if violation <= 0.0:

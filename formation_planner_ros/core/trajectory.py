@@ -96,18 +96,45 @@ def fit_trajectory(waypoints: np.ndarray, horizon_s: float, heading: Optional[fl
     end velocity along the last segment, both at the speed the time law gives.
     """
     knots_xy, s = _knots(waypoints, rho, splits)
+    return fit_knots(knots_xy, s, horizon_s, heading, lam)
+
+
+def fit_knots(knots_xy: np.ndarray, s: np.ndarray, horizon_s: float,
+              heading: Optional[float], lam: float) -> Trajectory:
+    """
+    Return the cubic trajectory through knots on a polyline at arc lengths ``s`` [m].
+
+    Knot times follow :func:`knot_times`; the start velocity points along
+    ``heading`` [rad] (or the first knot interval), the end velocity along the
+    last knot interval.
+    """
     t = knot_times(s, horizon_s, lam)
     length = s[-1]
     v_start = length / (horizon_s * (1.0 + lam))
     v_end = length / (horizon_s * (1.0 - lam))
-    first = waypoints[1] - waypoints[0]
     if heading is None:
+        first = knots_xy[1] - knots_xy[0]
         heading = math.atan2(first[1], first[0])
     d_start = np.array([math.cos(heading), math.sin(heading)])
-    last = waypoints[-1] - waypoints[-2]
+    last = knots_xy[-1] - knots_xy[-2]
     d_end = last / np.hypot(last[0], last[1])
     spline = clamped_cubic(t, knots_xy, v_start * d_start, v_end * d_end)
     return Trajectory(knots_t=t, knots_xy=knots_xy, spline=spline)
+
+
+def retime(traj: Trajectory, horizon_s: float, heading: Optional[float],
+           lam: float) -> Trajectory:
+    """
+    Return ``traj`` flown with the time warp ``lam``: same knots, new knot times.
+
+    The knots lie on the node polyline, so their arc length is the running sum
+    of the distances between consecutive knots.
+    """
+    if len(traj.knots_xy) == 2 and np.allclose(traj.knots_xy[0], traj.knots_xy[1]):
+        return traj                          # a drone holding its goal
+    d = np.diff(traj.knots_xy, axis=0)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(d[:, 0], d[:, 1]))])
+    return fit_knots(traj.knots_xy, s, horizon_s, heading, lam)
 
 
 def clamped_cubic(t: np.ndarray, y: np.ndarray, v_start: np.ndarray,
