@@ -18,8 +18,9 @@ from formation_planner_ros.ros.mock_formation import (
 from formation_planner_ros.ros.node_support import NodeInputError
 from formation_planner_ros.ros.path_echo import PathEcho, summarize_path
 from formation_planner_ros.ros.threat_publisher import (
-    load_threat_schedule, THREATS_QOS, ThreatPublisher)
+    load_threat_schedule, ThreatPublisher, THREATS_QOS)
 from geometry_msgs.msg import PoseStamped
+from helpers import call_service, Collector, spin_until, wait_for_discovery, wait_for_service
 from nav_msgs.msg import Path
 import numpy as np
 import pytest
@@ -32,7 +33,6 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
-from helpers import call_service, Collector, spin_until, wait_for_discovery, wait_for_service
 
 POSE_SUB_QOS = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
@@ -221,7 +221,7 @@ class _SimClock:
         self.node = Node('sim_clock', context=context)
         self._pub = self.node.create_publisher(ClockMsg, '/clock', QoSProfile(depth=1))
 
-    def set(self, seconds: float) -> None:
+    def publish(self, seconds: float) -> None:
         self._pub.publish(ClockMsg(clock=_stamp(seconds)))
 
 
@@ -251,17 +251,17 @@ def test_threat_publisher_pops_threats_up_at_their_sim_times(ros_context):
     try:
         assert wait_for_discovery(probe, '/clock', n_subs=1, executor=executor)
         assert wait_for_discovery(probe, '/threats', n_pubs=1, executor=executor)
-        clock.set(1.0)
+        clock.publish(1.0)
         assert spin_until(executor, lambda: len(threats) >= 1, 10.0)
         assert _threat_set(threats.last) == {}
-        clock.set(6.0)
+        clock.publish(6.0)
         assert spin_until(executor, lambda: len(threats) >= 2, 10.0)
         first = threats.last
         assert first.markers[0].action == Marker.DELETEALL
         assert _threat_set(first) == {'strike/1': Threat('strike/1', 'strike', (100.0, 200.0),
                                                          30.0)}
         assert first.markers[1].scale.x == 60.0
-        clock.set(12.0)
+        clock.publish(12.0)
         assert spin_until(executor, lambda: len(threats) >= 3, 10.0)
         assert sorted(_threat_set(threats.last)) == ['detection/2', 'strike/1']
         assert [m.action for m in threats.last.markers] == [Marker.DELETEALL, Marker.ADD,
@@ -355,12 +355,12 @@ def test_path_echo_prints_the_first_complete_set_once(ros_context):
         threat_pub.publish(threats_to_marker_array(
             [Threat('t1', 'strike', (50.0, 20.0), 10.0)], 'map'))
         assert wait_for_discovery(probe, '/threats', n_subs=1, executor=executor)
-        pubs['uav1'].publish(_path(np.array([0.0, 10.0]), np.array([[0.0, 0.0],
-                                                                     [100.0, 0.0]])))
+        pubs['uav1'].publish(_path(np.array([0.0, 10.0]),
+                                   np.array([[0.0, 0.0], [100.0, 0.0]])))
         assert not spin_until(executor, lambda: echo.finished, 1.0)
         assert out.getvalue() == ''
-        pubs['uav2'].publish(_path(np.array([0.0, 5.0]), np.array([[0.0, 50.0],
-                                                                    [0.0, 80.0]])))
+        pubs['uav2'].publish(_path(np.array([0.0, 5.0]),
+                                   np.array([[0.0, 50.0], [0.0, 80.0]])))
         assert spin_until(executor, lambda: echo.finished, 10.0)
         lines = out.getvalue().splitlines()
         assert lines[0].startswith('uav1: 2 poses, 100.0 m, 10.0 s, (0.0, 0.0) -> (100.0, 0.0)')
