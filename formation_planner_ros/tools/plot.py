@@ -124,7 +124,8 @@ def _draw_distances(ax, scenario: Scenario, plan: Plan) -> None:
         ax.text(0.5, 0.5, 'no trajectories (planning failed)', transform=ax.transAxes,
                 ha='center')
     ax.set_xlabel('t [s]')
-    ax.set_ylabel('distance between drones [m] (log scale)')
+    scale = ' (log scale)' if len(labels) else ''
+    ax.set_ylabel(f'distance between drones [m]{scale}')
     ax.set_title('pairwise distances')
     ax.grid(True, which='both', alpha=0.3)
     ax.legend(fontsize=7, loc='best')

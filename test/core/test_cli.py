@@ -7,10 +7,14 @@ import struct
 import subprocess
 import sys
 
+from formation_planner_ros.core.result import DronePlan, Plan, Trajectory
 from formation_planner_ros.core.scenario import load_scenario
 from formation_planner_ros.tools.audit import audit_plan
 from formation_planner_ros.tools.cli import main
+from formation_planner_ros.tools.plot import pairwise_distances
+import numpy as np
 import pytest
+from scipy.interpolate import CubicSpline
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 SCENARIOS = REPO / 'config' / 'scenarios'
@@ -211,3 +215,22 @@ def test_plugin_modules_add_subcommands(tmp_path, monkeypatch, capsys):
     assert 'fp_absent_plugin' not in err  # not installed: silently no subcommand
     code, _, _ = run_cli(['check', PAPER_1], capsys)
     assert code == 0
+
+
+def test_pairwise_distances_hold_the_goal_after_arrival():
+    knots_t = np.array([0.0, 5.0, 10.0])
+    a = Trajectory(knots_t, np.array([[0.0, 0.0], [50.0, 0.0], [100.0, 0.0]]),
+                   CubicSpline(knots_t, np.array([[0.0, 0.0], [50.0, 0.0], [100.0, 0.0]])))
+    knots_t_b = np.array([0.0, 10.0, 20.0])
+    xy_b = np.array([[0.0, 30.0], [50.0, 30.0], [100.0, 40.0]])
+    b = Trajectory(knots_t_b, xy_b, CubicSpline(knots_t_b, xy_b))
+    drones = tuple(DronePlan(name, traj.knots_xy, traj, 100.0, 0.0, 100.0)
+                   for name, traj in (('a', a), ('b', b)))
+    plan = Plan('two', 'ok', 0, 0.001, drones, method='guided')
+    t, labels, d = pairwise_distances(plan, dt=0.5)
+    assert labels == ['a-b'] and t[-1] == 20.0 and d.shape == (1, len(t))
+    expected = np.linalg.norm(a(t) - b(t), axis=1)
+    np.testing.assert_allclose(d[0], expected)
+    assert d[0][0] == pytest.approx(30.0) and d[0][-1] == pytest.approx(40.0)
+    # after 10 s drone a holds its goal (100, 0)
+    np.testing.assert_allclose(a(t[t >= 10.0]), [[100.0, 0.0]] * int(np.sum(t >= 10.0)))
