@@ -97,9 +97,11 @@ def _set_limits(ax, scenario: Scenario, plan: Plan) -> None:
         pad = 0.03 * max(b.x_max - b.x_min, b.y_max - b.y_min)
         ax.set_xlim(b.x_min - pad, b.x_max + pad)
         ax.set_ylim(b.y_min - pad, b.y_max + pad)
+        ax.set_aspect('equal', adjustable='box')
     else:
+        ax.margins(0.08)
         ax.autoscale_view()
-    ax.set_aspect('equal', adjustable='box')
+        ax.set_aspect('equal', adjustable='datalim')
 
 
 def _draw_distances(ax, scenario: Scenario, plan: Plan) -> None:
@@ -121,7 +123,8 @@ def _draw_distances(ax, scenario: Scenario, plan: Plan) -> None:
         ax.yaxis.set_minor_formatter(NullFormatter())
     else:
         ax.set_ylim(0.0, 3.0 * d_min)
-        ax.text(0.5, 0.5, 'no trajectories (planning failed)', transform=ax.transAxes,
+        why = 'planning failed' if not plan.ok else 'a single drone'
+        ax.text(0.5, 0.5, f'no pairs of trajectories ({why})', transform=ax.transAxes,
                 ha='center')
     ax.set_xlabel('t [s]')
     scale = ' (log scale)' if len(labels) else ''
