@@ -39,7 +39,8 @@ from formation_planner_ros.core.trajectory import retime, smooth_path, SmoothRes
 from formation_planner_ros.core.verify import exposure_length
 import numpy as np
 
-ROUTE_CLEARANCE_FACTOR = 2.0        # route circles: real radius + (1 + this) x safety margin
+ROUTE_BERTH_FACTOR = 2.0            # route berth: margin + this x max(margin, d_min) [-]
+ROUTE_NARROW_FACTOR = 1.5           # fallback berth where the wide one is blocked [-]
 TRAJECTORY_CLEARANCE_FACTOR = 0.4   # flown curve keeps this x safety margin from strike zones
 
 
@@ -237,14 +238,23 @@ def _routes(scenario: Scenario, hard: np.ndarray, starts: Sequence[_Start], marg
     """
     Return each drone's route polyline and length, or ``None`` where none exists.
 
+    The route keeps a wide berth (the safety margin plus room for the
+    formation, so it avoids gaps the drones could only thread in single
+    file); where no such route exists a route with a narrow berth is used.
     Raises the ``no_route`` failure when ``required`` and a drone has none.
     """
     from formation_planner_ros.core.route import TangentGraph
-    graph = TangentGraph(_inflate(hard, (1.0 + ROUTE_CLEARANCE_FACTOR) * margin),
-                         scenario.bounds, hard_radii=hard[:, 2] + 1e-6)
+    berths = (margin + ROUTE_BERTH_FACTOR * max(margin, scenario.min_separation_m),
+              ROUTE_NARROW_FACTOR * margin)
+    graphs = [TangentGraph(_inflate(hard, b), scenario.bounds, hard_radii=hard[:, 2] + 1e-6)
+              for b in berths]
     out = []
     for d, s in zip(scenario.drones, starts):
-        route = graph.shortest_route(s.xy, s.goal)
+        route = None
+        for graph in graphs:
+            route = graph.shortest_route(s.xy, s.goal)
+            if route is not None:
+                break
         if route is None:
             if required:
                 raise PlanningFailure(
