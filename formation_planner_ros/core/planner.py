@@ -246,13 +246,19 @@ def _routes(scenario: Scenario, hard: np.ndarray, starts: Sequence[_Start], marg
     from formation_planner_ros.core.route import TangentGraph
     berths = (margin + ROUTE_BERTH_FACTOR * max(margin, scenario.min_separation_m),
               ROUTE_NARROW_FACTOR * margin)
-    graphs = [TangentGraph(_inflate(hard, b), scenario.bounds, hard_radii=hard[:, 2] + 1e-6)
-              for b in berths]
+    graphs: Dict[float, TangentGraph] = {}
+
+    def graph(berth: float) -> TangentGraph:
+        if berth not in graphs:
+            graphs[berth] = TangentGraph(_inflate(hard, berth), scenario.bounds,
+                                         hard_radii=hard[:, 2] + 1e-6)
+        return graphs[berth]
+
     out = []
     for d, s in zip(scenario.drones, starts):
         route = None
-        for graph in graphs:
-            route = graph.shortest_route(s.xy, s.goal)
+        for berth in berths:
+            route = graph(berth).shortest_route(s.xy, s.goal)
             if route is not None:
                 break
         if route is None:
