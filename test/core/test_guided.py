@@ -1,0 +1,93 @@
+"""Guided mode (issue 5): escapes traps of the greedy node iteration, reports no-route."""
+
+import dataclasses
+
+from formation_planner_ros.core import (
+    Bounds, Drone, load_scenario, plan, PlannerConfig, Scenario, STRIKE, Threat)
+from formation_planner_ros.core.result import FAIL_NO_ROUTE
+from formation_planner_ros.tools.audit import audit_plan
+import numpy as np
+import pytest
+
+SCENARIOS = 'config/scenarios/'
+
+
+def u_trap(method: str, attempts: int = 3) -> Scenario:
+    """Return a U of overlapping strike zones opening towards a drone flying east."""
+    wall = [(1100.0, y) for y in np.arange(600.0, 1401.0, 140.0)]
+    arms = [(x, y) for x in (820.0, 960.0) for y in (600.0, 1400.0)]
+    threats = tuple(Threat(f'u{k}', STRIKE, c, 100.0) for k, c in enumerate(wall + arms))
+    drones = (Drone('uav1', (200.0, 1000.0), (1800.0, 1000.0), heading_rad=0.0),
+              Drone('uav2', (200.0, 1060.0), (1800.0, 1060.0), heading_rad=0.0))
+    return Scenario(name='u-trap', drones=drones, threats=threats, horizon_s=150.0,
+                    min_separation_m=10.0, max_turn_rad=np.pi / 3,
+                    bounds=Bounds(0.0, 0.0, 2000.0, 2000.0), max_path_length_m=4500.0,
+                    planner=PlannerConfig(method=method, attempts=attempts))
+
+
+def test_default_method_is_guided():
+    """A user who does not choose gets the guided planner."""
+    assert PlannerConfig().method == 'guided'
+
+
+def test_u_trap_defeats_the_paper_method():
+    """The greedy reference line to the goal leads into the U: the paper's method fails."""
+    results = [plan(u_trap('paper'), seed=seed) for seed in range(10)]
+    assert not any(r.ok for r in results)
+    assert all('no feasible direction' in r.failure or 'node limit' in r.failure
+               for r in results)
+
+
+@pytest.mark.parametrize('seed', range(5))
+def test_u_trap_guided_goes_around_and_passes_the_audit(seed):
+    """Guided mode plans around the U and every constraint holds on the flown curve."""
+    scenario = u_trap('guided')
+    result = plan(scenario, seed=seed)
+    assert result.ok, result.failure
+    assert audit_plan(result, scenario) == []
+    for drone in result.drones:
+        _, xy = drone.trajectory.sample(0.1)
+        # it went round an end of the U, not through it
+        assert np.max(np.abs(xy[:, 1] - 1000.0)) > 400.0
+        assert drone.optimality_gap < 0.03
+
+
+def test_boxed_in_goal_is_reported_as_no_route():
+    """A goal inside a closed ring of strike zones: 'no route exists', not a planner failure."""
+    scenario = load_scenario(SCENARIOS + 'failing_enclosed_goal.yaml')
+    result = plan(scenario, seed=0)
+    assert not result.ok
+    assert result.failure_code == FAIL_NO_ROUTE
+    assert 'uav1' in result.failure and 'no route exists' in result.failure
+    assert result.drones == ()
+
+
+def test_boxed_in_start_is_reported_as_no_route():
+    """A drone enclosed by strike zones has no route out either."""
+    ring = [(1000.0 + 250.0 * np.cos(a), 1000.0 + 250.0 * np.sin(a))
+            for a in np.linspace(0.0, 2.0 * np.pi, 9)[:-1]]
+    threats = tuple(Threat(f'r{k}', STRIKE, c, 150.0) for k, c in enumerate(ring))
+    scenario = Scenario(name='boxed-start', drones=(Drone('uav7', (1000.0, 1000.0),
+                                                         (1800.0, 1800.0)),),
+                        threats=threats, bounds=Bounds(0.0, 0.0, 2000.0, 2000.0))
+    result = plan(scenario, seed=0)
+    assert result.failure_code == FAIL_NO_ROUTE
+    assert 'uav7' in result.failure
+
+
+@pytest.mark.parametrize('name', ['paper_scenario1', 'paper_scenario2'])
+def test_guided_is_near_shortest_on_the_paper_scenarios(name):
+    """Guided plans stay within 3 % of the shortest route and are not longer than paper's."""
+    scenario = load_scenario(SCENARIOS + name + '.yaml')
+    guided = dataclasses.replace(scenario, planner=dataclasses.replace(
+        scenario.planner, method='guided'))
+    paper = dataclasses.replace(scenario, planner=dataclasses.replace(
+        scenario.planner, method='paper'))
+    for seed in range(5):
+        g = plan(guided, seed=seed)
+        assert g.ok, g.failure
+        gaps = [d.optimality_gap for d in g.drones]
+        assert max(gaps) < 0.03, gaps
+        p = plan(paper, seed=seed)
+        if p.ok:
+            assert sum(d.length_m for d in g.drones) <= 1.01 * sum(d.length_m for d in p.drones)
