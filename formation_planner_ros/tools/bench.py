@@ -111,6 +111,8 @@ def _register_ros_latency(sub) -> None:
                    help='measured rounds (default 60, --quick 5)')
     p.add_argument('--domain-id', type=int, default=None,
                    help='ROS_DOMAIN_ID in 80..99 (default from the process id)')
+    p.add_argument('--replan-period', type=float, default=None, metavar='SECONDS',
+                   help="the replanner's replan_period_s [s] (default 0.01)")
     p.set_defaults(func=_run_ros_latency, bench_name='ros-latency')
 
 

@@ -1,0 +1,395 @@
+"""
+``formation-planner bench ros-latency``: end-to-end replanning latency over ROS 2.
+
+A child process runs the real ``replanner`` node (paper scenario 1, real
+planner) and an *echo* node; this process runs a probe node. Each round:
+
+1. **ping-pong** (the transport's floor): the probe publishes the threat
+   MarkerArray on ``/bench/ping``; the echo node answers with four Paths of
+   the size the replanner publishes, on ``/bench/pong/<drone>``; the time is
+   from publishing to receiving the last of the four.
+2. **end-to-end**: the probe publishes a changed threat set on ``/threats``;
+   the time is from publishing to receiving every drone's new
+   ``/<drone>/planned_path``. It includes the replanner's coalescing timer
+   (``--replan-period``), the planning and the transport both ways.
+
+Both run over the same rmw and QoS in the same run; the result is the ratio
+of the two and the absolute numbers. The command sets
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ``ROS_DOMAIN_ID`` in 80..99
+itself (for this process and the child), and restores them afterwards.
+"""
+
+import argparse
+import os
+import subprocess
+import sys
+import threading
+import time
+from typing import Dict, List, Optional
+
+import numpy as np
+
+DRONES = ('uav1', 'uav2', 'uav3', 'uav4')
+PING_TOPIC = '/bench/ping'
+PONG_TOPIC = '/bench/pong/%s'
+DEFAULT_ROUNDS = 60
+QUICK_ROUNDS = 5
+WARMUP_ROUNDS = 2
+ROUND_TIMEOUT_S = 15.0
+START_TIMEOUT_S = 60.0
+DEFAULT_REPLAN_PERIOD_S = 0.01
+POPUP_RADIUS_M = 80.0
+
+
+def domain_id(requested: Optional[int] = None) -> int:
+    """Return the ROS_DOMAIN_ID of this benchmark: ``requested`` or 80 + pid % 20."""
+    if requested is not None:
+        if not 80 <= requested <= 99:
+            raise SystemExit('formation-planner bench ros-latency: --domain-id must be in '
+                             '80..99, got %d' % requested)
+        return requested
+    return 80 + os.getpid() % 20
+
+
+def _set_ros_env(domain: int) -> Dict[str, Optional[str]]:
+    """Confine ROS to this machine and ``domain``; return the previous values."""
+    keys = ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID', 'ROS_LOCALHOST_ONLY')
+    previous = {k: os.environ.get(k) for k in keys}
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    os.environ.pop('ROS_LOCALHOST_ONLY', None)
+    return previous
+
+
+def _restore_env(previous: Dict[str, Optional[str]]) -> None:
+    """Put back the environment values saved by :func:`_set_ros_env`."""
+    for key, value in previous.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+
+
+def popup_threats(rounds: int, seed: int = 0) -> List:
+    """Return one threat set per round: Table 1 plus a pop-up threat that moves each round."""
+    from formation_planner_ros.core.model import STRIKE, Threat
+    from formation_planner_ros.tools.montecarlo import paper_scenario
+    base = paper_scenario(1).threats
+    rng = np.random.default_rng(seed)
+    sets = []
+    for k in range(rounds):
+        c = rng.uniform(600.0, 1400.0, size=2)
+        sets.append(base + (Threat('popup%d' % k, STRIKE, (float(c[0]), float(c[1])),
+                                   POPUP_RADIUS_M),))
+    return sets
+
+
+def run(args) -> int:
+    """Run the benchmark (parent side); write JSON/CSV/PNG; return 0 (1 when it could not run)."""
+    rounds = args.rounds or (QUICK_ROUNDS if args.quick else DEFAULT_ROUNDS)
+    domain = domain_id(args.domain_id)
+    previous = _set_ros_env(domain)
+    period = getattr(args, 'replan_period', None) or DEFAULT_REPLAN_PERIOD_S
+    child = subprocess.Popen(
+        [sys.executable, '-m', 'formation_planner_ros.tools.bench_ros', '--serve',
+         '--replan-period', repr(period)],
+        stdin=subprocess.PIPE, env=dict(os.environ))
+    try:
+        result = _measure(rounds, period)
+    finally:
+        _stop_child(child)
+        _restore_env(previous)
+    if result is None:
+        print('formation-planner bench ros-latency: the replanner did not come up within '
+              '%.0f s' % START_TIMEOUT_S, file=sys.stderr)
+        return 1
+    return _write(args, rounds, period, domain, result)
+
+
+def _stop_child(child: subprocess.Popen) -> None:
+    """Ask the child to stop (close its stdin), then terminate it if it lingers."""
+    try:
+        child.stdin.close()
+    except OSError:
+        pass
+    try:
+        child.wait(timeout=10.0)
+    except subprocess.TimeoutExpired:
+        child.terminate()
+        try:
+            child.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait()
+
+
+class _Probe:
+    """The measuring node: publishes threats and pings, records arrivals with perf_counter."""
+
+    def __init__(self, context):
+        """Create the node, its publishers and subscriptions on ``context``."""
+        from diagnostic_msgs.msg import DiagnosticArray
+        from formation_planner_ros.ros.replanner import (
+            DIAGNOSTICS_QOS, PATH_QOS, THREATS_QOS)
+        from nav_msgs.msg import Path
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from visualization_msgs.msg import MarkerArray
+        self.node = Node('bench_ros_latency_probe', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.paths: Dict[str, List[float]] = {d: [] for d in DRONES}
+        self.pongs: Dict[str, List[float]] = {d: [] for d in DRONES}
+        self.plans: List[tuple] = []
+        for d in DRONES:
+            self.node.create_subscription(
+                Path, '/%s/planned_path' % d,
+                lambda msg, d=d: self.paths[d].append(time.perf_counter()), PATH_QOS)
+            self.node.create_subscription(
+                Path, PONG_TOPIC % d,
+                lambda msg, d=d: self.pongs[d].append(time.perf_counter()), PATH_QOS)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag,
+                                      DIAGNOSTICS_QOS)
+        self.threat_pub = self.node.create_publisher(MarkerArray, '/threats', THREATS_QOS)
+        self.ping_pub = self.node.create_publisher(MarkerArray, PING_TOPIC, THREATS_QOS)
+
+    def _on_diag(self, msg) -> None:
+        """Record each replan's arrival time, level and planning time."""
+        from diagnostic_msgs.msg import DiagnosticStatus
+        from formation_planner_ros.ros.replanner import DIAG_PLAN
+        for status in msg.status:
+            if status.name != DIAG_PLAN:
+                continue
+            values = {kv.key: kv.value for kv in status.values}
+            if 'planning_time_s' not in values:
+                continue
+            self.plans.append((time.perf_counter(), status.level == DiagnosticStatus.OK,
+                               float(values['planning_time_s'])))
+
+    def spin_until(self, predicate, timeout_s: float) -> bool:
+        """Spin until ``predicate()``; return False at the deadline [s]."""
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.005)
+        return True
+
+    def ready(self) -> bool:
+        """Return True when the replanner's first paths and the echo node are there."""
+        return (all(self.paths[d] for d in DRONES)
+                and self.node.count_subscribers(PING_TOPIC) >= 1
+                and self.node.count_subscribers('/threats') >= 1
+                and all(self.node.count_publishers(PONG_TOPIC % d) >= 1 for d in DRONES))
+
+    def ping(self, msg) -> Optional[float]:
+        """Return the ping-pong time [s] of ``msg`` (None on timeout)."""
+        before = {d: len(self.pongs[d]) for d in DRONES}
+        t0 = time.perf_counter()
+        self.ping_pub.publish(msg)
+        if not self.spin_until(lambda: all(len(self.pongs[d]) > before[d] for d in DRONES),
+                               ROUND_TIMEOUT_S):
+            return None
+        return max(self.pongs[d][before[d]] for d in DRONES) - t0
+
+    def replan(self, msg) -> tuple:
+        """Return ``(end-to-end time [s] or None, planner time [s] or None, ok)``."""
+        before = {d: len(self.paths[d]) for d in DRONES}
+        n_plans = len(self.plans)
+        t0 = time.perf_counter()
+        self.threat_pub.publish(msg)
+
+        def done():
+            failed = any(not ok for _, ok, _ in self.plans[n_plans:])
+            return failed or all(len(self.paths[d]) > before[d] for d in DRONES)
+
+        if not self.spin_until(done, ROUND_TIMEOUT_S):
+            return None, None, False
+        self.spin_until(lambda: len(self.plans) > n_plans, 1.0)
+        new = self.plans[n_plans:]
+        planner = new[-1][2] if new else None
+        if not all(len(self.paths[d]) > before[d] for d in DRONES):
+            return None, planner, False
+        return max(self.paths[d][before[d]] for d in DRONES) - t0, planner, True
+
+
+def _measure(rounds: int, period: float) -> Optional[Dict]:
+    """Run warm-up and measured rounds against the child; return the samples."""
+    import rclpy
+    from rclpy.context import Context
+    from formation_planner_ros.ros.conversions import threats_to_marker_array
+    context = Context()
+    rclpy.init(context=context)
+    probe = None
+    try:
+        probe = _Probe(context)
+        if not probe.spin_until(probe.ready, START_TIMEOUT_S):
+            return None
+        sets = popup_threats(rounds + WARMUP_ROUNDS)
+        samples = {'ping': [], 'e2e': [], 'planner': [], 'failed': 0, 'lost_pings': 0}
+        for k, threats in enumerate(sets):
+            msg = threats_to_marker_array(threats, 'map')
+            ping = probe.ping(msg)
+            e2e, planner, ok = probe.replan(msg)
+            if k < WARMUP_ROUNDS:
+                continue
+            if ping is None:
+                samples['lost_pings'] += 1
+            else:
+                samples['ping'].append(ping)
+            if ok:
+                samples['e2e'].append(e2e)
+                if planner is not None:
+                    samples['planner'].append(planner)
+            else:
+                samples['failed'] += 1
+        samples['bytes'] = _serialized_size(msg)
+        samples['path_bytes'] = sum(_serialized_size(p) for p in _echo_paths().values())
+        return samples
+    finally:
+        if probe is not None:
+            probe.executor.shutdown(timeout_sec=1.0)
+            probe.node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def _serialized_size(msg) -> int:
+    """Return the CDR size [bytes] of ``msg``."""
+    from rclpy.serialization import serialize_message
+    return len(serialize_message(msg))
+
+
+def _write(args, rounds: int, period: float, domain: int, s: Dict) -> int:
+    """Write the JSON/CSV/PNG and print the table; return 0."""
+    from formation_planner_ros.tools import bench_plots
+    from formation_planner_ros.tools.bench_common import (
+        payload_head, time_stats, write_outputs)
+    rows = []
+    for key, name in (('ping', 'ping-pong (transport floor)'),
+                      ('e2e', 'end-to-end replan'),
+                      ('planner', 'planner inside the node')):
+        rows.append(dict(measure=name, samples=len(s[key]), **time_stats(s[key])))
+    e2e, ping = rows[1]['p50_s'], rows[0]['p50_s']
+    argv = ['bench', 'ros-latency'] + (['--quick'] if args.quick else [])
+    if args.rounds:
+        argv += ['--rounds', str(args.rounds)]
+    params = {'rounds': rounds, 'warmup_rounds': WARMUP_ROUNDS, 'replan_period_s': period,
+              'ros_domain_id': domain, 'discovery_range': 'LOCALHOST',
+              'rmw': os.environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp (default)'),
+              'threat_message_bytes': s['bytes'], 'four_paths_bytes': s['path_bytes'],
+              'failed_replans': s['failed'],
+              'lost_pings': s['lost_pings'],
+              'description': (
+                  'Replanner (method guided, paper scenario 1, Table 1 threats plus one '
+                  'pop-up strike zone of radius %.0f m moved every round) in a child '
+                  'process, probe in this one, Fast DDS over localhost; replan timer '
+                  'period %.0f ms (its coalescing delay is part of the end-to-end time). '
+                  'Ping-pong: the same %d-byte MarkerArray out, four Paths of the '
+                  "replanner's size (%d bytes together) back, through an echo node in the "
+                  "replanner's process. %d measured rounds after %d warm-up rounds; %d "
+                  'replans failed.' % (POPUP_RADIUS_M, 1e3 * period, s['bytes'],
+                                       s['path_bytes'], rounds, WARMUP_ROUNDS,
+                                       s['failed']))}
+    payload = payload_head('ros-latency', argv, args.quick, params)
+    payload['rows'] = rows
+    payload['ratio_p50'] = (e2e / ping) if e2e and ping else None
+    os.makedirs(args.out, exist_ok=True)
+    paths = write_outputs(args.out, 'ros-latency', payload, rows)
+    png = os.path.join(args.out, 'ros-latency.png')
+    bench_plots.plot_ros_latency(payload, png)
+    for r in rows:
+        print('%-30s n=%3d  p50 %8s ms  p99 %8s ms' % (
+            r['measure'], r['samples'], _ms(r['p50_s']), _ms(r['p99_s'])))
+    if payload['ratio_p50'] is not None:
+        print('end-to-end p50 / ping-pong p50 = %.1f' % payload['ratio_p50'])
+    print('wrote %s, %s, %s' % (paths['json'], paths['csv'], png))
+    return 0
+
+
+def _ms(seconds) -> str:
+    """Return ``seconds`` as milliseconds text."""
+    return '-' if seconds is None else '%.2f' % (1e3 * seconds)
+
+
+# ------------------------------------------------------------------ child process
+
+
+def _echo_paths():
+    """Return four Paths of the replanner's size (a plan of paper scenario 1)."""
+    from formation_planner_ros.core import plan
+    from formation_planner_ros.ros.conversions import ns_to_time, plan_to_paths
+    from formation_planner_ros.tools.montecarlo import paper_scenario
+    scenario = paper_scenario(1)
+    for seed in range(20):
+        result = plan(scenario, seed=seed)
+        if result.ok:
+            return plan_to_paths(result, 'map', ns_to_time(0), 0.5)
+    raise RuntimeError('no plan of paper scenario 1 for the echo paths')
+
+
+def _replanner_overrides(period: float) -> list:
+    """Return the replanner parameters of paper scenario 1."""
+    from formation_planner_ros.tools.montecarlo import paper_scenario
+    from rclpy.parameter import Parameter
+    scenario = paper_scenario(1)
+    starts = [float(v) for d in scenario.drones for v in d.start]
+    goals = [float(v) for d in scenario.drones for v in d.goal]
+    return [Parameter('starts', value=starts), Parameter('goals', value=goals),
+            Parameter('bounds', value=[0.0, 0.0, 2000.0, 2000.0]),
+            Parameter('max_path_length_m', value=4500.0),
+            Parameter('replan_period_s', value=float(period)),
+            Parameter('method', value='guided')]
+
+
+def serve(period: float) -> int:
+    """Run the replanner and the echo node until stdin closes (child side); return 0."""
+    import rclpy
+    from formation_planner_ros.ros.replanner import PATH_QOS, Replanner, THREATS_QOS
+    from nav_msgs.msg import Path
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from visualization_msgs.msg import MarkerArray
+    rclpy.init(args=['--ros-args', '--log-level', 'warn'])
+    replanner = echo = None
+    try:
+        paths = _echo_paths()
+        replanner = Replanner(parameter_overrides=_replanner_overrides(period))
+        echo = Node('bench_ros_latency_echo')
+        pubs = {d: echo.create_publisher(Path, PONG_TOPIC % d, PATH_QOS) for d in DRONES}
+
+        def answer(msg):
+            for d in DRONES:
+                pubs[d].publish(paths[d])
+
+        echo.create_subscription(MarkerArray, PING_TOPIC, answer, THREATS_QOS)
+        executor = SingleThreadedExecutor()
+        executor.add_node(replanner)
+        executor.add_node(echo)
+        stop = threading.Event()
+        threading.Thread(target=lambda: (sys.stdin.read(), stop.set()), daemon=True).start()
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        executor.shutdown(timeout_sec=1.0)
+    finally:
+        for node in (replanner, echo):
+            if node is not None:
+                node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main(argv=None) -> int:
+    """Entry point of the child process (``--serve``)."""
+    parser = argparse.ArgumentParser(description='ros-latency child: replanner + echo')
+    parser.add_argument('--serve', action='store_true', required=True)
+    parser.add_argument('--replan-period', type=float, default=DEFAULT_REPLAN_PERIOD_S)
+    args = parser.parse_args(argv)
+    if os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'LOCALHOST':
+        print('bench_ros: refusing to start without ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST',
+              file=sys.stderr)
+        return 2
+    return serve(args.replan_period)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
