@@ -67,9 +67,9 @@ def test_boxed_in_start_is_reported_as_no_route():
     ring = [(1000.0 + 250.0 * np.cos(a), 1000.0 + 250.0 * np.sin(a))
             for a in np.linspace(0.0, 2.0 * np.pi, 9)[:-1]]
     threats = tuple(Threat(f'r{k}', STRIKE, c, 150.0) for k, c in enumerate(ring))
-    scenario = Scenario(name='boxed-start', drones=(Drone('uav7', (1000.0, 1000.0),
-                                                         (1800.0, 1800.0)),),
-                        threats=threats, bounds=Bounds(0.0, 0.0, 2000.0, 2000.0))
+    drone = Drone('uav7', (1000.0, 1000.0), (1800.0, 1800.0))
+    scenario = Scenario(name='boxed-start', drones=(drone,), threats=threats,
+                        bounds=Bounds(0.0, 0.0, 2000.0, 2000.0))
     result = plan(scenario, seed=0)
     assert result.failure_code == FAIL_NO_ROUTE
     assert 'uav7' in result.failure
