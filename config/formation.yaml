@@ -21,12 +21,14 @@ replanner:
     bounds: [0.0, 0.0, 2000.0, 2000.0]   # xmin, ymin, xmax, ymax
     method: guided                 # guided | paper
     safety_margin_m: 5.0
-    replan_period_s: 0.1           # coalescing period (steady time)
+    initial_threats_wait_s: 2.0    # first plan waits this long for a /threats publisher's set
+    replan_period_s: 0.1           # coalescing period (node clock)
 
 mock_formation:
   ros__parameters:
     drones: [uav1, uav2, uav3, uav4]
     starts: [150.0, 100.0, 250.0, 100.0, 100.0, 150.0, 100.0, 250.0]
+    headings_rad: [0.88]           # all drones face their goals (atan2(1750, 1450))
     frame_id: map
     rate_hz: 20.0
     time_scale: 1.0                # > 1 runs faster than real time (publishes /clock)

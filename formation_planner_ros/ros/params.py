@@ -69,9 +69,12 @@ PARAMETERS: Tuple[Tuple[str, Any, ParameterDescriptor], ...] = (
         f'Planning method, one of {", ".join(METHODS)}.')),
     ('safety_margin_m', 5.0, float_descriptor(
         'Inflation of every threat radius while choosing directions [m].', 0.0, _BIG)),
+    ('initial_threats_wait_s', 2.0, float_descriptor(
+        'How long the first plan waits for the threat set when a /threats publisher '
+        'exists [s] (steady time).', 0.0, 60.0)),
     ('replan_period_s', 0.1, float_descriptor(
-        'Period of the replan check [s] (steady time): events within it coalesce '
-        'into one replan.', 0.001, 60.0, read_only=True)),
+        'Period of the replan check [s] (node clock, simulated with use_sim_time): '
+        'events within it coalesce into one replan.', 0.001, 60.0, read_only=True)),
 )
 
 PARAMETER_NAMES = tuple(name for name, _, _ in PARAMETERS)
@@ -96,6 +99,7 @@ class ReplannerSettings:
     bounds: Optional[Bounds]
     method: str
     safety_margin_m: float
+    initial_threats_wait_s: float
     replan_period_s: float
 
     def start_of(self, drone: str) -> Optional[Point]:
@@ -187,6 +191,7 @@ def settings_from_values(values: Mapping[str, Any]) -> ReplannerSettings:
         'eta': (0.0, 1.0, False),
         'path_dt': (0.0, 60.0, True),
         'safety_margin_m': (0.0, _BIG, False),
+        'initial_threats_wait_s': (0.0, 60.0, False),
         'replan_period_s': (0.0, 60.0, True),
     }
     checked = {name: _check_number(values, name, low, high, problems, low_open)
@@ -207,6 +212,7 @@ def settings_from_values(values: Mapping[str, Any]) -> ReplannerSettings:
         max_path_length_m=checked['max_path_length_m'] or None, eta=checked['eta'],
         seed=int(seed), path_dt=checked['path_dt'], bounds=bounds, method=method,
         safety_margin_m=checked['safety_margin_m'],
+        initial_threats_wait_s=checked['initial_threats_wait_s'],
         replan_period_s=checked['replan_period_s'])
 
 

@@ -6,7 +6,7 @@ Subscribes ``/threats`` (MarkerArray), ``/<drone>/pose`` and ``/<drone>/goal``
 stamp) and ``/diagnostics``; serves ``~/replan`` (std_srvs/Trigger).
 
 Events (a changed threat set, a new goal, a parameter change) mark the state
-dirty; a steady-time timer replans once per period at most, so bursts
+dirty; a timer on the node clock replans once per period at most, so bursts
 coalesce, and an event that arrives during a plan causes one more plan after
 it: the last state is never dropped. Only a plan the core calls ``ok`` is
 published; otherwise the last safe plan stays on the transient-local path
@@ -115,6 +115,8 @@ class Replanner(Node):
         self._input_diag_ns: Dict[str, int] = {}
         self._rejected_since_diag: Dict[str, int] = {}
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._started_ns = self._steady.now().nanoseconds
+        self._threats_received = False
 
         frame = self._settings.frame_id
         self._plan_group = MutuallyExclusiveCallbackGroup()
@@ -136,8 +138,10 @@ class Replanner(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', DIAGNOSTICS_QOS)
         self.create_service(Trigger, '~/replan', self._on_replan_service,
                             callback_group=self._plan_group)
+        # On the node clock: with use_sim_time the coalescing period is simulated
+        # time, so a faster-than-real-time simulation does not delay replans.
         self._timer = self.create_timer(self._settings.replan_period_s, self._on_timer,
-                                        callback_group=self._plan_group, clock=self._steady)
+                                        callback_group=self._plan_group)
         self.get_logger().info(
             f'replanning {len(self._settings.drones)} drones '
             f'({", ".join(self._settings.drones)}) in frame {frame!r}, '
@@ -181,6 +185,7 @@ class Replanner(Node):
 
     def _on_threats(self, msg: MarkerArray) -> None:
         with self._lock:
+            self._threats_received = True
             threats, rejected = apply_marker_array(self._threats, msg,
                                                    self._settings.frame_id)
             changed = threats != self._threats
@@ -258,6 +263,14 @@ class Replanner(Node):
                 missing.append(f'goal of {drone}')
         return missing
 
+    def _threats_pending(self, settings: ReplannerSettings) -> bool:
+        """Return True while a /threats publisher exists whose set has not arrived yet."""
+        if self._threats_received:
+            return False
+        waited_s = (self._steady.now().nanoseconds - self._started_ns) * 1e-9
+        return (waited_s < settings.initial_threats_wait_s
+                and self.count_publishers('/threats') > 0)
+
     def replan(self, trigger: str, only_when_ready: bool = False) -> Tuple[Optional[Plan], str]:
         """
         Plan from the current state and publish the paths when the plan is ok.
@@ -270,6 +283,8 @@ class Replanner(Node):
         with self._lock:
             settings = self._settings
             missing = self._missing_inputs(settings)
+            if only_when_ready and self._threats_pending(settings):
+                missing.append('the threat set of the /threats publisher')
             if missing and only_when_ready:
                 self.get_logger().info(f'waiting for {", ".join(missing)}',
                                        throttle_duration_sec=5.0)

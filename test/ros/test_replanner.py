@@ -63,6 +63,9 @@ class Rig:
                                       executor=self.executor)
         assert wait_for_discovery(self.probe, '/threats', n_pubs=1, n_subs=1,
                                   executor=self.executor)
+        # Like a threat publisher: the (empty) set at once, so the first plan need
+        # not wait for it (initial_threats_wait_s).
+        self.publish_threats([])
 
     def publications(self):
         """Return how many path messages each drone received (the minimum over drones)."""
@@ -340,3 +343,27 @@ def test_without_starts_it_waits_for_the_poses(ros_context):
             assert (first.x, first.y) == pytest.approx((x, y))
     finally:
         rig.destroy()
+
+
+def test_first_plan_waits_for_the_threat_set_of_a_publisher(ros_context):
+    replanner = Replanner(context=ros_context, cli_args=params_file_args())
+    probe = Node('probe', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    for node in (replanner, probe):
+        executor.add_node(node)
+    try:
+        paths = Collector(probe, Path, '/uav1/planned_path', PATH_QOS)
+        threat_pub = probe.create_publisher(MarkerArray, '/threats', THREATS_QOS)
+        assert wait_for_discovery(probe, '/threats', n_pubs=1, n_subs=1, executor=executor)
+        spin_for(executor, 0.5)
+        assert len(paths) == 0, 'no plan before the publisher sent its threat set'
+        center = (875.0, 975.0)   # on uav1's straight line to its goal
+        threat_pub.publish(threats_to_marker_array([Threat('a', STRIKE, center, 80.0)], 'map'))
+        assert spin_until(executor, lambda: len(paths) >= 1, TIMEOUT_S)
+        assert _min_distance(paths.last, center) >= 80.0
+        spin_for(executor, 0.5)
+        assert len(paths) == 1, 'one plan, made with the threats'
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        replanner.destroy_node()
+        probe.destroy_node()
