@@ -258,3 +258,44 @@ def circles_array(threats, margin: float = 0.0) -> np.ndarray:
     if not threats:
         return np.zeros((0, 3))
     return np.array([[t.center[0], t.center[1], t.radius + margin] for t in threats], dtype=float)
+
+
+def escape_point(point: np.ndarray, circles: np.ndarray, clearance: float,
+                 bounds: Optional[Bounds] = None,
+                 directions: int = 72) -> Optional[Tuple[np.ndarray, float, float]]:
+    """
+    Return the shortest straight way out of the circles containing ``point``.
+
+    The way out ends ``clearance`` [m] outside every circle it crosses
+    (overlapping circles are left together) and inside ``bounds``. Tried
+    are ``directions`` evenly spread headings plus the radial ones from the
+    centres of the circles that contain the point. Returns ``(exit point
+    [m], heading [rad], length [m])``, or ``None`` when every way out leaves
+    the area.
+    """
+    grown = circles.copy()
+    grown[:, 2] += clearance
+    offsets = point - circles[:, :2]
+    inside = np.hypot(offsets[:, 0], offsets[:, 1]) < grown[:, 2]
+    headings = list(np.linspace(-math.pi, math.pi, directions, endpoint=False))
+    headings += [math.atan2(o[1], o[0]) for o in offsets[inside]]
+    best = None
+    for psi in headings:
+        u = np.array([math.cos(psi), math.sin(psi)])
+        t = 0.0
+        for _ in range(len(grown) + 1):
+            w = point + t * u - grown[:, :2]
+            d2 = np.einsum('ij,ij->i', w, w)
+            containing = d2 < grown[:, 2] ** 2 - 1e-9
+            if not containing.any():
+                break
+            # leave every circle containing the current point: larger root of |p + s u - c| = R
+            b = w[containing] @ u
+            s = -b + np.sqrt(np.maximum(b * b - d2[containing] + grown[containing, 2] ** 2, 0.0))
+            t += float(s.max()) + 1e-6
+        exit_point = point + t * u
+        if bounds is not None and not bounds.contains(exit_point):
+            continue
+        if best is None or t < best[2]:
+            best = (exit_point, psi, t)
+    return best

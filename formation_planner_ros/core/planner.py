@@ -32,8 +32,9 @@ from formation_planner_ros.core.model import METHOD_GUIDED, METHODS, Pose2D, Sce
 from formation_planner_ros.core.nodes import DroneTask, plan_nodes
 from formation_planner_ros.core.qp import DeviationQP
 from formation_planner_ros.core.result import (
-    Diagnostics, DronePlan, FAIL_INPUT, FAIL_INTERNAL, FAIL_NO_ROUTE, FAIL_PATH_LENGTH,
-    FAIL_SEPARATION, FAIL_TRAJECTORY, Plan, STATUS_FAILED, STATUS_OK, Trajectory)
+    Diagnostics, DronePlan, FAIL_INPUT, FAIL_INTERNAL, FAIL_NO_DIRECTION, FAIL_NO_ROUTE,
+    FAIL_PATH_LENGTH, FAIL_SEPARATION, FAIL_TRAJECTORY, Plan, STATUS_FAILED, STATUS_OK,
+    Trajectory)
 from formation_planner_ros.core.timing import coordinate
 from formation_planner_ros.core.trajectory import retime, smooth_path, SmoothResult
 from formation_planner_ros.core.verify import exposure_length
@@ -42,6 +43,7 @@ import numpy as np
 ROUTE_BERTH_FACTOR = 2.0            # route berth: margin + this x max(margin, d_min) [-]
 ROUTE_NARROW_FACTOR = 1.5           # fallback berth where the wide one is blocked [-]
 TRAJECTORY_CLEARANCE_FACTOR = 0.4   # flown curve keeps this x safety margin from strike zones
+ESCAPE_CLEARANCE_FACTOR = 2.0       # a way out ends this x safety margin outside the zone
 
 
 class PlanningFailure(Exception):
@@ -57,11 +59,21 @@ class PlanningFailure(Exception):
 
 @dataclass
 class _Start:
-    """A drone's state at the start of this plan ([m], [rad])."""
+    """
+    A drone's state at the start of this plan ([m], [rad]).
+
+    A drone that starts inside strike zones (``escape_from`` their indices)
+    first flies straight out: the node planner starts at ``node_xy`` with
+    ``node_heading``, ``escape_m`` [m] further on.
+    """
 
     xy: np.ndarray
     heading: Optional[float]
     goal: np.ndarray
+    node_xy: Optional[np.ndarray] = None
+    node_heading: Optional[float] = None
+    escape_from: Tuple[int, ...] = ()
+    escape_m: float = 0.0
 
 
 def plan(scenario: Scenario, seed: int = 0,
@@ -82,6 +94,7 @@ def plan(scenario: Scenario, seed: int = 0,
         starts = _starts(scenario, poses)
         horizon = scenario.horizon_s if horizon_s is None else float(horizon_s)
         _check_inputs(scenario, starts, horizon)
+        warnings = tuple(_escapes(scenario, starts))
         failure = None
         for attempt in range(max(1, scenario.planner.attempts)):
             diag.node_attempts = attempt + 1
@@ -95,7 +108,7 @@ def plan(scenario: Scenario, seed: int = 0,
             diag.stage_times_s['total'] = perf_counter() - t0
             return Plan(scenario=scenario.name, status=STATUS_OK, seed=seed,
                         planning_time_s=perf_counter() - t0, drones=tuple(drones),
-                        method=method, diagnostics=diag)
+                        method=method, diagnostics=diag, warnings=warnings)
         code, reason = failure.code, failure.reason
     except PlanningFailure as exc:
         code, reason = exc.code, exc.reason
@@ -122,8 +135,38 @@ def _starts(scenario: Scenario, poses: Optional[Mapping[str, Pose2D]]) -> List[_
             xy, heading = d.start, d.heading_rad
         else:
             xy, heading = (pose.x, pose.y), pose.heading_rad
-        out.append(_Start(np.array(xy, dtype=float), heading, np.array(d.goal, dtype=float)))
+        start = _Start(np.array(xy, dtype=float), heading, np.array(d.goal, dtype=float))
+        start.node_xy, start.node_heading = start.xy, start.heading
+        out.append(start)
     return out
+
+
+def _escapes(scenario: Scenario, starts: Sequence[_Start]) -> List[str]:
+    """
+    Give drones that start inside strike zones their shortest way out; return warnings.
+
+    Raises the failure when a drone has no way out inside the area.
+    """
+    strike = geometry.circles_array(scenario.strike_zones)
+    warnings = []
+    if not len(strike):
+        return warnings
+    clearance = ESCAPE_CLEARANCE_FACTOR * scenario.planner.safety_margin_m
+    for d, s in zip(scenario.drones, starts):
+        inside = np.nonzero(np.hypot(*(strike[:, :2] - s.xy).T) < strike[:, 2])[0]
+        if not len(inside):
+            continue
+        names = ', '.join(scenario.strike_zones[k].id for k in inside)
+        way_out = geometry.escape_point(s.xy, strike, clearance, scenario.bounds)
+        if way_out is None:
+            raise PlanningFailure(FAIL_NO_DIRECTION, f'{d.id}: inside strike zone {names} and '
+                                  f'no straight way out stays in the area', retry=False)
+        s.node_xy, s.node_heading, s.escape_m = way_out
+        s.escape_from = tuple(int(k) for k in inside)
+        s.heading = s.node_heading
+        warnings.append(f'{d.id}: started inside strike zone {names}; leaves it first by the '
+                        f'shortest way out ({s.escape_m:.1f} m)')
+    return warnings
 
 
 def _check_inputs(scenario: Scenario, starts: Sequence[_Start], horizon: float) -> None:
@@ -142,9 +185,8 @@ def _check_inputs(scenario: Scenario, starts: Sequence[_Start], horizon: float) 
         if not all(math.isfinite(v) for v in values):
             fail(f'{d.id}: non-finite start, goal or heading')
         for t in scenario.strike_zones:
-            for what, p in (('starts', s.xy), ('goal is', s.goal)):
-                if math.hypot(p[0] - t.center[0], p[1] - t.center[1]) <= t.radius:
-                    fail(f'{d.id}: {what} inside strike zone {t.id}')
+            if math.hypot(s.goal[0] - t.center[0], s.goal[1] - t.center[1]) <= t.radius:
+                fail(f'{d.id}: goal is inside strike zone {t.id}')
         if scenario.bounds is not None:
             for what, p in (('start', s.xy), ('goal', s.goal)):
                 if not scenario.bounds.contains(p):
@@ -192,7 +234,7 @@ def _plan_once(scenario: Scenario, starts: Sequence[_Start], horizon: float, see
         tasks = []
         for i, (d, s) in enumerate(zip(scenario.drones, starts)):
             rng = np.random.default_rng(np.random.SeedSequence([seed, attempt, i, v]))
-            tasks.append(DroneTask(d.id, s.xy, s.goal, s.heading, rng, guides[i]))
+            tasks.append(DroneTask(d.id, s.node_xy, s.goal, s.node_heading, rng, guides[i]))
         t_nodes = perf_counter()
         outcome = plan_nodes(tasks, _inflate(hard, margin), hard, scenario.bounds, margin,
                              scenario.max_turn_rad, cfg.step_range, cfg.max_nodes, qp, weights)
@@ -221,9 +263,10 @@ def _plan_once(scenario: Scenario, starts: Sequence[_Start], horizon: float, see
         if best[i] is None:
             code, reason = first_failure[i]
             raise PlanningFailure(code, reason)
-    paths = [b[1] for b in best]
+    paths = [b[1] if s.escape_m <= 0.0 else np.vstack([s.xy, b[1]])
+             for b, s in zip(best, starts)]
     results = _trajectories(scenario, starts, paths, horizon, strike, diag)
-    return _drone_plans(scenario, results, paths, detection, routes)
+    return _drone_plans(scenario, results, paths, detection, routes, starts)
 
 
 def _inflate(circles: np.ndarray, margin: float) -> np.ndarray:
@@ -258,14 +301,14 @@ def _routes(scenario: Scenario, hard: np.ndarray, starts: Sequence[_Start], marg
     for d, s in zip(scenario.drones, starts):
         route = None
         for berth in berths:
-            route = graph(berth).shortest_route(s.xy, s.goal)
+            route = graph(berth).shortest_route(s.node_xy, s.goal)
             if route is not None:
                 break
         if route is None:
             if required:
                 raise PlanningFailure(
-                    FAIL_NO_ROUTE, f'{d.id}: no route exists from ({s.xy[0]:.1f}, '
-                    f'{s.xy[1]:.1f}) to its goal ({s.goal[0]:.1f}, {s.goal[1]:.1f}) around '
+                    FAIL_NO_ROUTE, f'{d.id}: no route exists from ({s.node_xy[0]:.1f}, '
+                    f'{s.node_xy[1]:.1f}) to its goal ({s.goal[0]:.1f}, {s.goal[1]:.1f}) around '
                     f'the strike zones', retry=False)
             out.append(None)
         else:
@@ -287,7 +330,8 @@ def _trajectories(scenario: Scenario, starts: Sequence[_Start], paths: Sequence[
         res = smooth_path(paths[i], horizon, starts[i].heading, strike, scenario.bounds,
                           scenario.max_path_length_m, cfg.check_dt_s, lam, clearance,
                           rho=None if warm is None else warm.rho,
-                          splits=None if warm is None else warm.splits)
+                          splits=None if warm is None else warm.splits,
+                          escape_from=starts[i].escape_from)
         diag.trajectory_repairs += res.repairs
         return res
 
@@ -316,7 +360,7 @@ def _trajectories(scenario: Scenario, starts: Sequence[_Start], paths: Sequence[
 
 def _drone_plans(scenario: Scenario, results: Sequence[SmoothResult],
                  paths: Sequence[np.ndarray], detection: np.ndarray,
-                 routes: Mapping[int, float]) -> List[DronePlan]:
+                 routes: Mapping[int, float], starts: Sequence[_Start]) -> List[DronePlan]:
     """Return the per-drone plans with length, exposure and cost."""
     out = []
     for i, (d, res, path) in enumerate(zip(scenario.drones, results, paths)):
@@ -326,5 +370,6 @@ def _drone_plans(scenario: Scenario, results: Sequence[SmoothResult],
         cost = scenario.eta * length + (1.0 - scenario.eta) * exposure
         out.append(DronePlan(id=d.id, waypoints=path, trajectory=res.trajectory,
                              length_m=length, exposure_m=exposure, cost=cost,
-                             route_length_m=routes.get(i), crosses_detection=exposure > 0.0))
+                             route_length_m=routes.get(i), crosses_detection=exposure > 0.0,
+                             escape_m=starts[i].escape_m))
     return out

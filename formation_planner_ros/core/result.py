@@ -92,7 +92,9 @@ class DronePlan:
     goal, ``length_m`` the length of the flown trajectory [m] (``L_i``),
     ``exposure_m`` its length inside detection zones [m] (``L_equ``),
     ``route_length_m`` the length of the shortest safe route [m] used as a
-    yardstick (``None`` when it was not computed).
+    yardstick (``None`` when it was not computed), ``escape_m`` the length
+    [m] of the straight way out of a strike zone the drone started inside
+    (0 when it started outside).
     """
 
     id: str  # noqa: A003
@@ -103,6 +105,7 @@ class DronePlan:
     cost: float
     route_length_m: Optional[float] = None
     crosses_detection: bool = False
+    escape_m: float = 0.0
 
     @property
     def optimality_gap(self) -> Optional[float]:
@@ -134,7 +137,9 @@ class Plan:
     When ``status`` is ``'failed'``, ``failure`` says why (for example
     ``"uav3: no feasible direction at node 7"``), ``failure_code`` is one of
     the ``FAIL_*`` codes and ``drones`` is empty: a failed plan never carries
-    a trajectory.
+    a trajectory. ``warnings`` report what a safe plan had to do that the
+    caller should know about (a drone that started inside a strike zone and
+    leaves it first by the shortest way out).
     """
 
     scenario: str
@@ -146,6 +151,7 @@ class Plan:
     failure_code: Optional[str] = None
     method: str = ''
     diagnostics: Diagnostics = field(default_factory=Diagnostics)
+    warnings: Tuple[str, ...] = ()
 
     @property
     def ok(self) -> bool:

@@ -17,7 +17,7 @@ terminates. A curve that still fails is never returned.
 
 from dataclasses import dataclass
 import math
-from typing import Optional, Tuple
+from typing import Optional, Sequence, Tuple
 
 from formation_planner_ros.core.model import Bounds
 from formation_planner_ros.core.result import Trajectory
@@ -193,7 +193,8 @@ def smooth_path(waypoints: np.ndarray, horizon_s: float, heading: Optional[float
                 strike: np.ndarray, bounds: Optional[Bounds], max_length_m: Optional[float],
                 dt: float, lam: float = 0.0, min_clearance_m: float = 0.0,
                 rho: Optional[np.ndarray] = None,
-                splits: Optional[np.ndarray] = None) -> SmoothResult:
+                splits: Optional[np.ndarray] = None,
+                escape_from: Sequence[int] = ()) -> SmoothResult:
     """
     Fit a cubic trajectory through ``waypoints`` and repair it until it passes the check.
 
@@ -201,20 +202,23 @@ def smooth_path(waypoints: np.ndarray, horizon_s: float, heading: Optional[float
     ``min_clearance_m`` the clearance [m] the flown curve must keep from them
     beyond the sampling slack; ``rho``/``splits`` warm-start the knot layout
     (from an earlier result of the same waypoints). The result carries the
-    passing trajectory, or ``None`` and the reason.
+    passing trajectory, or ``None`` and the reason. ``escape_from`` names
+    zones the drone starts inside (see :func:`.verify.check_trajectory`).
     """
     raw = np.asarray(waypoints, dtype=float)
     waypoints = drop_duplicates(raw)
     if len(waypoints) < 2:
         traj = hold_trajectory(raw[0], raw[-1], horizon_s)
-        check = check_trajectory(traj, strike, bounds, max_length_m, dt, min_clearance_m)
+        check = check_trajectory(traj, strike, bounds, max_length_m, dt, min_clearance_m,
+                                 escape_from)
         return SmoothResult(traj if check.ok else None, check, 0, '; '.join(check.problems))
     rho = initial_rounding(waypoints) if rho is None else rho.copy()
     splits = initial_splits(waypoints) if splits is None else splits.copy()
     check = None
     for repair in range(MAX_REPAIRS + 1):
         traj = fit_trajectory(waypoints, horizon_s, heading, rho, splits, lam)
-        check = check_trajectory(traj, strike, bounds, max_length_m, dt, min_clearance_m)
+        check = check_trajectory(traj, strike, bounds, max_length_m, dt, min_clearance_m,
+                                 escape_from)
         if check.ok:
             return SmoothResult(traj, check, repair, rho=rho, splits=splits)
         if len(check.violation_times) == 0:

@@ -38,14 +38,18 @@ class TrajectoryCheck:
 
 def check_trajectory(traj: Trajectory, strike: np.ndarray, bounds: Optional[Bounds],
                      max_length_m: Optional[float], dt: float,
-                     min_clearance_m: float = 0.0) -> TrajectoryCheck:
+                     min_clearance_m: float = 0.0,
+                     escape_from: Sequence[int] = ()) -> TrajectoryCheck:
     """
     Check one flown curve against strike zones, area bounds and ``L_max``.
 
     ``strike`` is the ``(k, 3)`` circle set of strike zones at their real
     radii [m]; the curve must stay ``min_clearance_m`` [m] clear of them on
-    top of the sampling slack. Returns the check with the minimum clearance
-    [m], the flown length [m] and the peak speed [m/s].
+    top of the sampling slack. ``escape_from`` lists zones the drone starts
+    inside: they are not checked until the curve has left them, and must not
+    be re-entered afterwards; every other zone is checked from the start.
+    Returns the check with the minimum clearance [m] (after the escape), the
+    flown length [m] and the peak speed [m/s].
     """
     t, xy = traj.sample(dt)
     if not np.all(np.isfinite(xy)):
@@ -58,6 +62,12 @@ def check_trajectory(traj: Trajectory, strike: np.ndarray, bounds: Optional[Boun
     problems = []
     bad = np.zeros(len(t), dtype=bool)
     clearance = geometry.points_clearance(xy, strike)
+    if len(escape_from):
+        escaped = geometry.points_clearance(xy, strike[list(escape_from)])
+        outside = np.nonzero(escaped >= slack + min_clearance_m)[0]
+        exit_k = int(outside[0]) if len(outside) else len(t)
+        clearance[:exit_k] = np.inf if len(escape_from) == len(strike) else \
+            geometry.points_clearance(xy[:exit_k], np.delete(strike, list(escape_from), axis=0))
     min_clearance = float(clearance.min()) if len(strike) else math.inf
     if len(strike):
         needed = slack + min_clearance_m
