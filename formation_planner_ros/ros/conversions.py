@@ -404,8 +404,9 @@ def plan_to_diagnostic_status(plan: Plan, name: str, hardware_id: str = '',
     """
     Return the DiagnosticStatus reporting one replan.
 
-    Level OK for a plan that is safe to fly, ERROR (message = failure text)
-    otherwise. Values: status, failure, failure_code, planning_time_s, nodes,
+    Level OK for a plan that is safe to fly, WARN for a safe plan with
+    warnings (in the message), ERROR (message = failure text) otherwise.
+    Values: status, failure, failure_code, warnings, planning_time_s, nodes,
     min_separation_m, min_strike_clearance_m, exposure_m/<drone>,
     length_m/<drone>, plus ``extra``.
     """
@@ -413,7 +414,12 @@ def plan_to_diagnostic_status(plan: Plan, name: str, hardware_id: str = '',
     status = DiagnosticStatus()
     status.name = name
     status.hardware_id = hardware_id
-    if plan.ok:
+    warnings = tuple(plan.warnings)
+    if plan.ok and warnings:
+        status.level = DiagnosticStatus.WARN
+        status.message = (f'planned {len(plan.drones)} drones in '
+                          f'{plan.planning_time_s:.3f} s; ' + '; '.join(warnings))
+    elif plan.ok:
         status.level = DiagnosticStatus.OK
         status.message = f'planned {len(plan.drones)} drones in {plan.planning_time_s:.3f} s'
     else:
@@ -429,6 +435,7 @@ def plan_to_diagnostic_status(plan: Plan, name: str, hardware_id: str = '',
         _kv('nodes', d.nodes),
         _kv('min_separation_m', float(d.min_separation_m)),
         _kv('min_strike_clearance_m', float(d.min_strike_clearance_m)),
+        _kv('warnings', '; '.join(warnings)),
     ]
     for dp in plan.drones:
         values.append(_kv(f'exposure_m/{dp.id}', float(dp.exposure_m)))

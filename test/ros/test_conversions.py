@@ -284,3 +284,13 @@ def test_diagnostics_of_ok_and_failed_plans():
     assert status.level == DiagnosticStatus.ERROR
     assert 'uav3: no feasible direction at node 7' in status.message
     assert diagnostic_values(status)['failure_code'] == FAIL_NO_DIRECTION
+
+
+def test_diagnostics_of_a_safe_plan_with_warnings_is_warn():
+    dp = _straight_plan()
+    warned = Plan('s', STATUS_OK, 0, 0.2, drones=(dp,), method='guided',
+                  warnings=('uav1 started inside strike zone t2: leaving it first',))
+    status = plan_to_diagnostic_status(warned, 'replanner: plan')
+    assert status.level == DiagnosticStatus.WARN
+    assert 'uav1 started inside strike zone t2' in status.message
+    assert 'uav1 started inside' in diagnostic_values(status)['warnings']

@@ -63,6 +63,11 @@ class Rig:
                                       executor=self.executor)
         assert wait_for_discovery(self.probe, '/threats', n_pubs=1, n_subs=1,
                                   executor=self.executor)
+        for d in DRONES:
+            assert wait_for_discovery(self.probe, f'/{d}/pose', n_pubs=1, n_subs=1,
+                                      executor=self.executor)
+            assert wait_for_discovery(self.probe, f'/{d}/goal', n_pubs=1, n_subs=1,
+                                      executor=self.executor)
         # Like a threat publisher: the (empty) set at once, so the first plan need
         # not wait for it (initial_threats_wait_s).
         self.publish_threats([])
@@ -239,8 +244,6 @@ def test_goal_topic_moves_a_goal(rig):
     goal.header.frame_id = 'map'
     goal.pose.position.x, goal.pose.position.y = 1800.0, 1500.0
     goal.pose.orientation.w = 1.0
-    assert wait_for_discovery(rig.probe, '/uav4/goal', n_pubs=1, n_subs=1,
-                              executor=rig.executor)
     rig.goal_pubs['uav4'].publish(goal)
     paths = rig.wait_paths(2)
     end = paths['uav4'].poses[-1].pose.position
@@ -367,3 +370,21 @@ def test_first_plan_waits_for_the_threat_set_of_a_publisher(ros_context):
         executor.shutdown(timeout_sec=1.0)
         replanner.destroy_node()
         probe.destroy_node()
+
+
+def test_drone_caught_inside_a_popup_leaves_it_and_the_node_warns(rig):
+    rig.wait_paths(1)
+    rig.wait_plan_status(1)
+    center, radius = (170.0, 110.0), 50.0   # around uav1's start, not uav2's (100 m away)
+    rig.publish_threats([Threat('strike/3', STRIKE, center, radius)])
+    paths = rig.wait_paths(2)
+    status = rig.wait_plan_status(2)
+    assert status.level == DiagnosticStatus.WARN
+    assert 'uav1' in status.message
+    _, xy, _ = path_to_arrays(paths['uav1'])
+    inside = np.hypot(*(xy - center).T) < radius
+    assert inside[0], 'the path starts where the drone is: inside the zone'
+    out = int(np.argmax(~inside))
+    assert out > 0 and not np.any(inside[out:]), 'once out, it never enters again'
+    for drone in ('uav2', 'uav3', 'uav4'):
+        assert _min_distance(paths[drone], center) >= radius
