@@ -24,7 +24,7 @@ from helpers import (
 from nav_msgs.msg import Path
 import numpy as np
 import pytest
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -41,12 +41,13 @@ TIMEOUT_S = 20.0
 class Rig:
     """The replanner under test, a probe node and their executor."""
 
-    def __init__(self, context, overrides=(), params_file=True):
+    def __init__(self, context, overrides=(), params_file=True, threads=1):
         self.replanner = Replanner(context=context,
                                    cli_args=params_file_args() if params_file else None,
                                    parameter_overrides=list(overrides))
         self.probe = Node('probe', context=context)
-        self.executor = SingleThreadedExecutor(context=context)
+        self.executor = (SingleThreadedExecutor(context=context) if threads == 1 else
+                         MultiThreadedExecutor(num_threads=threads, context=context))
         self.executor.add_node(self.replanner)
         self.executor.add_node(self.probe)
         self.paths = {d: Collector(self.probe, Path, f'/{d}/planned_path', PATH_QOS)
@@ -388,3 +389,34 @@ def test_drone_caught_inside_a_popup_leaves_it_and_the_node_warns(rig):
     assert out > 0 and not np.any(inside[out:]), 'once out, it never enters again'
     for drone in ('uav2', 'uav3', 'uav4'):
         assert _min_distance(paths[drone], center) >= radius
+
+
+def test_a_burst_of_threat_events_coalesces_and_the_last_set_wins(ros_context):
+    # Two threads, as the node's main() runs it: events may arrive during a plan.
+    rig = Rig(ros_context, threads=2)
+    try:
+        rig.wait_paths(1)
+        rig.wait_plan_status(1)
+        sets = [[Threat(f'strike/{k}', STRIKE, (400.0 + 20.0 * k, 1500.0), 40.0)
+                 for k in range(n)] for n in range(1, 31)]
+        for threats in sets:
+            rig.publish_threats(threats)
+        final = {t.id for t in sets[-1]}
+        assert spin_until(rig.executor, lambda: set(rig.replanner.threats) == final, TIMEOUT_S)
+
+        def settled():
+            statuses = rig.plan_statuses()
+            return (statuses[-1].level == DiagnosticStatus.OK
+                    and diagnostic_values(statuses[-1])['threats'] == str(len(final)))
+
+        assert spin_until(rig.executor, settled, TIMEOUT_S), 'the final set was not planned'
+        spin_for(rig.executor, 0.5)
+        replans = len(rig.plan_statuses()) - 1
+        assert 1 <= replans < len(sets) // 2, f'{replans} replans for {len(sets)} events'
+        assert diagnostic_values(rig.plan_statuses()[-1])['threats'] == str(len(final))
+        for drone in DRONES:
+            path = rig.paths[drone].last
+            for threat in sets[-1]:
+                assert _min_distance(path, threat.center) >= threat.radius
+    finally:
+        rig.destroy()
