@@ -29,6 +29,8 @@ from formation_planner_ros.core.model import METHOD_GUIDED, METHOD_PAPER
 from formation_planner_ros.tools import bench_plots
 from formation_planner_ros.tools.bench_common import (
     DEFAULT_WORKERS, exclusive_stages, payload_head, run_cases, summarise, write_outputs)
+from formation_planner_ros.tools.montecarlo import (
+    SCALING_D_CENT_M, SCALING_RADIUS_M, SCALING_SPACING_M)
 import numpy as np
 
 PAPER_TABLE2 = {2: 100.0, 4: 100.0, 6: 89.0, 8: 91.0, 10: 70.0, 12: 64.0, 14: 63.0,
@@ -64,7 +66,7 @@ def register(subparsers) -> None:
         ('dcent', run_dcent, "the paper's Figure 10: success vs d_cent", 100),
         ('turn', run_turn, "the paper's Figure 11: success vs theta_r", 100),
         ('runtime', run_runtime, "the paper's runtime table, 2..10 threats", 100),
-        ('scaling', run_scaling, 'planning time over drones x threats', 3),
+        ('scaling', run_scaling, 'planning time over drones x threats', 2),
     )
     for name, func, text, runs in specs:
         p = sub.add_parser(name, help=text, description=text)
@@ -357,7 +359,7 @@ def run_scaling(args) -> int:
     """Run ``bench scaling``: planning time over drones x threats, with growth exponents."""
     sizes = SCALING_SIZES_QUICK if args.quick else SCALING_SIZES
     methods = [METHOD_GUIDED] if args.methods == ','.join(METHODS_BOTH) else _methods(args)
-    runs = _runs(args, 3, 1)
+    runs = _runs(args, 2, 1)
     cases = [{'kind': 'formation', 'method': m, 'n_drones': d, 'n_threats': n,
               'seed': args.seed + k}
              for m in methods for d in sizes for n in sizes for k in range(runs)]
@@ -367,7 +369,8 @@ def run_scaling(args) -> int:
         rows.append(dict(method=method, n_drones=d, n_threats=n, **summarise(cell)))
     payload = payload_head('scaling', _argv(args), args.quick,
                            {'sizes': sizes, 'runs': runs, 'methods': methods,
-                            'threat_radius_m': 40.0, 'd_cent_m': 100.0})
+                            'threat_radius_m': SCALING_RADIUS_M, 'd_cent_m': SCALING_D_CENT_M,
+                            'spacing_m': SCALING_SPACING_M})
     payload['rows'] = rows
     payload['fits'] = {m: fit_growth([r for r in rows if r['method'] == m]) for m in methods}
     table = ['%-7s %6s %7s %9s %9s %8s' % ('method', 'drones', 'threats', 'p50_ms',

@@ -318,9 +318,11 @@ def _scaling(data: Dict) -> str:
                        _f(fit.get('drones_exponent'), '%.2f'),
                        _f(fit.get('threats_exponent'), '%.2f')))
     p = data['params']
-    return ('Formations in a square grid (40 m spacing) flying 1500 m x 1500 m; strike zones '
-            'of radius %s m, centres in [400, 1600]^2 m at least %s m apart.\n\n'
-            % (p.get('threat_radius_m'), p.get('d_cent_m')) + '\n'.join(out))
+    return ('Formations in a square grid (%s m spacing) flying 1300 m x 1300 m; strike zones '
+            'of radius %s m, centres in [400, 1600]^2 m at least %s m apart and clear of '
+            'every start and goal.\n\n'
+            % (p.get('spacing_m', '?'), p.get('threat_radius_m'), p.get('d_cent_m'))
+            + '\n'.join(out))
 
 
 def _ros_latency(data: Dict) -> str:

@@ -39,7 +39,8 @@ MC_L_MAX_M = 4500.0
 
 SCALING_RADIUS_M = 40.0
 SCALING_D_CENT_M = 100.0
-SCALING_SPACING_M = 40.0
+SCALING_SPACING_M = 80.0
+SCALING_SHIFT_M = 1300.0
 
 _MAX_DRAWS = 50
 _BATCHES = 8
@@ -146,16 +147,17 @@ def _min_distance(cand: np.ndarray, pts: np.ndarray) -> np.ndarray:
 
 def formation_drones(n_drones: int, spacing: float = SCALING_SPACING_M) -> Tuple[Drone, ...]:
     """
-    Return ``n_drones`` drones in a square grid near (100, 100) flying to one near (1600, 1600).
+    Return ``n_drones`` drones in a square grid from (100, 100) flying to the same grid shifted.
 
-    The goal grid is the start grid shifted by (1500, 1500) m, so the
-    formation keeps its shape; neighbours are ``spacing`` [m] apart.
+    The goal grid is the start grid shifted by (1300, 1300) m, so the
+    formation keeps its shape; neighbours are ``spacing`` [m] apart (a 64
+    drone grid spans 560 m).
     """
     cols = int(math.ceil(math.sqrt(n_drones)))
     drones = []
     for k in range(n_drones):
         start = (100.0 + spacing * (k % cols), 100.0 + spacing * (k // cols))
-        goal = (start[0] + 1500.0, start[1] + 1500.0)
+        goal = (start[0] + SCALING_SHIFT_M, start[1] + SCALING_SHIFT_M)
         drones.append(Drone('uav%d' % (k + 1), start, goal))
     return tuple(drones)
 

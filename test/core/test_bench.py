@@ -230,14 +230,14 @@ def test_monte_carlo_generator_follows_the_paper():
 
 
 def test_formation_generator_keeps_starts_and_goals_clear():
-    """Drones 40 m apart, goals shifted by (1500, 1500) m, no start or goal in a zone."""
+    """Drones 80 m apart, goals shifted by (1300, 1300) m, no start or goal in a zone."""
     s = formation_scenario(64, 64, seed=3)
     starts = np.array([d.start for d in s.drones])
     goals = np.array([d.goal for d in s.drones])
     assert len(s.drones) == 64 and len(s.threats) == 64
-    assert np.allclose(goals - starts, 1500.0)
+    assert np.allclose(goals - starts, 1300.0)
     d = np.linalg.norm(starts[:, None] - starts[None], axis=2)
-    assert np.min(d[np.triu_indices(64, 1)]) == pytest.approx(40.0)
+    assert np.min(d[np.triu_indices(64, 1)]) == pytest.approx(80.0)
     for t in s.threats:
         for p in np.vstack([starts, goals]):
             assert np.hypot(*(p - t.center)) > t.radius
