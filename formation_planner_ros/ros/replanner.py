@@ -315,23 +315,16 @@ class Replanner(Node):
             scenario = build_scenario(settings, starts, goals, threats)
             result = core.plan(scenario, seed=settings.seed, poses=poses or None,
                                horizon_s=horizon)
+            paths = self._paths_of(result, settings, now_ns) if result.ok else None
         except Exception as err:  # noqa: B902 - a planner fault must not stop the node
-            text = f'planner raised {type(err).__name__}: {err}'
-            self.get_logger().error(f'{text}; keeping the last plan')
-            self._publish_diagnostics(DiagnosticStatus(
-                level=DiagnosticStatus.ERROR, name=DIAG_PLAN, hardware_id=self.get_name(),
-                message=text, values=[KeyValue(key=k, value=str(v)) for k, v in extra.items()]))
-            return None, text
-        if result.ok and {d.id for d in result.drones} != set(settings.drones):
-            text = (f'planner returned drones {[d.id for d in result.drones]}, '
-                    f'expected {list(settings.drones)}')
-            self.get_logger().error(f'{text}; keeping the last plan')
-            self._publish_diagnostics(DiagnosticStatus(
-                level=DiagnosticStatus.ERROR, name=DIAG_PLAN, hardware_id=self.get_name(),
-                message=text, values=[KeyValue(key=k, value=str(v)) for k, v in extra.items()]))
-            return None, text
-        if result.ok:
-            self._publish_plan(result, settings, now_ns)
+            return self._report_fault(f'planner raised {type(err).__name__}: {err}', extra)
+        if paths is not None:
+            for drone in settings.drones:
+                self._path_pubs[drone].publish(paths[drone])
+            with self._lock:
+                self._last_plan = result
+                if self._mission_start_ns is None:
+                    self._mission_start_ns = now_ns
             text = (f'published paths of {len(result.drones)} drones, '
                     f'planned in {result.planning_time_s:.3f} s ({trigger})')
             self.get_logger().info(text)
@@ -343,14 +336,21 @@ class Replanner(Node):
             result, DIAG_PLAN, self.get_name(), extra))
         return result, text
 
-    def _publish_plan(self, result: Plan, settings: ReplannerSettings, now_ns: int) -> None:
-        paths = plan_to_paths(result, settings.frame_id, ns_to_time(now_ns), settings.path_dt)
-        for drone in settings.drones:
-            self._path_pubs[drone].publish(paths[drone])
-        with self._lock:
-            self._last_plan = result
-            if self._mission_start_ns is None:
-                self._mission_start_ns = now_ns
+    @staticmethod
+    def _paths_of(result: Plan, settings: ReplannerSettings, now_ns: int) -> Dict[str, Path]:
+        """Return the Path of every drone of an ok plan; raise ValueError if one is missing."""
+        planned = [d.id for d in result.drones]
+        if sorted(planned) != sorted(settings.drones):
+            raise ValueError(f'plan has drones {planned}, expected {list(settings.drones)}')
+        return plan_to_paths(result, settings.frame_id, ns_to_time(now_ns), settings.path_dt)
+
+    def _report_fault(self, text: str, extra: Dict[str, object]) -> Tuple[None, str]:
+        """Log and report an internal fault of a replan; the last plan stays published."""
+        self.get_logger().error(f'{text}; keeping the last plan')
+        self._publish_diagnostics(DiagnosticStatus(
+            level=DiagnosticStatus.ERROR, name=DIAG_PLAN, hardware_id=self.get_name(),
+            message=text, values=[KeyValue(key=k, value=str(v)) for k, v in extra.items()]))
+        return None, text
 
     def _publish_diagnostics(self, status: DiagnosticStatus) -> None:
         msg = DiagnosticArray()
