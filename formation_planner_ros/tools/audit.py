@@ -18,7 +18,8 @@ or the samples of a plan JSON):
   its goal, to ``tol_m`` [m]; the callable trajectory agrees at both ends;
 - every sample strictly outside every strike zone (distance > radius);
 - every sample inside the bounds (when the scenario has bounds);
-- the sampled length <= ``L_max`` (when the scenario has one);
+- the sampled length <= ``L_max`` (when the scenario has one), and the
+  plan's reported ``length_m`` equal to it within 1 % + 1 m;
 
 and for every pair of drones, at every time stamp of either drone, the
 distance >= ``d_min`` (a drone that arrived holds its goal).
@@ -33,6 +34,7 @@ import numpy as np
 
 AUDIT_DT_S = 0.1
 TOL_M = 1e-6
+LENGTH_REL_TOL = 0.01
 _TIME_TOL_S = 1e-9
 
 
@@ -50,6 +52,7 @@ class SampledPath:
     t: np.ndarray
     xy: np.ndarray
     ends_xy: Optional[np.ndarray] = None
+    reported_length_m: Optional[float] = None
 
 
 def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
@@ -83,6 +86,7 @@ def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
         violations.extend(_check_strike_zones(path, scenario))
         violations.extend(_check_bounds(path, scenario))
         violations.extend(_check_length(path, scenario))
+        violations.extend(_check_reported_length(path))
     violations.extend(_check_separation(sound, scenario.min_separation_m))
     return violations
 
@@ -117,7 +121,7 @@ def _paths_of(plan, dt: float) -> Tuple[str, Optional[str], List[SampledPath]]:
             ends = np.asarray(d.trajectory(np.array([0.0, d.trajectory.arrival_s])),
                               dtype=float)
             paths.append(SampledPath(d.id, np.asarray(t, float), np.asarray(xy, float),
-                                     ends))
+                                     ends, d.length_m))
         return plan.status, plan.failure, paths
     paths = []
     for d in plan.get('drones', []):
@@ -128,7 +132,9 @@ def _paths_of(plan, dt: float) -> Tuple[str, Optional[str], List[SampledPath]]:
             if len(traj.get('x', [])) == len(traj.get('y', [])) else np.zeros((0, 2))
         if len(xy) != len(t):
             xy = np.full((len(t), 2), np.nan)
-        paths.append(SampledPath(str(d.get('id')), t, xy))
+        length = d.get('length_m')
+        paths.append(SampledPath(str(d.get('id')), t, xy,
+                                 reported_length_m=None if length is None else float(length)))
     return plan.get('status'), plan.get('failure'), paths
 
 
@@ -239,6 +245,17 @@ def _check_length(path: SampledPath, scenario: Scenario) -> List[str]:
     length = sampled_length_m(path.xy)
     if length > limit:
         return ['%s: sampled length %.3f m > L_max %.3f m' % (path.drone_id, length, limit)]
+    return []
+
+
+def _check_reported_length(path: SampledPath) -> List[str]:
+    """Return a violation when the plan's ``length_m`` is not the sampled length (1 %)."""
+    if path.reported_length_m is None:
+        return []
+    length = sampled_length_m(path.xy)
+    if not abs(path.reported_length_m - length) <= LENGTH_REL_TOL * length + 1.0:
+        return ['%s: reported length %.3f m, but the sampled trajectory is %.3f m long'
+                % (path.drone_id, path.reported_length_m, length)]
     return []
 
 

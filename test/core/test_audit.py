@@ -187,6 +187,17 @@ def test_too_long_fails():
     assert audit_plan(plan, replace(scenario, max_path_length_m=1200.0)) == []
 
 
+def test_misreported_length_fails():
+    """A plan whose length_m is not the length of its own trajectory is caught."""
+    plan = good_plan()
+    wrong = replace(plan.drones[1], length_m=plan.drones[1].length_m * 0.9)
+    only(audit_plan(replace(plan, drones=(plan.drones[0], wrong)), make_scenario()),
+         'b: reported length')
+    data = plan_json(plan)
+    data['drones'][0]['length_m'] = 700.0
+    only(audit_plan(data, make_scenario()), 'a: reported length')
+
+
 def test_drones_too_close_fail():
     """Two drones flying 5 m apart violate d_min = 10 m."""
     near = straight((100.0, 105.0), (900.0, 105.0))
