@@ -420,3 +420,29 @@ def test_a_burst_of_threat_events_coalesces_and_the_last_set_wins(ros_context):
                 assert _min_distance(path, threat.center) >= threat.radius
     finally:
         rig.destroy()
+
+
+def test_a_started_replanner_gets_threats_and_goals_published_before_it(ros_context):
+    probe = Node('probe', context=ros_context)
+    threat_pub = probe.create_publisher(MarkerArray, '/threats', THREATS_QOS)
+    goal_pub = probe.create_publisher(PoseStamped, '/uav2/goal', GOAL_QOS)
+    center = (875.0, 975.0)   # on uav1's straight line to its goal
+    threat_pub.publish(threats_to_marker_array([Threat('a', STRIKE, center, 80.0)], 'map'))
+    goal_pub.publish(pose2d_to_pose_stamped(Pose2D(1700.0, 1600.0, 0.0), 'map'))
+    replanner = Replanner(context=ros_context, cli_args=params_file_args())
+    executor = SingleThreadedExecutor(context=ros_context)
+    for node in (replanner, probe):
+        executor.add_node(node)
+    try:
+        paths = {d: Collector(probe, Path, f'/{d}/planned_path', PATH_QOS) for d in DRONES}
+
+        def planned():
+            return (all(len(c) for c in paths.values())
+                    and _min_distance(paths['uav1'].last, center) >= 80.0
+                    and paths['uav2'].last.poses[-1].pose.position.x == 1700.0)
+
+        assert spin_until(executor, planned, TIMEOUT_S), 'latched threats/goal not used'
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        replanner.destroy_node()
+        probe.destroy_node()
