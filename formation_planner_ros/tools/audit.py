@@ -164,8 +164,8 @@ def _check_drone_set(paths: Sequence[SampledPath], scenario: Scenario) -> List[s
 def _check_numbers_and_time(path: SampledPath, dt: float) -> List[str]:
     """Return violations of finiteness and of the time stamps' order and spacing."""
     name = path.drone_id
-    if len(path.t) < 2 or path.xy.shape != (len(path.t), 2):
-        return ['%s: fewer than two samples or x/y/t of different lengths' % name]
+    if len(path.t) < 1 or path.xy.shape != (len(path.t), 2):
+        return ['%s: no samples, or x/y/t of different lengths' % name]
     out = []
     if not (np.all(np.isfinite(path.t)) and np.all(np.isfinite(path.xy))):
         return ['%s: trajectory holds non-finite numbers' % name]

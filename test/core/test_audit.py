@@ -249,6 +249,16 @@ def test_json_nan_fails():
     only(audit_plan(data, make_scenario()), 'b: trajectory holds non-finite')
 
 
+def test_drone_already_at_its_goal_is_one_sample():
+    """A drone that starts at its goal (a replan after it arrived) holds it: one sample."""
+    data = plan_json(good_plan())
+    data['drones'][0]['trajectory'] = {'t': [0.0], 'x': [A_GOAL[0]], 'y': [A_GOAL[1]]}
+    data['drones'][0]['length_m'] = 0.0
+    assert audit_plan(data, make_scenario(), poses={'a': Pose2D(*A_GOAL)}) == []
+    data['drones'][0]['trajectory'] = {'t': [], 'x': [], 'y': []}
+    only(audit_plan(data, make_scenario(), poses={'a': Pose2D(*A_GOAL)}), 'a: no samples')
+
+
 def test_missing_and_unknown_drones_fail():
     """A plan must carry exactly the scenario's drones."""
     data = plan_json(good_plan())
