@@ -5,20 +5,22 @@ Hypothesis draws 500 scenarios of the paper's kind (2..20 strike zones of
 radius 150 m, centres uniform in [400, 1600]^2 m, scenario-1 drones, several
 turn limits and both methods). Every plan the real planner calls ok must
 pass the independent audit; every failed plan must say why and carry no
-trajectory. A second test makes sure the property is not vacuous: most of
-those scenarios do plan.
+trajectory. The same holds for replans from mid-flight poses after a threat
+pops up ahead of a drone. A last test makes sure the property is not
+vacuous: most of those scenarios do plan.
 """
 
+from dataclasses import replace
 import math
 
 from formation_planner_ros.core import plan
-from formation_planner_ros.core.model import METHOD_GUIDED, METHOD_PAPER
+from formation_planner_ros.core.model import METHOD_GUIDED, METHOD_PAPER, Pose2D, STRIKE, Threat
 from formation_planner_ros.core.result import (
     FAIL_INPUT, FAIL_INTERNAL, FAIL_NO_DIRECTION, FAIL_NO_ROUTE, FAIL_NODE_LIMIT,
     FAIL_PATH_LENGTH, FAIL_QP, FAIL_SEPARATION, FAIL_TRAJECTORY)
 from formation_planner_ros.tools.audit import audit_plan
 from formation_planner_ros.tools.montecarlo import monte_carlo_scenario
-from hypothesis import event, given, HealthCheck, settings, strategies as st
+from hypothesis import assume, event, given, HealthCheck, settings, strategies as st
 
 FAILURE_CODES = (FAIL_NO_ROUTE, FAIL_NO_DIRECTION, FAIL_NODE_LIMIT, FAIL_QP, FAIL_TRAJECTORY,
                  FAIL_SEPARATION, FAIL_PATH_LENGTH, FAIL_INPUT, FAIL_INTERNAL)
@@ -38,6 +40,48 @@ def test_every_ok_plan_passes_the_audit(n_threats, seed, method, theta_r, d_cent
     event('%s %s' % (method, result.status if result.ok else result.failure_code))
     if result.ok:
         assert audit_plan(result, scenario) == []
+    else:
+        assert result.failure and result.failure_code in FAILURE_CODES, result
+        assert result.drones == ()
+
+
+def _poses_at(result, t_s):
+    """Return each drone's pose at ``t_s`` [s] (heading from the velocity, None at rest)."""
+    poses = {}
+    for d in result.drones:
+        x, y = (float(v) for v in d.trajectory(t_s))
+        vx, vy = (float(v) for v in d.trajectory.velocity(t_s))
+        heading = math.atan2(vy, vx) if math.hypot(vx, vy) > 1e-9 else None
+        poses[d.id] = Pose2D(x, y, heading)
+    return poses
+
+
+@settings(max_examples=300, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(n_threats=st.integers(2, 12), seed=st.integers(0, 2 ** 31 - 1),
+       method=st.sampled_from((METHOD_PAPER, METHOD_GUIDED)), t_cut=st.floats(5.0, 140.0),
+       drone=st.integers(0, 3), ahead_s=st.floats(5.0, 40.0),
+       offset=st.tuples(st.floats(-60.0, 60.0), st.floats(-60.0, 60.0)),
+       popup_r=st.floats(40.0, 150.0))
+def test_every_ok_replan_from_mid_flight_poses_passes_the_audit(
+        n_threats, seed, method, t_cut, drone, ahead_s, offset, popup_r):
+    """A threat pops up ahead of a drone at t_cut; an ok replan from the poses is safe."""
+    scenario = monte_carlo_scenario(seed, n_threats, method=method)
+    first = plan(scenario, seed=seed)
+    assume(first.ok)
+    poses = _poses_at(first, t_cut)
+    ahead = first.drones[drone].trajectory(t_cut + ahead_s)
+    centre = (float(ahead[0] + offset[0]), float(ahead[1] + offset[1]))
+    points = [(p.x, p.y) for p in poses.values()] + [d.goal for d in scenario.drones]
+    clearance = popup_r + scenario.planner.safety_margin_m + scenario.min_separation_m
+    assume(all(math.dist(p, centre) > clearance for p in points))
+    replanned = replace(scenario, threats=scenario.threats + (
+        Threat('popup', STRIKE, centre, popup_r),))
+    horizon = max(10.0, scenario.horizon_s - t_cut)
+    result = plan(replanned, seed=seed + 1, poses=poses, horizon_s=horizon)
+    event('%s replan %s' % (method, result.status if result.ok else result.failure_code))
+    if result.ok:
+        assert audit_plan(result, replanned, poses=poses) == []
     else:
         assert result.failure and result.failure_code in FAILURE_CODES, result
         assert result.drones == ()
