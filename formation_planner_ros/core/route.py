@@ -18,6 +18,7 @@ Lengths are in metres [m], angles in radians [rad], counter-clockwise from
 """
 
 from dataclasses import dataclass
+import math
 from typing import Optional, Tuple
 
 import numpy as np
@@ -102,7 +103,7 @@ def segments_clear(a: np.ndarray, b: np.ndarray, circles: np.ndarray) -> np.ndar
     acy = circles[None, :, 1] - a[:, 1, None]
     ab2 = abx * abx + aby * aby
     t = (acx * abx + acy * aby) / np.where(ab2 > 0.0, ab2, 1.0)
-    np.clip(t, 0.0, 1.0, out=t)
+    np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
     dx = acx - t * abx
     dy = acy - t * aby
     limit = (circles[:, 2] * (1.0 - REL_TOL)) ** 2
@@ -119,82 +120,75 @@ def _inside_bounds(points: np.ndarray, bounds: Optional[Bounds], tol: float) -> 
             & (y >= bounds.y_min - tol) & (y <= bounds.y_max + tol))
 
 
-def _drop_nested(circles: np.ndarray) -> np.ndarray:
-    """Return the indices of circles not contained in another one (one of equal copies)."""
+_WALL_IS_MIN = np.array([True, False, True, False])
+_WALL_OFFSET = np.array([0.0, 0.0, 0.5 * np.pi, 0.5 * np.pi])
+
+
+def _drop_nested(circles: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """
+    Return the indices of circles not contained in another one (one of equal copies).
+
+    ``dist`` is the ``(k, k)`` matrix of centre distances [m].
+    """
     k = len(circles)
     if k < 2:
         return np.arange(k)
-    c = circles[:, :2]
     r = circles[:, 2]
-    d = np.hypot(c[:, None, 0] - c[None, :, 0], c[:, None, 1] - c[None, :, 1])
     tol = REL_TOL * np.maximum(r[:, None], r[None, :])
     # inside[i, j]: circle i lies in circle j.
-    inside = d + r[:, None] <= r[None, :] + tol
-    same = inside & inside.T
-    idx = np.arange(k)
+    inside = dist + r[:, None] <= r[None, :] + tol
     # Of two equal circles, the lower index survives.
-    inside &= ~(same & (idx[:, None] < idx[None, :]))
+    inside &= ~(inside.T & np.tri(k, k, -1, dtype=bool).T)
     np.fill_diagonal(inside, False)
     return np.flatnonzero(~inside.any(axis=1))
 
 
-def _blocked_intervals(circles: np.ndarray,
+def _blocked_intervals(circles: np.ndarray, delta: np.ndarray, dist: np.ndarray,
                        bounds: Optional[Bounds]) -> Tuple[np.ndarray, np.ndarray]:
     """
     Return per-circle arcs ``(start, length)`` [rad] covered by other circles or walls.
 
-    Both arrays are ``(k, b)``, padded with length ``-1`` (never blocks). A
-    length of ``4 pi`` blocks the whole circle.
+    ``delta`` ``(k, k, 2)`` holds ``centre_j - centre_i`` [m] and ``dist``
+    its norms. Both returned arrays are ``(k, b)``, padded with length
+    ``-1`` (never blocks). A length of ``4 pi`` blocks the whole circle.
     """
     k = len(circles)
-    c = circles[:, :2]
     r = circles[:, 2]
-    starts = []
-    lengths = []
-    if k > 1:
-        dx = c[None, :, 0] - c[:, None, 0]
-        dy = c[None, :, 1] - c[:, None, 1]
-        d = np.hypot(dx, dy)
-        ri = r[:, None]
-        rj = r[None, :]
-        overlap = (d < ri + rj) & (d > np.abs(ri - rj))
-        np.fill_diagonal(overlap, False)
-        cos_b = (ri * ri + d * d - rj * rj) / np.where(overlap, 2.0 * ri * d, 1.0)
-        half = np.arccos(np.clip(cos_b, -1.0, 1.0))
-        phi = np.arctan2(dy, dx)
-        starts.append(phi - half)
-        lengths.append(np.where(overlap, 2.0 * half, -1.0))
+    ri = r[:, None]
+    rj = r[None, :]
+    overlap = (dist < ri + rj) & (dist > np.abs(ri - rj))
+    np.fill_diagonal(overlap, False)
+    cos_b = (ri * ri + dist * dist - rj * rj) / np.where(overlap, 2.0 * ri * dist, 1.0)
+    half = np.arccos(np.minimum(np.maximum(cos_b, -1.0), 1.0))
+    start = np.arctan2(delta[..., 1], delta[..., 0]) - half
+    length = np.where(overlap, 2.0 * half, -1.0)
     if bounds is not None:
-        # (offset of the wall normal [rad], signed limit of cos) per wall:
-        # blocked where cos(theta - offset) < (wall - centre) / r for min walls.
-        walls = ((0.0, (bounds.x_min - c[:, 0]) / r, True),
-                 (0.0, (bounds.x_max - c[:, 0]) / r, False),
-                 (0.5 * np.pi, (bounds.y_min - c[:, 1]) / r, True),
-                 (0.5 * np.pi, (bounds.y_max - c[:, 1]) / r, False))
-        for offset, lim, is_min in walls:
-            acos = np.arccos(np.clip(lim, -1.0, 1.0))
-            if is_min:
-                start = offset + acos
-                length = TWO_PI - 2.0 * acos
-                full = lim >= 1.0
-            else:
-                start = offset - acos
-                length = 2.0 * acos
-                full = lim <= -1.0
-            length = np.where(full, 2.0 * TWO_PI, length)
-            starts.append(start[:, None])
-            lengths.append(length[:, None])
-    if not starts:
-        return np.zeros((k, 0)), np.zeros((k, 0))
-    start = np.concatenate(starts, axis=1)
-    length = np.concatenate(lengths, axis=1)
-    length = np.where(length > 2.0 * ANG_TOL, length, -1.0)
+        # Blocked where cos(theta - offset) < lim (walls x_min, y_min) or > lim
+        # (x_max, y_max), lim = (wall - centre) / r.
+        lim = np.empty((k, 4))
+        lim[:, 0] = bounds.x_min - circles[:, 0]
+        lim[:, 1] = bounds.x_max - circles[:, 0]
+        lim[:, 2] = bounds.y_min - circles[:, 1]
+        lim[:, 3] = bounds.y_max - circles[:, 1]
+        lim /= ri
+        acos = np.arccos(np.minimum(np.maximum(lim, -1.0), 1.0))
+        w_start = _WALL_OFFSET + np.where(_WALL_IS_MIN, acos, -acos)
+        w_len = np.where(_WALL_IS_MIN, TWO_PI - 2.0 * acos, 2.0 * acos)
+        full = np.where(_WALL_IS_MIN, lim >= 1.0, lim <= -1.0)
+        w_len[full] = 2.0 * TWO_PI
+        start = np.concatenate((start, w_start), axis=1)
+        length = np.concatenate((length, w_len), axis=1)
+    real = length > 2.0 * ANG_TOL
+    count = real.sum(axis=1)
+    width = int(count.max()) if k else 0
     # Pack the real intervals to the left, keep only as many columns as needed.
-    order = np.argsort(length <= 0.0, axis=1, kind='stable')
-    start = np.take_along_axis(start, order, axis=1)
-    length = np.take_along_axis(length, order, axis=1)
-    width = int((length > 0.0).sum(axis=1).max()) if k else 0
-    return np.mod(start[:, :width], TWO_PI), length[:, :width]
+    rows, cols = np.nonzero(real)
+    slot = np.arange(len(rows)) - np.repeat(np.cumsum(count) - count, count)
+    out_start = np.zeros((k, width))
+    out_len = np.full((k, width), -1.0)
+    out_start[rows, slot] = np.mod(start[rows, cols], TWO_PI)
+    out_len[rows, slot] = length[rows, cols]
+    return out_start, out_len
 
 
 class TangentGraph:
@@ -242,27 +236,30 @@ class TangentGraph:
             scale = max(scale, abs(bounds.x_min), abs(bounds.x_max),
                         abs(bounds.y_min), abs(bounds.y_max))
         self._tol = REL_TOL * scale
-        keep = _drop_nested(circles)
+        delta = circles[None, :, :2] - circles[:, None, :2]
+        dist = np.sqrt(np.einsum('ijd,ijd->ij', delta, delta))
+        self._keep = keep = _drop_nested(circles, dist)
         self._c = circles[keep]
-        self._blk_start, self._blk_len = _blocked_intervals(self._c, bounds)
-        self._build_static()
+        if len(keep) < len(circles):
+            delta, dist = delta[keep][:, keep], dist[keep][:, keep]
+        self._blk_start, self._blk_len = _blocked_intervals(self._c, delta, dist, bounds)
+        self._build_static(delta, dist)
+        self._circ6 = np.tile(np.arange(len(keep)), 6)
 
     # ------------------------------------------------------------------ static part
 
-    def _build_static(self) -> None:
+    def _build_static(self, delta: np.ndarray, dist: np.ndarray) -> None:
         """Build the circle-circle tangent segments and the arcs between their points."""
         c = self._c
         k = len(c)
         i, j = np.triu_indices(k, 1)
-        ci, cj = c[i, :2], c[j, :2]
         ri, rj = c[i, 2], c[j, 2]
-        delta = cj - ci
-        d = np.hypot(delta[:, 0], delta[:, 1])
-        phi = np.arctan2(delta[:, 1], delta[:, 0])
+        d = dist[i, j]
+        phi = np.arctan2(delta[i, j, 1], delta[i, j, 0])
         # External tangents exist for every pair (nested circles were dropped).
-        alpha = np.arccos(np.clip((ri - rj) / d, -1.0, 1.0))
+        alpha = np.arccos(np.minimum(np.maximum((ri - rj) / d, -1.0), 1.0))
         sep = d > ri + rj
-        beta = np.arccos(np.clip((ri + rj) / np.where(sep, d, ri + rj), -1.0, 1.0))
+        beta = np.arccos(np.minimum((ri + rj) / np.where(sep, d, ri + rj), 1.0))
         isp, jsp, bsp = i[sep], j[sep], beta[sep]
         phs = phi[sep]
         # Per candidate: circle a, circle b, angle on a, angle on b, sense at a, at b
@@ -278,7 +275,8 @@ class TangentGraph:
                              np.full(n_int, CCW), np.full(n_int, CW)))
         pa = c[ca, :2] + c[ca, 2][:, None] * _unit(ta)
         pb = c[cb, :2] + c[cb, 2][:, None] * _unit(tb)
-        ok = (_inside_bounds(pa, self.bounds, self._tol)
+        ok = (self._angles_free(ca, ta) & self._angles_free(cb, tb)
+              & _inside_bounds(pa, self.bounds, self._tol)
               & _inside_bounds(pb, self.bounds, self._tol))
         idx = np.flatnonzero(ok)
         idx = idx[segments_clear(pa[idx], pb[idx], c)]
@@ -318,13 +316,22 @@ class TangentGraph:
             rows += [2 * a_from + CCW, 2 * a_to + CW]
             cols += [2 * a_to + CCW, 2 * a_from + CW]
             wts += [arc_w, arc_w]
+        rows = np.concatenate(rows)
+        order = np.argsort(rows, kind='stable')
+        self._g_data = np.concatenate(wts)[order]
+        self._g_indices = np.concatenate(cols)[order].astype(np.int32)
+        # One more row: the start of a query, 2 k slots that each query overwrites
+        # with its edges (unused slots: zero-cost loops on the start, harmless).
         size = 2 * n + 1
-        graph = csr_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))),
-                           shape=(size, size))
-        graph.sort_indices()
-        self._g_data = graph.data
-        self._g_indices = graph.indices.astype(np.int32)
-        self._g_indptr = graph.indptr.astype(np.int32)
+        self._g_nnz = len(rows)
+        counts = np.bincount(rows, minlength=size)
+        counts[-1] = 2 * k
+        indptr = np.zeros(size + 1, dtype=np.int32)
+        np.cumsum(counts, out=indptr[1:])
+        self._g_indptr = indptr
+        self._g_data = np.concatenate((self._g_data, np.zeros(2 * k)))
+        self._g_indices = np.concatenate((self._g_indices, np.full(2 * k, size - 1, np.int32)))
+        self._graph = csr_matrix((self._g_data, self._g_indices, indptr), shape=(size, size))
 
     def _arcs_clear(self, circle: np.ndarray, start: np.ndarray,
                     length: np.ndarray) -> np.ndarray:
@@ -342,6 +349,13 @@ class TangentGraph:
         starts_in = np.mod(b0 - start[:, None], TWO_PI) < length[:, None] - ANG_TOL
         begins_in = np.mod(start[:, None] - b0, TWO_PI) < bl - ANG_TOL
         return ~((starts_in | begins_in) & real).any(axis=1)
+
+    def _angles_free(self, circle: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """Return True where angle ``theta`` [rad] of ``circle`` is in no blocked interval."""
+        if self._blk_start.shape[1] == 0 or len(circle) == 0:
+            return np.ones(len(circle), dtype=bool)
+        into = np.mod(theta[:, None] - self._blk_start[circle], TWO_PI)
+        return ~((into > ANG_TOL) & (into < self._blk_len[circle] - ANG_TOL)).any(axis=1)
 
     @property
     def node_count(self) -> int:
@@ -361,184 +375,186 @@ class TangentGraph:
 
         None means: start or goal outside the bounds or inside a hard radius,
         or every path is blocked (goal enclosed, start boxed in, cut off by
-        the bounds).
+        the bounds). A start or goal inside an inflated circle but outside
+        its hard radius shrinks that circle, for this query only, to just
+        below the distance of the point (never below the hard radius).
         """
-        start = np.asarray(start, dtype=float).reshape(2)
-        goal = np.asarray(goal, dtype=float).reshape(2)
-        ends = np.stack((start, goal))
+        ends = np.array((start, goal), dtype=float).reshape(2, 2)
         if not _inside_bounds(ends, self.bounds, self._tol).all():
             return None
-        if len(self.circles):
-            dist = np.hypot(ends[:, None, 0] - self.circles[None, :, 0],
-                            ends[:, None, 1] - self.circles[None, :, 1]).min(axis=0)
-            if np.any(dist < self.hard_radii * (1.0 - REL_TOL)):
-                return None
-            inside = dist < self.circles[:, 2] * (1.0 - REL_TOL)
-            if inside.any():
-                shrunk = self.circles.copy()
-                new_r = np.minimum(np.maximum(self.hard_radii, dist * (1.0 - SHRINK_REL)), dist)
-                shrunk[inside, 2] = new_r[inside]
-                graph = TangentGraph(shrunk, self.bounds, self.hard_radii, self.arc_step_rad)
-                return graph._query(start, goal)
-        return self._query(start, goal)
-
-    def _point_tangents(self, p: np.ndarray, leaving: bool):
-        """
-        Return tangents from ``p`` to every circle: circle, angle, sense, length, ok.
-
-        ``leaving`` True: travel is ``p -> tangent point`` (start); False:
-        ``tangent point -> p`` (goal). The sense is the one of travel around
-        the circle at the tangent point.
-        """
-        c = self._c
-        k = len(c)
-        rel = p[None, :] - c[:, :2]
-        dist = np.hypot(rel[:, 0], rel[:, 1])
-        phi = np.arctan2(rel[:, 1], rel[:, 0])
-        gamma = np.arccos(np.clip(c[:, 2] / np.maximum(dist, 1e-300), -1.0, 1.0))
-        # Entry i is the CCW tangent point of circle i, entry k + i the CW one.
-        sign = 1.0 if leaving else -1.0
-        theta = np.concatenate((phi + sign * gamma, phi - sign * gamma))
-        circle = np.concatenate((np.arange(k), np.arange(k)))
-        sense = np.concatenate((np.full(k, CCW), np.full(k, CW)))
-        q = c[circle, :2] + c[circle, 2][:, None] * _unit(theta)
-        ok = _inside_bounds(q, self.bounds, self._tol)
-        ok[ok] = segments_clear(np.broadcast_to(p, q[ok].shape), q[ok], c)
-        length = np.hypot(q[:, 0] - p[0], q[:, 1] - p[1])
-        return circle, np.mod(theta, TWO_PI), sense, length, ok
+        if len(self.circles) == 0:
+            return _make_route([('seg', ends[0], ends[1])], self.arc_step_rad)
+        rel = ends[:, None, :] - self.circles[None, :, :2]
+        dist = np.sqrt(np.einsum('ekd,ekd->ek', rel, rel)).min(axis=0)
+        if np.any(dist < self.hard_radii * (1.0 - REL_TOL)):
+            return None
+        inside = dist < self.circles[:, 2] * (1.0 - REL_TOL)
+        if inside.any():
+            shrunk = self.circles.copy()
+            new_r = np.minimum(np.maximum(self.hard_radii, dist * (1.0 - SHRINK_REL)), dist)
+            shrunk[inside, 2] = new_r[inside]
+            graph = TangentGraph(shrunk, self.bounds, self.hard_radii, self.arc_step_rad)
+            return graph._query(ends, rel[:, graph._keep])
+        return self._query(ends, rel[:, self._keep])
 
     def _neighbour(self, circle: np.ndarray, theta: np.ndarray,
                    forward: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """
         Return the nearest static point on ``circle`` CCW (``forward``) or CW of ``theta``.
 
-        Returns ``(node index or -1 when the circle has no point, CCW angle
-        [rad] from the lower to the higher end of that arc)``.
+        Returns ``(node index, or -1 when the circle has no point; angle
+        [rad] of the arc from ``theta`` to that point in that direction)``.
         """
         if self._n == 0:
             return np.full(len(circle), -1), np.zeros(len(circle))
         lo = self._offset[circle]
         hi = self._offset[circle + 1]
         key = circle * 8.0 + theta
-        keys = self._keys
-        after = np.searchsorted(keys, key, side='left')
+        after = np.searchsorted(self._keys, key, side='left')
         after = np.where(after >= hi, lo, after)
-        before = np.searchsorted(keys, key, side='right') - 1
+        before = np.searchsorted(self._keys, key, side='right') - 1
         before = np.where(before < lo, hi - 1, before)
-        node = np.where(forward, after, before)
-        node = np.where(hi > lo, node, -1)
-        safe = np.maximum(node, 0)
-        ang = np.where(forward, self._n_theta[safe] - theta, theta - self._n_theta[safe])
-        return node, np.mod(ang, TWO_PI)
+        node = np.where(hi > lo, np.where(forward, after, before), -1)
+        step = self._n_theta[np.maximum(node, 0)] - theta
+        return node, np.mod(np.where(forward, step, -step), TWO_PI)
 
-    def _query(self, start: np.ndarray, goal: np.ndarray) -> Optional[Route]:
-        """Return the shortest route for ends outside every circle of this graph."""
+    def _query(self, ends: np.ndarray, rel: np.ndarray) -> Optional[Route]:
+        """
+        Return the shortest route between ``ends`` ``(2, 2)`` [m], both outside every circle.
+
+        ``rel`` ``(2, k, 2)`` is ``end - centre`` [m] for this graph's circles.
+        """
         c = self._c
+        k = len(c)
+        start, goal = ends
+        r = c[:, 2]
+        # Tangent points, flat index f = end * 2k + sense * k + circle
+        # (end: start, goal; sense: CCW, CW at the tangent point).
+        dist2 = np.einsum('ekd,ekd->ek', rel, rel)
+        gamma = np.arccos(np.minimum(r / np.sqrt(np.maximum(dist2, 1e-300)), 1.0))
+        phi = np.arctan2(rel[..., 1], rel[..., 0])
+        theta = np.mod(phi[:, None, :] + _END_SENSE_SIGN * gamma[:, None, :], TWO_PI).ravel()
+        tangent = np.sqrt(np.maximum(dist2 - r * r, 0.0))
+        circ = self._circ6[:4 * k]
+        pts = np.empty((4 * k, 2))
+        pts[:, 0] = c[circ, 0] + r[circ] * np.cos(theta)
+        pts[:, 1] = c[circ, 1] + r[circ] * np.sin(theta)
+        cand = np.flatnonzero(self._angles_free(circ, theta)
+                              & _inside_bounds(pts, self.bounds, self._tol))
+        # Segments start -> point, point -> goal, and start -> goal last.
+        a = np.concatenate((ends[cand // (2 * k)], goal[None, :]))
+        b = np.concatenate((pts[cand], start[None, :]))
+        clear = segments_clear(a, b, c)
+        if clear[-1]:
+            return _make_route([('seg', start, goal)], self.arc_step_rad)
+        ok = cand[clear[:-1]]
+        # Arc from each tangent point to the next static point along the sense (start),
+        # or from the previous one (goal); then start and goal on one circle, one arc.
+        forward = _FORWARD[k][ok]
+        node, arc = self._neighbour(circ[ok], theta[ok], forward)
+        has = node >= 0
+        ok, node, arc, forward = ok[has], node[has], arc[has], forward[has]
+        lo = np.where(forward, theta[ok], self._n_theta[node] if len(node) else 0.0)
+        is_clear = np.zeros(4 * k, dtype=bool)
+        is_clear[cand[clear[:-1]]] = True
+        both = np.flatnonzero(is_clear[:2 * k] & is_clear[2 * k:])  # sense * k + circle
+        b_from = np.where(both < k, both, both + 2 * k)   # start CCW / goal CW
+        b_to = np.where(both < k, both + 2 * k, both)     # goal CCW / start CW
+        b_arc = np.mod(theta[b_to] - theta[b_from], TWO_PI)
+        free = self._arcs_clear(np.concatenate((circ[ok], circ[both])),
+                                np.concatenate((lo, theta[b_from])),
+                                np.concatenate((arc, b_arc)))
+        n_ok = len(ok)
         best_cost = np.inf
-        best = None  # pieces of the best direct (graph-free) candidate
-        if segments_clear(start[None], goal[None], c)[0]:
-            best_cost = float(np.hypot(*(goal - start)))
-            best = [('seg', start, goal)]
-        if len(c) == 0:
-            return None if best is None else _make_route(best, self.arc_step_rad)
-        sc, st, ss, sl, sok = self._point_tangents(start, leaving=True)
-        gc, gt, gs, gl, gok = self._point_tangents(goal, leaving=False)
-        # Start tangent point -> next static point along its sense.
-        s_idx = np.flatnonzero(sok)
-        s_node, s_arc = self._neighbour(sc[s_idx], st[s_idx], ss[s_idx] == CCW)
-        keep = s_node >= 0
-        s_idx, s_node, s_arc = s_idx[keep], s_node[keep], s_arc[keep]
-        arc_lo = np.where(ss[s_idx] == CCW, st[s_idx], self._n_theta[s_node])
-        keep = self._arcs_clear(sc[s_idx], arc_lo, s_arc)
-        s_idx, s_node, s_arc = s_idx[keep], s_node[keep], s_arc[keep]
-        s_cost = sl[s_idx] + c[sc[s_idx], 2] * s_arc
-        s_target = 2 * s_node + ss[s_idx]
-        # Previous static point along its sense -> goal tangent point.
-        g_idx = np.flatnonzero(gok)
-        g_node, g_arc = self._neighbour(gc[g_idx], gt[g_idx], gs[g_idx] == CW)
-        keep = g_node >= 0
-        g_idx, g_node, g_arc = g_idx[keep], g_node[keep], g_arc[keep]
-        arc_lo = np.where(gs[g_idx] == CCW, self._n_theta[g_node], gt[g_idx])
-        keep = self._arcs_clear(gc[g_idx], arc_lo, g_arc)
-        g_idx, g_node, g_arc = g_idx[keep], g_node[keep], g_arc[keep]
-        g_cost = gl[g_idx] + c[gc[g_idx], 2] * g_arc
-        g_source = 2 * g_node + gs[g_idx]
-        # Start and goal tangent to the same circle with the same sense: one arc.
-        both = sok & gok
-        both_arc = np.mod(np.where(ss == CCW, gt - st, st - gt), TWO_PI)
-        both[both] = self._arcs_clear(sc[both], np.where(ss == CCW, st, gt)[both],
-                                      both_arc[both])
-        if both.any():
-            cost = sl + c[sc, 2] * both_arc + gl
-            cost = np.where(both, cost, np.inf)
+        best = None
+        both, b_arc = both[free[n_ok:]], b_arc[free[n_ok:]]
+        if len(both):
+            i = both % k
+            cost = tangent[0, i] + r[i] * b_arc + tangent[1, i]
             m = int(np.argmin(cost))
-            if cost[m] < best_cost:
-                best_cost = float(cost[m])
-                best = [('seg', start, _circle_point(c[sc[m]], st[m])),
-                        ('arc', sc[m], st[m], _signed(ss[m], both_arc[m])),
-                        ('seg', _circle_point(c[sc[m]], gt[m]), goal)]
-        via = None
-        if len(s_target) and len(g_source):
-            dist, pred = self._dijkstra(s_target, s_cost)
-            total = dist[g_source] + g_cost
+            best_cost = cost[m]
+            f, i = both[m], i[m]
+            best = [('seg', start, pts[f]),
+                    ('arc', i, theta[f], _signed(f // k, b_arc[m])),
+                    ('seg', pts[f + 2 * k], goal)]
+        ok, node, arc = ok[free[:n_ok]], node[free[:n_ok]], arc[free[:n_ok]]
+        sense = (ok // k) % 2
+        i = ok % k
+        cost = tangent[ok // (2 * k), i] + r[i] * arc
+        graph_node = 2 * node + sense
+        s_e = np.flatnonzero(ok < 2 * k)
+        g_e = np.flatnonzero(ok >= 2 * k)
+        if len(s_e) and len(g_e):
+            dist, pred = self._search(graph_node[s_e], cost[s_e])
+            total = dist[graph_node[g_e]] + cost[g_e]
             m = int(np.argmin(total))
             if total[m] < best_cost:
-                best_cost = float(total[m])
-                via = (m, pred)
-        if via is not None:
-            best = self._graph_pieces(start, goal, via[1], g_source[via[0]],
-                                      (sc[s_idx], st[s_idx], ss[s_idx], s_target),
-                                      (gc[g_idx[via[0]]], gt[g_idx[via[0]]],
-                                       gs[g_idx[via[0]]], g_arc[via[0]]))
+                m = g_e[m]
+                chain = self._chain(pred, graph_node[m])
+                e = s_e[int(np.flatnonzero(graph_node[s_e] == chain[0])[0])]
+                best = [('seg', start, pts[ok[e]]),
+                        ('arc', i[e], theta[ok[e]], _signed(sense[e], arc[e]))]
+                best += self._chain_pieces(chain)
+                best += [('arc', i[m], self._n_theta[node[m]], _signed(sense[m], arc[m])),
+                         ('seg', pts[ok[m]], goal)]
         if best is None:
             return None
         return _make_route(best, self.arc_step_rad, c)
 
-    def _dijkstra(self, targets: np.ndarray, costs: np.ndarray):
-        """Return distances and predecessors from the start (the last graph node)."""
-        size = 2 * self._n + 1
-        data = np.concatenate((self._g_data, costs))
-        indices = np.concatenate((self._g_indices, targets.astype(np.int32)))
-        indptr = self._g_indptr.copy()
-        indptr[-1] += len(costs)
-        graph = csr_matrix((data, indices, indptr), shape=(size, size))
+    def _search(self, targets: np.ndarray, costs: np.ndarray):
+        """
+        Return distances [m] and predecessors of a Dijkstra from the query's start.
+
+        The start is the last graph node; its edges to ``targets`` (cost
+        ``costs`` [m], at most ``2 k``) are written into its row for this query.
+        """
+        graph = self._graph
+        size = graph.shape[0]
+        lo = self._g_nnz
+        graph.data[lo:] = 0.0
+        graph.indices[lo:] = size - 1
+        graph.data[lo:lo + len(costs)] = costs
+        graph.indices[lo:lo + len(costs)] = targets
         return dijkstra(graph, directed=True, indices=size - 1, return_predecessors=True)
 
-    def _graph_pieces(self, start, goal, pred, last, start_edges, goal_edge):
-        """Return the pieces of a route through the graph, ending at node ``last``."""
-        size = 2 * self._n + 1
+    def _chain(self, pred: np.ndarray, last: int) -> list:
+        """Return the graph nodes of the search's shortest path from the start to ``last``."""
         chain = [int(last)]
-        while True:
-            prev = int(pred[chain[-1]])
-            if prev == size - 1:
-                break
-            chain.append(prev)
+        while pred[chain[-1]] != 2 * self._n:
+            chain.append(int(pred[chain[-1]]))
         chain.reverse()
-        c = self._c
-        s_circ, s_theta, s_sense, s_target = start_edges
-        e = int(np.flatnonzero(s_target == chain[0])[0])
-        first = chain[0] // 2
-        pieces = [('seg', start, _circle_point(c[s_circ[e]], s_theta[e]))]
-        arc = np.mod((self._n_theta[first] - s_theta[e]) * (1 - 2 * s_sense[e]), TWO_PI)
-        pieces.append(('arc', s_circ[e], s_theta[e], _signed(s_sense[e], arc)))
+        return chain
+
+    def _chain_pieces(self, chain: list) -> list:
+        """Return the segments and arcs joining consecutive graph nodes of ``chain``."""
+        pieces = []
         for u, v in zip(chain[:-1], chain[1:]):
             a, b = u // 2, v // 2
             if self._n_circle[a] == self._n_circle[b]:
                 sense = u % 2
-                arc = np.mod((self._n_theta[b] - self._n_theta[a]) * (1 - 2 * sense), TWO_PI)
+                step = self._n_theta[b] - self._n_theta[a]
+                arc = np.mod(step if sense == CCW else -step, TWO_PI)
                 pieces.append(('arc', self._n_circle[a], self._n_theta[a], _signed(sense, arc)))
             else:
                 pieces.append(('seg', self._n_xy[a], self._n_xy[b]))
-        g_circ, g_theta, g_sense, g_arc = goal_edge
-        last_node = chain[-1] // 2
-        pieces.append(('arc', g_circ, self._n_theta[last_node], _signed(g_sense, g_arc)))
-        pieces.append(('seg', _circle_point(c[g_circ], g_theta), goal))
         return pieces
 
 
-def _circle_point(circle: np.ndarray, theta: float) -> np.ndarray:
-    """Return the point [m] of ``circle`` ``[cx, cy, r]`` at angle ``theta`` [rad]."""
-    return circle[:2] + circle[2] * np.array([np.cos(theta), np.sin(theta)])
+_END_SENSE_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0]])[:, :, None]
+"""Sign of the tangent half-angle per [end, sense]: CCW from the start is ``phi + gamma``."""
+
+
+class _ForwardMasks(dict):
+    """Cache of the per-circle-count masks: which tangent points look CCW for a neighbour."""
+
+    def __missing__(self, k: int) -> np.ndarray:
+        """Return the ``(4 k,)`` mask [start CCW, start CW, goal CCW, goal CW] x circles."""
+        mask = np.repeat(np.array([True, False, False, True]), k)
+        self[k] = mask
+        return mask
+
+
+_FORWARD = _ForwardMasks()
 
 
 def _signed(sense: int, arc: float) -> float:
@@ -547,36 +563,50 @@ def _signed(sense: int, arc: float) -> float:
 
 
 def _make_route(pieces, arc_step_rad: float, circles: Optional[np.ndarray] = None) -> Route:
-    """Return the Route sampling ``pieces`` (segments and arcs, zero-length ones dropped)."""
-    points = [np.asarray(pieces[0][1], dtype=float)]
-    s = [0.0]
-    curve = []
+    """
+    Return the Route sampling ``pieces``: ``('seg', start, end)`` and ``('arc', ...)``.
+
+    An arc piece is ``('arc', circle index, theta0 [rad], signed dtheta
+    [rad])``; it is split into equal steps of at most ``arc_step_rad``.
+    Zero-length pieces are dropped.
+    """
+    x, y = float(pieces[0][1][0]), float(pieces[0][1][1])
+    xs, ys, s, curve = [x], [y], [0.0], []
     for piece in pieces:
         if piece[0] == 'seg':
-            end = np.asarray(piece[2], dtype=float)
-            length = float(np.hypot(*(end - points[-1])))
+            x1, y1 = float(piece[2][0]), float(piece[2][1])
+            length = math.hypot(x1 - xs[-1], y1 - ys[-1])
             if length > 0.0:
-                points.append(end)
+                xs.append(x1)
+                ys.append(y1)
                 s.append(s[-1] + length)
-                curve.append((0.0, 0.0, 0.0, 0.0, 0.0))
+                curve.append(_STRAIGHT)
             continue
-        _, circle, theta0, dtheta = piece
+        theta0, dtheta = float(piece[2]), float(piece[3])
         if dtheta == 0.0:
             continue
-        cx, cy, r = circles[circle]
-        steps = max(1, int(np.ceil(abs(dtheta) / arc_step_rad - 1e-12)))
+        cx, cy, r = circles[piece[1]].tolist()
+        steps = max(1, math.ceil(abs(dtheta) / arc_step_rad - 1e-12))
         sub = dtheta / steps
-        for q in range(1, steps + 1):
-            theta = theta0 + q * sub
-            points.append(np.array([cx + r * np.cos(theta), cy + r * np.sin(theta)]))
-            s.append(s[-1] + r * abs(sub))
-            curve.append((cx, cy, r, theta0 + (q - 1) * sub, sub))
-    if len(points) == 1:
-        points.append(points[0].copy())
+        step_len = r * abs(sub)
+        for q in range(steps):
+            theta = theta0 + (q + 1) * sub
+            xs.append(cx + r * math.cos(theta))
+            ys.append(cy + r * math.sin(theta))
+            s.append(s[-1] + step_len)
+            curve.append((cx, cy, r, theta0 + q * sub, sub))
+    if len(xs) == 1:
+        xs.append(x)
+        ys.append(y)
         s.append(0.0)
-        curve.append((0.0, 0.0, 0.0, 0.0, 0.0))
-    return Route(points=np.array(points), s=np.array(s), length_m=float(s[-1]),
-                 pieces=np.array(curve))
+        curve.append(_STRAIGHT)
+    points = np.empty((len(xs), 2))
+    points[:, 0] = xs
+    points[:, 1] = ys
+    return Route(points=points, s=np.array(s), length_m=s[-1], pieces=np.array(curve))
+
+
+_STRAIGHT = (0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def shortest_route(start, goal, circles, bounds: Optional[Bounds] = None,
