@@ -76,7 +76,12 @@ def run_node(make_node: Callable[[], Node],
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while rclpy.ok() and not getattr(node, 'finished', False):
-            executor.spin_once(timeout_sec=0.2)
+            try:
+                executor.spin_once(timeout_sec=0.2)
+            except Exception:  # noqa: B902 - only while shutting down, see below
+                if rclpy.ok():
+                    raise
+                # Ctrl-C shut the context down while a callback was running.
         if after_spin is not None:
             code = after_spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
