@@ -20,6 +20,7 @@ Subcommands of ``bench`` (each with ``--quick``, ``--out DIR``,
 - ``report``: docs/RESULTS.md from the JSON results (see ``bench_report``).
 """
 
+import argparse
 import math
 import os
 import sys
@@ -93,12 +94,12 @@ def _common_arguments(p, runs: int) -> None:
                    help='a few runs on a few settings (seconds, for tests)')
     p.add_argument('--out', default=DEFAULT_OUT, metavar='DIR',
                    help='folder of the JSON/CSV/PNG results (default out/bench)')
-    p.add_argument('--workers', type=int, default=DEFAULT_WORKERS,
+    p.add_argument('--workers', type=_positive_int, default=DEFAULT_WORKERS,
                    help='worker processes (default 2: both cores)')
-    p.add_argument('--runs', type=int, default=None,
+    p.add_argument('--runs', type=_positive_int, default=None,
                    help='runs (seeds) per setting (default %d, --quick fewer)' % runs)
-    p.add_argument('--seed', type=int, default=0, help='first seed (default 0)')
-    p.add_argument('--methods', default=','.join(METHODS_BOTH),
+    p.add_argument('--seed', type=_seed, default=0, help='first seed (default 0)')
+    p.add_argument('--methods', type=_method_list, default=','.join(METHODS_BOTH),
                    help='comma-separated methods (default paper,guided)')
 
 
@@ -109,7 +110,7 @@ def _register_ros_latency(sub) -> None:
                                    'replanner node against a same-size ping-pong.')
     p.add_argument('--quick', action='store_true', help='a few rounds (for tests)')
     p.add_argument('--out', default=DEFAULT_OUT, metavar='DIR', help='results folder')
-    p.add_argument('--rounds', type=int, default=None,
+    p.add_argument('--rounds', type=_positive_int, default=None,
                    help='measured rounds (default 60, --quick 5)')
     p.add_argument('--domain-id', type=int, default=None,
                    help='ROS_DOMAIN_ID in 80..99 (default from the process id)')
@@ -172,19 +173,46 @@ def run_audit(args) -> int:
     return 1 if violations else 0
 
 
+def _integer(text: str, least: int) -> int:
+    """Return ``text`` as an integer >= ``least``; raise ArgumentTypeError otherwise."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError('must be an integer, got %r' % text) from None
+    if value < least:
+        raise argparse.ArgumentTypeError('must be >= %d, got %r' % (least, text))
+    return value
+
+
+def _positive_int(text: str) -> int:
+    """Return ``text`` as an integer >= 1 (an argparse type)."""
+    return _integer(text, 1)
+
+
+def _seed(text: str) -> int:
+    """Return ``text`` as an integer >= 0 (an argparse type)."""
+    return _integer(text, 0)
+
+
+def _method_list(text: str) -> str:
+    """Return ``text`` if it is a comma-separated list of known methods (argparse type)."""
+    names = [m.strip() for m in text.split(',') if m.strip()]
+    unknown = [m for m in names if m not in METHODS_BOTH]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError('methods are %s, got %r' % (
+            ', '.join(METHODS_BOTH), text))
+    return ','.join(names)
+
+
 def _methods(args) -> List[str]:
     """Return the methods named by ``--methods``."""
-    names = [m.strip() for m in args.methods.split(',') if m.strip()]
-    for m in names:
-        if m not in METHODS_BOTH:
-            raise SystemExit('formation-planner bench: unknown method %r' % m)
-    return names
+    return args.methods.split(',')
 
 
 def _runs(args, default: int, quick: int) -> int:
     """Return the runs per setting: ``--runs``, else the (quick) default."""
     if args.runs is not None:
-        return max(1, args.runs)
+        return args.runs
     return quick if args.quick else default
 
 
