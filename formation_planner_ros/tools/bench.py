@@ -223,6 +223,8 @@ def _argv(args) -> List[str]:
         argv.append('--quick')
     if args.runs is not None:
         argv += ['--runs', str(args.runs)]
+    if args.seed:
+        argv += ['--seed', str(args.seed)]
     if getattr(args, 'threats', None) is not None and args.bench_name == 'turn':
         argv += ['--threats', str(args.threats)]
     if args.methods != ','.join(METHODS_BOTH):
