@@ -193,6 +193,21 @@ def test_mock_follows_a_timed_path_by_its_stamps_and_holds_the_goal(ros_context)
         _destroy(mock, probe)
 
 
+def test_mock_in_real_time_uses_the_node_clock_and_no_clock_topic(ros_context):
+    mock = _mock(ros_context, time_scale=1.0, rate_hz=20.0)
+    probe = Node('probe', context=ros_context)
+    poses = Collector(probe, PoseStamped, '/uav1/pose', POSE_SUB_QOS)
+    executor = _executor(ros_context, mock, probe)
+    try:
+        before = probe.get_clock().now().nanoseconds
+        assert spin_until(executor, lambda: len(poses) >= 3, 20.0)
+        after = probe.get_clock().now().nanoseconds
+        assert probe.count_publishers('/clock') == 0
+        assert all(before <= time_to_ns(m.header.stamp) <= after for m in poses.messages)
+    finally:
+        _destroy(mock, probe)
+
+
 def test_mock_rejects_bad_parameters_with_a_clear_message(ros_context):
     with pytest.raises(NodeInputError, match='starts: need 4 numbers'):
         _mock(ros_context, starts=[0.0, 0.0, 1.0])
