@@ -8,10 +8,13 @@ stamp) and ``/diagnostics``; serves ``~/replan`` (std_srvs/Trigger).
 Events (a changed threat set, a new goal, a parameter change) mark the state
 dirty; a timer on the node clock replans once per period at most, so bursts
 coalesce, and an event that arrives during a plan causes one more plan after
-it: the last state is never dropped. Only a plan the core calls ``ok`` is
-published; otherwise the last safe plan stays on the transient-local path
-topics and ``/diagnostics`` says why. The node converts messages and calls
-:func:`formation_planner_ros.core.plan`; it holds no planning logic.
+it: the last state is never dropped. Only a plan the core calls ``ok``, and
+that passes the independent audit of :mod:`formation_planner_ros.tools.audit`
+(unless the plan carries warnings such as a drone leaving a zone it was
+caught in), is published; otherwise the last safe plan stays on the
+transient-local path topics and ``/diagnostics`` says why. The node converts
+messages and calls :func:`formation_planner_ros.core.plan`; it holds no
+planning logic.
 """
 
 import sys
@@ -28,6 +31,7 @@ from formation_planner_ros.ros.conversions import (
 from formation_planner_ros.ros.params import (
     build_scenario, PARAMETER_NAMES, ParameterError, PARAMETERS, ReplannerSettings,
     settings_from_values, values_with)
+from formation_planner_ros.tools.audit import audit_plan
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import SetParametersResult
@@ -316,8 +320,20 @@ class Replanner(Node):
             result = core.plan(scenario, seed=settings.seed, poses=poses or None,
                                horizon_s=horizon)
             paths = self._paths_of(result, settings, now_ns) if result.ok else None
+            # The independent audit (tools.audit) as a second gate; a plan with
+            # warnings (a drone leaving a zone it was caught in) fails it by design.
+            violations = (audit_plan(result, scenario, poses=poses or None)
+                          if result.ok and not result.warnings else [])
         except Exception as err:  # noqa: B902 - a planner fault must not stop the node
             return self._report_fault(f'planner raised {type(err).__name__}: {err}', extra)
+        extra['audit'] = ('skipped (plan warnings)' if result.ok and result.warnings
+                          else 'passed' if result.ok and not violations else '')
+        if violations:
+            shown = '; '.join(violations[:3])
+            extra['audit'] = shown
+            return self._report_fault(
+                f'plan refused: {len(violations)} violations in the independent audit: '
+                f'{shown}', extra)
         if paths is not None:
             for drone in settings.drones:
                 self._path_pubs[drone].publish(paths[drone])

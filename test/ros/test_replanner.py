@@ -139,6 +139,7 @@ def test_initial_paths_arrive_together_and_reach_the_goals(rig):
                 'exposure_m/uav1'):
         assert key in values
     assert float(values['min_separation_m']) >= 10.0
+    assert values['audit'] == 'passed', 'the independent audit gates every publication'
 
 
 def test_late_subscriber_gets_the_current_plan(rig):
@@ -382,6 +383,7 @@ def test_drone_caught_inside_a_popup_leaves_it_and_the_node_warns(rig):
     status = rig.wait_plan_status(2)
     assert status.level == DiagnosticStatus.WARN
     assert 'uav1' in status.message
+    assert diagnostic_values(status)['audit'].startswith('skipped')
     _, xy, _ = path_to_arrays(paths['uav1'])
     inside = np.hypot(*(xy - center).T) < radius
     assert inside[0], 'the path starts where the drone is: inside the zone'
