@@ -14,6 +14,7 @@ import datetime
 import importlib.metadata
 import json
 import math
+import multiprocessing
 import os
 import platform
 import sys
@@ -118,7 +119,10 @@ def run_cases(cases: Sequence[Mapping], workers: int = DEFAULT_WORKERS,
                 bar.update()
         else:
             chunk = max(1, min(8, len(cases) // (8 * workers)))
-            with ProcessPoolExecutor(max_workers=workers, initializer=warm_up) as pool:
+            # forkserver: never fork a process that may run ROS or other threads
+            context = multiprocessing.get_context('forkserver')
+            with ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                                     initializer=warm_up) as pool:
                 for record in pool.map(run_case, cases, chunksize=chunk):
                     records.append(record)
                     bar.update()
