@@ -24,6 +24,7 @@ import argparse
 import math
 import os
 import sys
+import time
 from typing import Dict, List, Mapping, Sequence
 
 from formation_planner_ros.core.model import METHOD_GUIDED, METHOD_PAPER
@@ -75,11 +76,19 @@ def register(subparsers) -> None:
         if name == 'turn':
             p.add_argument('--threats', type=int, default=10,
                            help='threat count of every run (default 10)')
-        p.set_defaults(func=func, bench_name=name)
+        p.set_defaults(func=_timed(func), bench_name=name)
     _register_ros_latency(sub)
     _register_report(sub)
     bench.set_defaults(func=lambda args: _missing(bench))
     _register_audit(subparsers)
+
+
+def _timed(func):
+    """Return ``func`` noting its start time in ``args.started_s`` (for ``elapsed_s``)."""
+    def run(args) -> int:
+        args.started_s = time.perf_counter()
+        return func(args)
+    return run
 
 
 def _missing(parser) -> int:
@@ -116,7 +125,7 @@ def _register_ros_latency(sub) -> None:
                    help='ROS_DOMAIN_ID in 80..99 (default from the process id)')
     p.add_argument('--replan-period', type=float, default=None, metavar='SECONDS',
                    help="the replanner's replan_period_s [s] (default 0.01)")
-    p.set_defaults(func=_run_ros_latency, bench_name='ros-latency')
+    p.set_defaults(func=_timed(_run_ros_latency), bench_name='ros-latency')
 
 
 def _run_ros_latency(args) -> int:
@@ -248,6 +257,7 @@ def _cells(records, keys: Sequence[str]) -> Dict[tuple, List[Dict]]:
 
 def _finish(args, payload: Dict, rows: List[Dict], plot, table: List[str]) -> int:
     """Write JSON/CSV/PNG, print the table and the paths; return 0."""
+    payload['elapsed_s'] = time.perf_counter() - args.started_s
     paths = write_outputs(args.out, args.bench_name, payload, rows)
     png = os.path.join(args.out, args.bench_name + '.png')
     plot(payload, png)

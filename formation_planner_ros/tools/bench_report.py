@@ -129,8 +129,10 @@ def _machine(results: Dict[str, Dict]) -> str:
 
 def _provenance(data: Dict) -> str:
     """Return the line naming the command and time of one result."""
-    return '`%s` (%s%s)\n' % (data.get('command', '?'), data.get('created_utc', '?'),
-                              ', quick run' if data.get('quick') else '')
+    took = data.get('elapsed_s')
+    return '`%s` (%s%s%s)\n' % (data.get('command', '?'), data.get('created_utc', '?'),
+                                ', took %.0f s' % took if took is not None else '',
+                                ', quick run' if data.get('quick') else '')
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence]) -> str:
@@ -189,7 +191,23 @@ def _success(data: Dict) -> str:
             "[400, 1600]^2 m, the paper's scenario-1 drones, theta_r = pi/3, d_min = 10 m, "
             'T = 150 s, L_max = 4500 m. Mean length and gap over verified runs (gap: flown '
             'length against the tangent-graph route of each drone).\n\n' % runs
-            + _table(header, body) + '\n' + _failure_lines(rows))
+            + _table(header, body) + '\n' + _failure_lines(rows) + _guided_targets(rows))
+
+
+def _guided_targets(rows: Sequence[Dict]) -> str:
+    """Return the issue-5 targets of the guided mode, measured: >= 99 % and gap <= 3 %."""
+    mine = [r for r in rows if r['method'] == 'guided' and r.get('verified_pct') is not None]
+    if not mine:
+        return ''
+    worst = min(mine, key=lambda r: r['verified_pct'])
+    gaps = [r for r in mine if r.get('mean_gap_pct') is not None]
+    text = ('\nGuided-mode targets: lowest verified rate %.1f %% (at %d threats; target >= 99 %%)'
+            % (worst['verified_pct'], worst['n_threats']))
+    if gaps:
+        top = max(gaps, key=lambda r: r['mean_gap_pct'])
+        text += ', largest mean gap %.2f %% (at %d threats; target <= 3 %%)' % (
+            top['mean_gap_pct'], top['n_threats'])
+    return text + '.\n'
 
 
 def _failure_lines(rows: Sequence[Dict]) -> str:
@@ -290,8 +308,18 @@ def _latency(data: Dict) -> str:
     return ('%s seeds per row.\n\n' % data['params'].get('runs')
             + _table(['scenario', 'method', 'p50 [ms]', 'p99 [ms]', 'mean [ms]',
                       'verified [%]', 'mean stage times [ms]'], body)
-            + ('\nScenario 1, p50 guided / p50 paper = **%.2f**.\n' % ratio
-               if ratio is not None else ''))
+            + ('\nScenario 1, p50 guided / p50 paper = **%.2f** (target <= 2).\n' % ratio
+               if ratio is not None else '')
+            + _p50_target(rows))
+
+
+def _p50_target(rows: Sequence[Dict]) -> str:
+    """Return the measured p50 of scenario 1 against the core issue's aim of 2 ms."""
+    mine = [r for r in rows if r['scenario'] == 'paper-scenario-1' and r.get('p50_s')]
+    if not mine:
+        return ''
+    return 'Scenario 1 p50: %s (aim <= 2 ms).\n' % ', '.join(
+        '%s %.2f ms' % (r['method'], 1e3 * r['p50_s']) for r in mine)
 
 
 def _scaling(data: Dict) -> str:

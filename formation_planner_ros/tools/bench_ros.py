@@ -293,6 +293,8 @@ def _write(args, rounds: int, period: float, domain: int, s: Dict) -> int:
     payload = payload_head('ros-latency', argv, args.quick, params)
     payload['rows'] = rows
     payload['ratio_p50'] = (e2e / ping) if e2e and ping else None
+    if hasattr(args, 'started_s'):
+        payload['elapsed_s'] = time.perf_counter() - args.started_s
     os.makedirs(args.out, exist_ok=True)
     paths = write_outputs(args.out, 'ros-latency', payload, rows)
     png = os.path.join(args.out, 'ros-latency.png')

@@ -64,6 +64,7 @@ def test_every_benchmark_writes_json_csv_png(results, name):
     assert payload['benchmark'] == name and payload['quick'] is True
     assert payload['command'].startswith('formation-planner bench %s' % name)
     assert payload['machine']['cores'] and payload['machine']['piqp']
+    assert payload['elapsed_s'] > 0.0
     with open(os.path.join(out, name + '.csv'), encoding='utf-8') as stream:
         assert len(list(csv.DictReader(stream))) == len(payload['rows']) > 0
     with open(os.path.join(out, name + '.png'), 'rb') as stream:
@@ -180,6 +181,8 @@ def test_report_writes_every_section_with_the_paper_numbers(results, tmp_path):
     assert data['success']['machine']['cpu'] in page
     assert 'formation-planner bench success' in page
     assert reading in page
+    assert 'Guided-mode targets: lowest verified rate' in page
+    assert 'p50 guided / p50 paper' in page and 'aim <= 2 ms' in page
     assert 'Not run yet' not in page
     for name in BENCHMARKS:
         assert (docs / ('bench_%s.png' % name)).read_bytes()[:8] == PNG_MAGIC
