@@ -105,7 +105,8 @@ def _head(results: Dict[str, Dict]) -> str:
              'polylines were found (failure neither "no feasible direction", "node limit", '
              '"QP" nor "no route"): that is what the paper\'s Table 2 measures. A '
              '**false success** is an ok plan the audit rejects.', '',
-             'Regenerate every number (defaults: a few minutes each on 2 cores):', '',
+             'Regenerate every number (each benchmark at its defaults; the time each took '
+             'is given with its result):', '',
              '```sh']
     for name in BENCHMARKS:
         lines.append('formation-planner bench %s --out out/bench' % name)
