@@ -190,8 +190,10 @@ def _success(data: Dict) -> str:
     runs = data['params'].get('runs')
     return ('%s runs per row; strike zones of radius 150 m, centres uniform in '
             "[400, 1600]^2 m, the paper's scenario-1 drones, theta_r = pi/3, d_min = 10 m, "
-            'T = 150 s, L_max = 4500 m. Mean length and gap over verified runs (gap: flown '
-            'length against the tangent-graph route of each drone).\n\n' % runs
+            'T = 150 s, L_max = 4500 m. A centre closer than 155 m (radius + safety margin) '
+            'to a start or goal is drawn again (only possible next to the goal (1600, 1750)). '
+            'Mean length and gap over verified runs (gap: flown length against the '
+            'tangent-graph route of each drone).\n\n' % runs
             + _table(header, body) + '\n' + _failure_lines(rows) + _guided_targets(rows))
 
 

@@ -6,10 +6,12 @@ scenario 1, strike zones of radius 150 m with centres uniform in
 [400, 1600]^2 m, turn limit theta_r = pi/3 per node, d_min = 10 m,
 T = 150 s, bounds [0, 2000]^2 m, L_max = 4500 m. Centres come from a seeded
 numpy Generator; ``d_cent`` (minimum distance between centres [m]) is met by
-rejection sampling. A draw that puts a start or a goal inside a strike zone
-(inflated by the planner's safety margin) is drawn again; in the paper's
-setting this cannot happen (every start and goal is >= 250 m from the
-centre square), it matters for the formation generator of the scaling grid.
+rejection sampling. A centre that puts a start or a goal inside its strike
+zone (inflated by the planner's safety margin, 155 m in all) is drawn again.
+In the paper's setting only uav2's goal (1600, 1750), 150 m from the centre
+square, can be hit, by a centre in a sliver of about 110 m^2 (about 0.15 %
+of the 20-threat scenarios); it matters more for the formation generator of
+the scaling grid.
 """
 
 from dataclasses import replace
