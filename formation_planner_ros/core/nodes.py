@@ -25,7 +25,7 @@ keeps a drone on the side of a threat it already chose.
 from dataclasses import dataclass, field
 import math
 from time import perf_counter
-from typing import List, Optional, Sequence, Tuple
+from typing import Callable, List, Optional, Sequence, Tuple
 
 from formation_planner_ros.core import geometry
 from formation_planner_ros.core.model import Bounds
@@ -49,6 +49,8 @@ class DroneTask:
     heading: Optional[float]
     rng: np.random.Generator
     guide: Optional[np.ndarray] = None   # route polyline (k, 2) of guided mode
+    reroute: Optional[Callable[[np.ndarray], Optional[np.ndarray]]] = None
+    carrot: int = 0                      # index of the last route point aimed at
 
 
 @dataclass
@@ -128,27 +130,79 @@ def local_obstacles(pos: np.ndarray, obstacles: np.ndarray, hard: np.ndarray) ->
     return obstacles, None
 
 
-def furthest_visible(pos: np.ndarray, guide: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
-    """Return the furthest point of the route ``guide`` visible from ``pos`` (or its end)."""
+def furthest_visible(pos: np.ndarray, guide: np.ndarray, obstacles: np.ndarray,
+                     first: int = 0) -> Optional[int]:
+    """
+    Return the index of the furthest point of route ``guide`` visible from ``pos``.
+
+    Only points from index ``first`` on count (progress along the route never
+    goes back); ``None`` when none of them is visible.
+    """
+    ahead = guide[first:]
     if len(obstacles) == 0:
-        return guide[-1]
-    starts = np.broadcast_to(pos, guide.shape)
-    clear = geometry.segments_clearance(starts, guide, obstacles) >= -GRAZE_TOL_M
+        return len(guide) - 1
+    starts = np.broadcast_to(pos, ahead.shape)
+    clear = geometry.segments_clearance(starts, ahead, obstacles) >= -GRAZE_TOL_M
     visible = np.nonzero(clear)[0]
-    return guide[visible[-1]] if len(visible) else guide[-1]
+    return first + int(visible[-1]) if len(visible) else None
+
+
+def guided_target(task: DroneTask, pos: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
+    """
+    Return the point [m] guided mode aims the reference line at.
+
+    That is the furthest visible point of the drone's route, never one it
+    has passed. When the drone has drifted off its route so that no point
+    ahead is visible (the turn limit pushed it round), the route is planned
+    again from where it is; without any route it aims at the goal.
+    """
+    k = furthest_visible(pos, task.guide, obstacles, task.carrot)
+    if k is None and task.reroute is not None:
+        fresh = task.reroute(pos)
+        if fresh is not None:
+            task.guide, task.carrot = fresh, 0
+            k = furthest_visible(pos, task.guide, obstacles, 0)
+    if k is None:
+        return task.goal
+    task.carrot = k
+    return task.guide[k]
+
+
+def feasible_deviations(p: np.ndarray, obstacles: np.ndarray, bounds: Optional[Bounds],
+                        bounds_margin: float, length: float, reference: float,
+                        heading_dev: Optional[float], theta_r: float) -> geometry.AngleSet:
+    """
+    Return the safe deviation angles [rad] of a step of ``length`` [m] from ``p``.
+
+    That is the complement of the tangent cones of every circle the step can
+    reach and of the directions leaving the area, cut by the turn window
+    ``heading_dev +- theta_r`` (relative to ``reference``).
+    """
+    blocked, _ = geometry.blocked_sectors(p, obstacles, length, reference)
+    if bounds is not None:
+        blocked = geometry.union(
+            blocked + geometry.bounds_sectors(p, bounds, length, bounds_margin, reference))
+    feasible = geometry.complement(blocked)
+    if heading_dev is not None:
+        feasible = geometry.intersect(feasible, geometry.arc(heading_dev, theta_r))
+    return feasible
 
 
 def plan_nodes(tasks: Sequence[DroneTask], obstacles: np.ndarray, hard: np.ndarray,
                bounds: Optional[Bounds], bounds_margin: float, theta_r: float,
                step_range: Tuple[float, float], max_nodes: int, qp: DeviationQP,
-               weights: Optional[np.ndarray] = None) -> NodeOutcome:
+               weights: Optional[np.ndarray] = None, shrink_steps: int = 6) -> NodeOutcome:
     """
     Run the node iteration for all drones at once; return their node polylines.
 
     ``obstacles`` are the circles ``[cx, cy, r]`` to avoid, already inflated by
     the safety margin, ``hard`` the same circles at their real radii.
     ``theta_r`` is the heading change allowed per node [rad], ``step_range``
-    the random step length as fractions of the distance to the goal.
+    the random step length as fractions of the distance to the goal. In
+    guided mode a drone that finds no safe direction for its random step
+    halves the step up to ``shrink_steps`` times before giving up (near an
+    edge or a threat a short step still lets it turn); the paper's method
+    keeps its one random step.
     """
     n = len(tasks)
     pos = [np.asarray(t.start, dtype=float).copy() for t in tasks]
@@ -185,7 +239,7 @@ def plan_nodes(tasks: Sequence[DroneTask], obstacles: np.ndarray, hard: np.ndarr
             target = goal
             length = max(task.rng.uniform(lo_frac, hi_frac) * dist, min(MIN_STEP_M, dist))
             if task.guide is not None:
-                target = furthest_visible(p, task.guide, seen)
+                target = guided_target(task, p, seen)
                 to_target = target - p
                 reach = math.hypot(to_target[0], to_target[1])
                 if reach > 1e-6:
@@ -193,17 +247,17 @@ def plan_nodes(tasks: Sequence[DroneTask], obstacles: np.ndarray, hard: np.ndarr
                 else:
                     target = goal
             reference = math.atan2(target[1] - p[1], target[0] - p[0])
-            blocked, _ = geometry.blocked_sectors(p, seen, length, reference)
-            if bounds is not None:
-                blocked = geometry.union(
-                    blocked + geometry.bounds_sectors(p, bounds, length, bounds_margin,
-                                                      reference))
-            feasible = geometry.complement(blocked)
             heading_dev = None
             if heading[i] is not None:
                 heading_dev = geometry.wrap_angle(heading[i] - reference)
-                feasible = geometry.intersect(feasible, geometry.arc(heading_dev, theta_r))
-            choice = choose_interval(feasible, heading_dev)
+            choice = None
+            for _ in range(1 + (shrink_steps if task.guide is not None else 0)):
+                choice = choose_interval(
+                    feasible_deviations(p, seen, bounds, bounds_margin, length, reference,
+                                        heading_dev, theta_r), heading_dev)
+                if choice is not None or length <= MIN_STEP_M:
+                    break
+                length = max(0.5 * length, MIN_STEP_M)
             if choice is None:
                 failures[i] = (FAIL_NO_DIRECTION, f'{task.id}: no feasible direction at node {k}')
                 done[i] = True

@@ -25,7 +25,7 @@ loop always gets an answer.
 from dataclasses import dataclass
 import math
 from time import perf_counter
-from typing import Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from formation_planner_ros.core import geometry
 from formation_planner_ros.core.model import METHOD_GUIDED, METHODS, Pose2D, Scenario
@@ -230,11 +230,11 @@ def _plan_once(scenario: Scenario, starts: Sequence[_Start], horizon: float, see
             for i, g in enumerate(guides):
                 if variant == 'cross' and g is not None:
                     routes[i] = g[1]
-            guides = [None if g is None else g[0] for g in guides]
         tasks = []
         for i, (d, s) in enumerate(zip(scenario.drones, starts)):
             rng = np.random.default_rng(np.random.SeedSequence([seed, attempt, i, v]))
-            tasks.append(DroneTask(d.id, s.node_xy, s.goal, s.node_heading, rng, guides[i]))
+            guide, reroute = (None, None) if guides[i] is None else (guides[i][0], guides[i][2])
+            tasks.append(DroneTask(d.id, s.node_xy, s.goal, s.node_heading, rng, guide, reroute))
         t_nodes = perf_counter()
         outcome = plan_nodes(tasks, _inflate(hard, margin), hard, scenario.bounds, margin,
                              scenario.max_turn_rad, cfg.step_range, cfg.max_nodes, qp, weights)
@@ -277,13 +277,14 @@ def _inflate(circles: np.ndarray, margin: float) -> np.ndarray:
 
 
 def _routes(scenario: Scenario, hard: np.ndarray, starts: Sequence[_Start], margin: float,
-            required: bool) -> List[Optional[Tuple[np.ndarray, float]]]:
+            required: bool) -> List[Optional[Tuple[np.ndarray, float, Callable]]]:
     """
-    Return each drone's route polyline and length, or ``None`` where none exists.
+    Return each drone's route polyline, its length and a re-router, or ``None``.
 
     The route keeps a wide berth (the safety margin plus room for the
     formation, so it avoids gaps the drones could only thread in single
     file); where no such route exists a route with a narrow berth is used.
+    The re-router plans the drone's route again from another point.
     Raises the ``no_route`` failure when ``required`` and a drone has none.
     """
     from formation_planner_ros.core.route import TangentGraph
@@ -297,13 +298,22 @@ def _routes(scenario: Scenario, hard: np.ndarray, starts: Sequence[_Start], marg
                                          hard_radii=hard[:, 2] + 1e-6)
         return graphs[berth]
 
+    def route_between(start: np.ndarray, goal: np.ndarray):
+        for berth in berths:
+            route = graph(berth).shortest_route(start, goal)
+            if route is not None:
+                return route
+        return None
+
+    def rerouter(goal: np.ndarray) -> Callable:
+        def reroute(pos: np.ndarray) -> Optional[np.ndarray]:
+            route = route_between(pos, goal)
+            return None if route is None else route.points
+        return reroute
+
     out = []
     for d, s in zip(scenario.drones, starts):
-        route = None
-        for berth in berths:
-            route = graph(berth).shortest_route(s.node_xy, s.goal)
-            if route is not None:
-                break
+        route = route_between(s.node_xy, s.goal)
         if route is None:
             if required:
                 raise PlanningFailure(
@@ -312,7 +322,7 @@ def _routes(scenario: Scenario, hard: np.ndarray, starts: Sequence[_Start], marg
                     f'the strike zones', retry=False)
             out.append(None)
         else:
-            out.append((route.points, route.length_m))
+            out.append((route.points, route.length_m, rerouter(s.goal)))
     return out
 
 
