@@ -98,7 +98,8 @@ def test_installed_replanner_comes_up_and_publishes_paths(installed, ros_context
         # it subscribes to the poses it will replan from, and publishes every drone's path
         assert wait_for_discovery(node, '/uav1/pose', n_subs=1, timeout_s=60.0,
                                   executor=executor), proc.poll()
-        assert node.count_publishers('/uav4/planned_path') == 1
+        assert wait_for_discovery(node, '/uav4/planned_path', n_pubs=1, timeout_s=30.0,
+                                  executor=executor)
         assert spin_until(executor, lambda: all(len(c) for c in paths.values()), 60.0), \
             (tmp_path / 'replanner.log').read_text(encoding='utf-8')
         for drone in DRONES:
