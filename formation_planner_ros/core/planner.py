@@ -33,8 +33,8 @@ from formation_planner_ros.core.nodes import DroneTask, plan_nodes
 from formation_planner_ros.core.qp import DeviationQP
 from formation_planner_ros.core.result import (
     Diagnostics, DronePlan, FAIL_INPUT, FAIL_INTERNAL, FAIL_NO_DIRECTION, FAIL_NO_ROUTE,
-    FAIL_PATH_LENGTH, FAIL_SEPARATION, FAIL_TRAJECTORY, Plan, STATUS_FAILED, STATUS_OK,
-    Trajectory)
+    FAIL_PATH_LENGTH, FAIL_SEPARATION, FAIL_TIMEOUT, FAIL_TRAJECTORY, Plan, STATUS_FAILED,
+    STATUS_OK, Trajectory)
 from formation_planner_ros.core.timing import coordinate
 from formation_planner_ros.core.trajectory import retime, smooth_path, SmoothResult
 from formation_planner_ros.core.verify import exposure_length
@@ -44,6 +44,8 @@ ROUTE_BERTH_FACTOR = 2.0            # route berth: margin + this x max(margin, d
 ROUTE_NARROW_FACTOR = 1.5           # fallback berth where the wide one is blocked [-]
 TRAJECTORY_CLEARANCE_FACTOR = 0.4   # flown curve keeps this x safety margin from strike zones
 ESCAPE_CLEARANCE_FACTOR = 2.0       # a way out ends this x safety margin outside the zone
+MAX_THREATS = 500                   # larger threat sets are refused
+MAX_ROUTE_CIRCLES = 120             # beyond this the route graph (cubic cost) is skipped
 
 
 class PlanningFailure(Exception):
@@ -78,28 +80,39 @@ class _Start:
 
 def plan(scenario: Scenario, seed: int = 0,
          poses: Optional[Mapping[str, Pose2D]] = None,
-         horizon_s: Optional[float] = None) -> Plan:
+         horizon_s: Optional[float] = None,
+         time_budget_s: Optional[float] = None) -> Plan:
     """
     Plan safe trajectories for every drone of ``scenario``; return the plan.
 
     ``poses`` optionally gives drones' current positions [m] and headings
     [rad] for a replan mid-flight (drones not named start at their
     ``start``); ``horizon_s`` [s] overrides the scenario's ``T``.
-    The same scenario, seed and poses always give the same plan.
+    ``time_budget_s`` [s] bounds the planning time: past it, the planner
+    stops at the next stage and fails with ``timeout`` (stages are short,
+    so it overruns by a stage at most). The same scenario, seed and poses
+    always give the same plan.
     """
     t0 = perf_counter()
+    deadline = None if time_budget_s is None else t0 + float(time_budget_s)
     diag = Diagnostics()
     method = scenario.planner.method
     try:
         starts = _starts(scenario, poses)
         horizon = scenario.horizon_s if horizon_s is None else float(horizon_s)
         _check_inputs(scenario, starts, horizon)
+        if len(scenario.strike_zones) + len(scenario.detection_zones) > MAX_THREATS:
+            raise PlanningFailure(FAIL_INPUT, f'{len(scenario.threats)} threats: more than the '
+                                  f'{MAX_THREATS} the planner accepts', retry=False)
         warnings = tuple(_escapes(scenario, starts))
+        if method == METHOD_GUIDED and len(scenario.threats) > MAX_ROUTE_CIRCLES:
+            warnings += (f'{len(scenario.threats)} threats: more than {MAX_ROUTE_CIRCLES}, the '
+                         f'guided mode aims at the goals without a global route',)
         failure = None
         for attempt in range(max(1, scenario.planner.attempts)):
             diag.node_attempts = attempt + 1
             try:
-                drones = _plan_once(scenario, starts, horizon, seed, attempt, diag)
+                drones = _plan_once(scenario, starts, horizon, seed, attempt, diag, deadline)
             except PlanningFailure as exc:
                 failure = exc
                 if not exc.retry:
@@ -205,8 +218,13 @@ def _check_inputs(scenario: Scenario, starts: Sequence[_Start], horizon: float) 
 
 
 def _plan_once(scenario: Scenario, starts: Sequence[_Start], horizon: float, seed: int,
-               attempt: int, diag: Diagnostics) -> List[DronePlan]:
+               attempt: int, diag: Diagnostics, deadline: Optional[float]) -> List[DronePlan]:
     """Run all stages once with the random stream of ``attempt``; return the drone plans."""
+    def on_time(stage: str) -> None:
+        if deadline is not None and perf_counter() > deadline:
+            raise PlanningFailure(FAIL_TIMEOUT, f'planning time budget exceeded before the '
+                                  f'{stage} stage (attempt {attempt + 1})', retry=False)
+
     cfg = scenario.planner
     margin = cfg.safety_margin_m
     stage = diag.stage_times_s
@@ -223,7 +241,8 @@ def _plan_once(scenario: Scenario, starts: Sequence[_Start], horizon: float, see
     routes: Dict[int, float] = {}
     for v, (variant, hard) in enumerate(variants):
         guides = [None] * n
-        if cfg.method == METHOD_GUIDED:
+        on_time('route')
+        if cfg.method == METHOD_GUIDED and len(hard) <= MAX_ROUTE_CIRCLES:
             t_route = perf_counter()
             guides = _routes(scenario, hard, starts, margin, variant == 'cross')
             stage['route'] = stage.get('route', 0.0) + perf_counter() - t_route
@@ -235,6 +254,7 @@ def _plan_once(scenario: Scenario, starts: Sequence[_Start], horizon: float, see
             rng = np.random.default_rng(np.random.SeedSequence([seed, attempt, i, v]))
             guide, reroute = (None, None) if guides[i] is None else (guides[i][0], guides[i][2])
             tasks.append(DroneTask(d.id, s.node_xy, s.goal, s.node_heading, rng, guide, reroute))
+        on_time('nodes')
         t_nodes = perf_counter()
         outcome = plan_nodes(tasks, _inflate(hard, margin), hard, scenario.bounds, margin,
                              scenario.max_turn_rad, cfg.step_range, cfg.max_nodes, qp, weights)
@@ -265,6 +285,7 @@ def _plan_once(scenario: Scenario, starts: Sequence[_Start], horizon: float, see
             raise PlanningFailure(code, reason)
     paths = [b[1] if s.escape_m <= 0.0 else np.vstack([s.xy, b[1]])
              for b, s in zip(best, starts)]
+    on_time('trajectory')
     results = _trajectories(scenario, starts, paths, horizon, strike, diag)
     return _drone_plans(scenario, results, paths, detection, routes, starts)
 

@@ -19,6 +19,7 @@ FAIL_SEPARATION = 'separation'
 FAIL_PATH_LENGTH = 'path_length'
 FAIL_INPUT = 'input'
 FAIL_INTERNAL = 'internal'
+FAIL_TIMEOUT = 'timeout'
 
 
 @dataclass(frozen=True)
