@@ -230,6 +230,42 @@ def test_nested_circle_does_not_change_the_route():
     assert nested.length_m == pytest.approx(alone.length_m, abs=1e-9)
 
 
+@pytest.mark.parametrize('wall,start,goal', [
+    ([[50.0, y, 10.0] for y in range(20, 81, 15)], (40.0, 45.0), (62.0, 58.0)),
+    ([[49.81, 20.0, 8.5], [52.62, 35.0, 13.47], [52.09, 50.0, 9.9], [54.13, 65.0, 7.72],
+      [51.43, 80.0, 13.52]], (44.71, 65.39), (67.73, 39.99)),
+])
+def test_wall_of_overlapping_circles_is_gone_around_not_through(wall, start, goal):
+    wall = np.array(wall)
+    route = shortest_route(start, goal, wall)
+    assert_valid_route(route, start, goal, wall)
+    # Round an end of the wall: past the centre of its top or bottom circle.
+    assert route.points[:, 1].max() > 80.0 or route.points[:, 1].min() < 20.0
+    approx = approx_shortest(start, goal, wall)
+    assert approx * (1 - 2e-3) <= route.length_m <= approx + 1e-6
+
+
+def test_wall_standing_on_the_bounds_is_gone_over():
+    # The lowest circle sticks out through the bottom wall: no way round below.
+    wall = np.array([[50.0, y, 12.0] for y in range(0, 61, 15)])
+    bounds = Bounds(0, 0, 100, 100)
+    start, goal = (30.0, 20.0), (70.0, 5.0)
+    route = shortest_route(start, goal, wall, bounds)
+    assert_valid_route(route, start, goal, wall, bounds)
+    assert route.points[:, 1].max() > 60.0  # over the centre of the top circle
+    approx = approx_shortest(start, goal, wall, bounds)
+    assert approx * (1 - 2e-3) <= route.length_m <= approx + 1e-6
+
+
+def test_wall_from_edge_to_edge_has_no_route():
+    wall = np.array([[46.27, 20.0, 23.19], [54.66, 50.0, 23.15], [53.27, 80.0, 21.6]])
+    start, goal = (85.83, 45.71), (12.62, 85.2)
+    assert shortest_route(start, goal, wall, Bounds(0, 0, 100, 100)) is None
+    # Without the area's edges the wall can be gone around.
+    route = shortest_route(start, goal, wall)
+    assert_valid_route(route, start, goal, wall)
+
+
 def u_trap():
     """Return circles [m] forming a U open towards -x (the start side)."""
     bottom = [[x, 400.0, 30.0] for x in range(500, 701, 40)]
@@ -340,3 +376,33 @@ def test_random_instances_are_valid_and_near_shortest(circles, start, goal, use_
     assert_valid_route(route, start, goal, circles, bounds)
     if approx is not None:
         assert route.length_m <= approx + 1e-6 * max(1.0, approx)
+
+
+@settings(max_examples=150, deadline=None)
+@given(family=st.sampled_from(['cluster', 'wall', 'edge']), seed=st.integers(0, 2 ** 32 - 1),
+       use_bounds=st.booleans())
+def test_random_overlapping_clusters_walls_and_edges(family, seed, use_bounds):
+    """Like the random test above, on threats that overlap or cross the area's edges."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 6))
+    if family == 'cluster':
+        circles = np.column_stack((rng.uniform(35, 65, (n, 2)), rng.uniform(8, 20, n)))
+    elif family == 'wall':
+        circles = np.column_stack((50 + rng.normal(0, 3, n), np.linspace(20, 80, n),
+                                   rng.uniform(36 / n, 72 / n, n)))
+    else:
+        centres = rng.uniform(0, 100, (n, 2))
+        centres[np.arange(n), rng.integers(0, 2, n)] = rng.choice([-5.0, 5.0, 95.0, 105.0], n)
+        circles = np.column_stack((centres, rng.uniform(10, 30, n)))
+        use_bounds = True
+    start, goal = rng.uniform(0, 100, 2), rng.uniform(0, 100, 2)
+    for end in (start, goal):
+        assume(np.all(np.hypot(*(circles[:, :2] - end).T) > circles[:, 2] * (1 + 1e-6)))
+    bounds = Bounds(0, 0, 100, 100) if use_bounds else None
+    route = shortest_route(start, goal, circles, bounds)
+    approx = approx_shortest(start, goal, circles, bounds, per_circle=48)
+    if approx is not None:
+        assert route is not None
+        assert route.length_m <= approx + 1e-6 * max(1.0, approx)
+    if route is not None:
+        assert_valid_route(route, start, goal, circles, bounds)
