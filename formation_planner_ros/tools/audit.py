@@ -15,7 +15,8 @@ or the samples of a plan JSON):
 - every number finite; time stamps start at 0, strictly increase, and no
   step exceeds ``dt`` [s];
 - the first sample is the drone's start (or its replan pose) and the last
-  its goal, to ``tol_m`` [m]; the callable trajectory agrees at both ends;
+  its goal, to ``tol_m`` [m], reached by the horizon ``T``; the callable
+  trajectory agrees at both ends;
 - every sample strictly outside every strike zone (distance > radius);
 - every sample inside the bounds (when the scenario has bounds);
 - the sampled length <= ``L_max`` (when the scenario has one), and the
@@ -57,15 +58,19 @@ class SampledPath:
 
 def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
                poses: Optional[Mapping[str, Pose2D]] = None,
-               dt: float = AUDIT_DT_S, tol_m: float = TOL_M) -> List[str]:
+               dt: float = AUDIT_DT_S, tol_m: float = TOL_M,
+               horizon_s: Optional[float] = None) -> List[str]:
     """
     Return every constraint violation of ``plan`` (empty list = pass).
 
     ``plan`` is a :class:`Plan` (its trajectories are sampled every ``dt``
     [s]) or a plan JSON dict (its samples are used as written). ``poses``
     are the replan poses the plan started from (default: the drones'
-    starts). A plan that is not ``ok`` is itself a violation.
+    starts) and ``horizon_s`` the time it had to reach the goals [s]
+    (default: the scenario's ``T``). A plan that is not ``ok`` is itself a
+    violation.
     """
+    horizon = scenario.horizon_s if horizon_s is None else float(horizon_s)
     status, failure, paths = _paths_of(plan, dt)
     if status != 'ok':
         return ['plan status is %r: %s' % (status, failure)]
@@ -83,6 +88,7 @@ def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
             continue
         sound.append(path)
         violations.extend(_check_ends(path, starts[drone.id], drone.goal, tol_m))
+        violations.extend(_check_arrival(path, horizon))
         violations.extend(_check_strike_zones(path, scenario))
         violations.extend(_check_bounds(path, scenario))
         violations.extend(_check_length(path, scenario))
@@ -205,6 +211,14 @@ def _check_ends(path: SampledPath, start: np.ndarray, goal, tol_m: float) -> Lis
             out.append('%s: trajectory callable is %.6g m / %.6g m off its first/last '
                        'sample' % (name, c0, c1))
     return out
+
+
+def _check_arrival(path: SampledPath, horizon_s: float) -> List[str]:
+    """Return a violation when the drone reaches its goal after the horizon ``T`` [s]."""
+    if path.t[-1] > horizon_s + _TIME_TOL_S * max(1.0, horizon_s):
+        return ['%s: arrives at t = %.3f s, after T = %.3f s'
+                % (path.drone_id, path.t[-1], horizon_s)]
+    return []
 
 
 def _check_strike_zones(path: SampledPath, scenario: Scenario) -> List[str]:

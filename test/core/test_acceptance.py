@@ -99,5 +99,5 @@ def test_replan_mid_flight_around_a_pop_up_threat(method):
     assert np.any(np.linalg.norm(xy[t > 40.0] - ahead, axis=1) <= radius)  # old plan hits it
     result = plan(replanned_scenario, seed=2, poses=poses, horizon_s=110.0)
     assert result.ok, result.failure
-    assert audit_plan(result, replanned_scenario, poses=poses) == []
-    assert audit_plan(result, replanned_scenario) != []  # it starts at the poses, not at t=0
+    assert audit_plan(result, replanned_scenario, poses=poses, horizon_s=110.0) == []
+    assert audit_plan(result, replanned_scenario, horizon_s=110.0) != []  # starts at the poses

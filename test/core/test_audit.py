@@ -119,6 +119,15 @@ def test_replan_pose_is_the_expected_start():
     only(audit_plan(plan, scenario), 'a: starts')
 
 
+def test_arriving_after_the_horizon_fails():
+    """A drone that reaches its goal after T (here 100 s) is caught; a replan's T is given."""
+    late = straight(A_START, A_GOAL, arrival_s=120.0)
+    plan = make_plan(late, straight(B_START, B_GOAL))
+    only(audit_plan(plan, make_scenario()), 'a: arrives at t = 120.000 s, after T = 100.000 s')
+    assert audit_plan(plan, make_scenario(), horizon_s=120.0) == []
+    assert audit_plan(good_plan(), make_scenario(), horizon_s=99.0) != []
+
+
 def test_callable_disagreeing_with_its_knots_fails():
     """A spline that does not pass through its own first knot is caught."""
     t = np.array([0.0, 50.0, 100.0])

@@ -81,7 +81,7 @@ def test_every_ok_replan_from_mid_flight_poses_passes_the_audit(
     result = plan(replanned, seed=seed + 1, poses=poses, horizon_s=horizon)
     event('%s replan %s' % (method, result.status if result.ok else result.failure_code))
     if result.ok:
-        assert audit_plan(result, replanned, poses=poses) == []
+        assert audit_plan(result, replanned, poses=poses, horizon_s=horizon) == []
     else:
         assert result.failure and result.failure_code in FAILURE_CODES, result
         assert result.drones == ()
