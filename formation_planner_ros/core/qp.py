@@ -78,12 +78,15 @@ class DeviationQP:
         a = np.ascontiguousarray(a, dtype=float)
         b = np.ascontiguousarray(b, dtype=float)
         n = len(a)
-        if n == 0:
-            return QPResult(True, np.zeros(0), 'empty')
         w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
         problem = self._check(a, b, w)
         if problem:
             return QPResult(False, None, 'invalid', problem)
+        if n == 0:
+            return QPResult(True, np.zeros(0), 'empty')
+        # Scaling E does not move the minimiser; PIQP's tolerances are absolute,
+        # so solve with the largest weight at 1.
+        w = w / w.max()
         h = stacked_bounds(a, b)
         key = (n, w.tobytes())
         try:

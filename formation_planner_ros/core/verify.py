@@ -16,6 +16,7 @@ from formation_planner_ros.core import geometry
 from formation_planner_ros.core.model import Bounds
 from formation_planner_ros.core.result import sample_times, Trajectory
 import numpy as np
+from scipy import integrate
 
 
 @dataclass
@@ -55,8 +56,10 @@ def check_trajectory(traj: Trajectory, strike: np.ndarray, bounds: Optional[Boun
     if not np.all(np.isfinite(xy)):
         return TrajectoryCheck(False, -math.inf, math.inf, math.inf, t, ['non-finite samples'])
     step = np.diff(xy, axis=0)
-    length = float(np.hypot(step[:, 0], step[:, 1]).sum())
+    chords = float(np.hypot(step[:, 0], step[:, 1]).sum())
     speed = np.hypot(*traj.velocity(t).T)
+    # Chords under-measure a curve; the speed integral does not (to solver precision).
+    length = max(chords, float(integrate.simpson(speed, x=t)) if len(t) > 2 else chords)
     v_max = float(speed.max()) if len(speed) else 0.0
     slack = 0.5 * dt * v_max + 1e-6         # motion within half a sample [m]
     problems = []

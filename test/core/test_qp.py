@@ -147,8 +147,6 @@ def test_bad_data_is_a_failure_with_a_reason(a, b, weights, words):
     assert_solution(qp.solve(good_a, good_b), good_a, good_b)
 
 
-@pytest.mark.xfail(strict=True, reason='core bug: DeviationQP.solve returns ok=True for '
-                   'a=[] with a non-empty b (n = len(a) = 0 short-circuits the shape check)')
 def test_empty_a_with_nonempty_b_is_a_shape_error():
     """An empty a with a one-entry b is a shape mismatch, not an empty success."""
     result = DeviationQP().solve(np.zeros(0), np.array([0.5]))
@@ -156,9 +154,6 @@ def test_empty_a_with_nonempty_b_is_a_shape_error():
     assert 'shape' in result.reason
 
 
-@pytest.mark.xfail(strict=True, reason='core bug: with small weights (E = 1e-6 I) PIQP stops '
-                   'on its absolute tolerances and DeviationQP returns ok=True with eps off by '
-                   '4.5e-3 (1e-9 I: 0.27); the minimiser does not depend on the scale of E')
 def test_small_weights_give_the_same_minimiser():
     """Scaling E does not move the minimiser: E = 1e-6 I gives the closed form too."""
     a = np.array([0.3, -0.9, -0.5, 0.1])

@@ -256,17 +256,16 @@ def test_path_longer_than_l_max_fails_with_reason():
     assert float(np.hypot(*np.diff(xy, axis=0).T).sum()) <= 1300.0
 
 
-@pytest.mark.xfail(strict=True, reason='core bug: check_trajectory measures the flown length as '
-                   'the chord sum of the dt samples, which is shorter than the curve; with L_max '
-                   'between the two, smooth_path returns a curve longer than L_max')
 def test_l_max_holds_for_the_flown_curve_not_only_its_samples():
     """A trajectory returned under L_max is no longer than L_max when measured finely."""
     waypoints = np.array([[0.0, 0.0], [400.0, 0.0], [400.0, 300.0], [0.0, 300.0], [0.0, 600.0]])
     free = smooth_path(waypoints, 60.0, None, NO_CIRCLES, None, None, 0.1)
     _, xy = dense(free.trajectory, 1e-4)
     flown = float(np.hypot(*np.diff(xy, axis=0).T).sum())
-    assert flown > free.check.length_m + 0.01       # the 0.1 s chords miss ~0.03 m
-    l_max = 0.5 * (flown + free.check.length_m)
+    chords = float(np.hypot(*np.diff(free.trajectory.sample(0.1)[1], axis=0).T).sum())
+    assert flown > chords + 0.01                    # the 0.1 s chords miss ~0.03 m
+    assert free.check.length_m >= flown - 1e-6      # the check does not
+    l_max = 0.5 * (flown + chords)
     res = smooth_path(waypoints, 60.0, None, NO_CIRCLES, None, l_max, 0.1)
     if res.trajectory is not None:
         _, xy = dense(res.trajectory, 1e-4)
