@@ -139,6 +139,17 @@ def rate_pct(flags: Iterable[bool]) -> Optional[float]:
     return 100.0 * sum(bool(f) for f in flags) / len(flags)
 
 
+def wilson_pct(flags: Sequence[bool], z: float = 1.96) -> Optional[List[float]]:
+    """Return the Wilson 95 % interval [%] of the success rate of ``flags`` (None if empty)."""
+    n = len(flags)
+    if n == 0:
+        return None
+    p = sum(bool(f) for f in flags) / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return [100.0 * max(0.0, centre - half), 100.0 * min(1.0, centre + half)]
+
+
 def summarise(records: Sequence[Mapping]) -> Dict:
     """Return rates, counts, mean length and gap, and times of one cell's records."""
     sampled = [r for r in records if r.get('sampled', True)]
@@ -152,6 +163,8 @@ def summarise(records: Sequence[Mapping]) -> Dict:
     gaps = [r['mean_gap'] for r in ok if r.get('mean_gap') is not None]
     out = {'runs': len(records), 'sampled': len(sampled),
            'node_stage_pct': rate_pct(r['node_stage'] for r in sampled),
+           'node_stage_ci95_pct': wilson_pct([r['node_stage'] for r in sampled]),
+           'verified_ci95_pct': wilson_pct([r['verified'] for r in sampled]),
            'ok_pct': rate_pct(r['ok'] for r in sampled),
            'verified_pct': rate_pct(r['verified'] for r in sampled),
            'false_successes': sum(bool(r.get('false_success')) for r in sampled),

@@ -183,7 +183,7 @@ def _success(data: Dict) -> str:
         line = [n, _f(first.get('paper_pct'), '%.0f')]
         for m in methods:
             r = _cell(rows, n_threats=n, method=m) or {}
-            line += [_f(r.get('node_stage_pct')), '**%s**' % _f(r.get('verified_pct')),
+            line += [_with_ci(r, 'node_stage'), '**%s**' % _with_ci(r, 'verified'),
                      r.get('false_successes', '-'), _f(r.get('mean_length_m'), '%.0f'),
                      _f(r.get('mean_gap_pct'), '%.2f')]
         body.append(line)
@@ -192,8 +192,9 @@ def _success(data: Dict) -> str:
             "[400, 1600]^2 m, the paper's scenario-1 drones, theta_r = pi/3, d_min = 10 m, "
             'T = 150 s, L_max = 4500 m. A centre closer than 155 m (radius + safety margin) '
             'to a start or goal is drawn again (only possible next to the goal (1600, 1750)). '
-            'Mean length and gap over verified runs (gap: flown length against the '
-            'tangent-graph route of each drone).\n\n' % runs
+            'Rates with their Wilson 95 %% intervals in brackets. Mean length and gap over '
+            'verified runs (gap: flown length against the tangent-graph route of each '
+            'drone).\n\n' % runs
             + _table(header, body) + '\n' + _failure_lines(rows) + _guided_targets(rows))
 
 
@@ -211,6 +212,13 @@ def _guided_targets(rows: Sequence[Dict]) -> str:
         text += ', largest mean gap %.2f %% (at %d threats; target <= 3 %%)' % (
             top['mean_gap_pct'], top['n_threats'])
     return text + '.\n'
+
+
+def _with_ci(row: Dict, key: str) -> str:
+    """Return a rate [%] with its 95 % interval, e.g. ``62.0 (52-71)``."""
+    value = _f(row.get(key + '_pct'))
+    ci = row.get(key + '_ci95_pct')
+    return value if not ci else '%s (%.0f-%.0f)' % (value, ci[0], ci[1])
 
 
 def _failure_lines(rows: Sequence[Dict]) -> str:

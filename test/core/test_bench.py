@@ -16,7 +16,7 @@ from formation_planner_ros.core import load_scenario
 from formation_planner_ros.tools.bench import (
     DCENT_COUNTS_QUICK, DCENT_VALUES_QUICK, fit_growth, PAPER_RUNTIME_S, PAPER_TABLE2,
     RUNTIME_COUNTS_QUICK, SCALING_SIZES_QUICK, SUCCESS_COUNTS_QUICK, TURN_DEGREES_QUICK)
-from formation_planner_ros.tools.bench_common import exclusive_stages
+from formation_planner_ros.tools.bench_common import exclusive_stages, wilson_pct
 from formation_planner_ros.tools.cli import main
 from formation_planner_ros.tools.montecarlo import (
     formation_scenario, MC_CENTRE_RANGE_M, monte_carlo_scenario, SamplingError)
@@ -83,6 +83,8 @@ def test_success_matches_table_2_layout(results):
             assert r['runs'] == r['sampled'] == 3
             assert r['paper_pct'] == PAPER_TABLE2[r['n_threats']]
             assert r['false_successes'] == 0 and r['exceptions'] == 0
+            low, high = r['verified_ci95_pct']
+            assert 0.0 <= low <= r['verified_pct'] <= high <= 100.0
             if r['verified_pct']:
                 assert 2000.0 < r['mean_length_m'] < 4500.0
 
@@ -244,6 +246,13 @@ def test_formation_generator_keeps_starts_and_goals_clear():
     for t in s.threats:
         for p in np.vstack([starts, goals]):
             assert np.hypot(*(p - t.center)) > t.radius
+
+
+def test_wilson_interval_of_a_known_rate():
+    """62 successes in 100 runs: 95 % Wilson interval about 52.2 % to 70.9 %."""
+    low, high = wilson_pct([True] * 62 + [False] * 38)
+    assert low == pytest.approx(52.21, abs=0.01) and high == pytest.approx(70.90, abs=0.01)
+    assert wilson_pct([]) is None
 
 
 def test_fit_growth_recovers_known_exponents():
