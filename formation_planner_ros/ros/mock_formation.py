@@ -25,7 +25,7 @@ from formation_planner_ros.core.model import Pose2D
 from formation_planner_ros.ros.conversions import (
     MessageError, ns_to_time, path_start_ns, path_to_arrays, pose2d_to_pose_stamped)
 from formation_planner_ros.ros.node_support import (
-    float_descriptor, NodeInputError, plain_descriptor, run_node)
+    float_descriptor, int_descriptor, NodeInputError, plain_descriptor, run_node)
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 import numpy as np
@@ -172,6 +172,9 @@ class MockFormation(Node):
             'Speed limit of the unicycle [m/s].', 0.1, 500.0))
         self.declare_parameter('correction_time_s', 1.0, float_descriptor(
             'Time constant of the position-error correction [s].', 0.01, 100.0))
+        self.declare_parameter('wait_for_subscribers', 0, int_descriptor(
+            'Start the simulation only once every /<drone>/pose has this many subscribers.',
+            0, 100, read_only=True))
         self._drones, starts, headings = self._read_formation()
         self._frame_id = self.get_parameter('frame_id').value
         rate_hz = self.get_parameter('rate_hz').value
@@ -186,6 +189,7 @@ class MockFormation(Node):
         self._paths: Dict[str, Optional[TimedPath]] = dict.fromkeys(self._drones)
         self._sim_time_s = 0.0
         self._last_wall_s: Optional[float] = None
+        self._wait_for = self.get_parameter('wait_for_subscribers').value
         self._pose_pubs = {name: self.create_publisher(PoseStamped, f'/{name}/pose', POSE_QOS)
                            for name in self._drones}
         for name in self._drones:
@@ -266,8 +270,19 @@ class MockFormation(Node):
             return self._sim_time_s
         return self.get_clock().now().nanoseconds * 1e-9
 
+    def waiting(self) -> bool:
+        """Return True while the simulation waits for the pose subscribers it needs."""
+        if self._wait_for and all(pub.get_subscription_count() >= self._wait_for
+                                  for pub in self._pose_pubs.values()):
+            self.get_logger().info(f'{self._wait_for} subscribers on every pose topic: '
+                                   'starting the simulation')
+            self._wait_for = 0
+        return self._wait_for > 0
+
     def step(self) -> None:
         """Advance every drone by one step and publish the poses (and the clock)."""
+        if self.waiting():
+            return
         previous = self._sim_time_s if self._owns_time else self._last_wall_s
         now = self._now_s()
         self._last_wall_s = now

@@ -15,6 +15,7 @@ zone was entered and ``d_min`` was kept.
 import argparse
 from dataclasses import dataclass, field
 import itertools
+import json
 import math
 import os
 from pathlib import Path as FilePath
@@ -97,6 +98,7 @@ def node_parameters(scenario: Scenario, scenario_file: str, time_scale: float,
         'drones': list(drones), 'starts': list(starts), 'frame_id': scenario.frame_id,
         'headings_rad': [heading_to_goal(d) for d in scenario.drones],
         'time_scale': float(time_scale), 'publish_clock': True, 'rate_hz': float(rate_hz),
+        'wait_for_subscribers': 2,  # the replanner and the demo's recorder
     }
     threats = {'use_sim_time': True, 'scenario_file': str(scenario_file),
                'frame_id': scenario.frame_id}
@@ -231,6 +233,53 @@ def summarize(record: FlightRecord, scenario: Scenario, start_ns: int,
                        threats_seen=len(seen))
 
 
+def margin_series(record: FlightRecord,
+                  start_ns: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return ``(t [s], separation [m], strike clearance [m])`` over the flight.
+
+    One entry per pose stamp at which every drone's pose was recorded:
+    the smallest distance between two drones and the smallest clearance of
+    any drone to the strike zones active then (``inf`` without any).
+    """
+    by_stamp: Dict[int, Dict[str, np.ndarray]] = {}
+    for drone, samples in record.poses.items():
+        for stamp, x, y in samples:
+            by_stamp.setdefault(stamp, {})[drone] = np.array([x, y])
+    rows = []
+    for stamp in sorted(by_stamp):
+        positions = by_stamp[stamp]
+        if len(positions) != len(record.drones):
+            continue
+        pairs = [float(np.hypot(*(a - b)))
+                 for a, b in itertools.combinations(positions.values(), 2)]
+        gaps = [float(np.hypot(*(p - t.center))) - t.radius
+                for t in _active_threats(record.threat_events, stamp) if t.kind == STRIKE
+                for p in positions.values()]
+        rows.append(((stamp - start_ns) / _NS_PER_S, min(pairs, default=math.inf),
+                     min(gaps, default=math.inf)))
+    if not rows:
+        return np.zeros(0), np.zeros(0), np.zeros(0)
+    t, separation, clearance = (np.array(column) for column in zip(*rows))
+    return t, separation, clearance
+
+
+def record_to_dict(record: FlightRecord, start_ns: int) -> dict:
+    """Return the record as plain data for JSON (times [s] from ``start_ns``, lengths [m])."""
+    def seconds(stamp: int) -> float:
+        return round((stamp - start_ns) / _NS_PER_S, 6)
+    return {
+        'drones': list(record.drones),
+        'poses': {d: [[seconds(t), x, y] for t, x, y in samples]
+                  for d, samples in record.poses.items()},
+        'plans': [{'drone': d, 't': seconds(stamp), 'xy': xy.tolist()}
+                  for d, stamp, xy in record.paths],
+        'threat_sets': [{'t': seconds(stamp), 'threats': [
+            {'id': name, 'kind': th.kind, 'center': list(th.center), 'radius': th.radius}
+            for name, th in sorted(threats.items())]} for stamp, threats in record.threat_events],
+    }
+
+
 def format_summary(summary: DemoSummary, scenario: Scenario) -> str:
     """Return the summary as the lines the demo prints."""
     lines = [
@@ -243,22 +292,29 @@ def format_summary(summary: DemoSummary, scenario: Scenario) -> str:
     ]
     for drone, t in summary.arrival_s.items():
         lines.append(f'{drone}: ' + ('did NOT arrive' if t is None else
-                                     f'arrived after {t:.1f} s (T = {scenario.horizon_s:g} s)'))
+                                     f'arrived {t:.1f} s after the first plan '
+                                     f'(T = {scenario.horizon_s:g} s)'))
     verdict = 'OK' if summary.success(scenario.min_separation_m) else 'FAILED'
     lines.append(f'demo {verdict}')
     return '\n'.join(lines)
 
 
 def plot_flight(record: FlightRecord, scenario: Scenario, summary: DemoSummary,
-                path: FilePath) -> None:
-    """Write a PNG of the flown tracks, the planned paths and the threats to ``path``."""
+                start_ns: int, path: FilePath) -> None:
+    """
+    Write a PNG of what was flown to ``path``.
+
+    Left: the threats (labelled with their pop-up times), every published
+    plan (dashed), the flown tracks (solid), starts and goals. Right: the
+    smallest separation and strike clearance over the flight [m].
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.patches import Circle
 
-    figure = Figure(figsize=(8, 8))
+    figure = Figure(figsize=(14, 7))
     FigureCanvasAgg(figure)
-    ax = figure.add_subplot(1, 1, 1)
+    ax = figure.add_subplot(1, 2, 1)
     appear = {f'{t.kind}/{_marker_number(t.id)}': t.appear_s for t in scenario.threats}
     seen: Dict[str, Threat] = {}
     for _, threats in record.threat_events:
@@ -294,7 +350,24 @@ def plot_flight(record: FlightRecord, scenario: Scenario, summary: DemoSummary,
     ax.set_title(f'{scenario.name}: flown over ROS 2 (dashed: every published plan)\n'
                  f'{summary.replans} plans, min separation {summary.min_separation_m:.1f} m, '
                  f'min strike clearance {summary.min_strike_clearance_m:.1f} m', fontsize=10)
-    figure.savefig(str(path), dpi=110)
+    margins = figure.add_subplot(1, 2, 2)
+    t, separation, clearance = margin_series(record, start_ns)
+    margins.plot(t, separation, color='#1f77b4', label='min separation between drones')
+    margins.plot(t, np.where(np.isfinite(clearance), clearance, np.nan), color='#d62728',
+                 label='min clearance to active strike zones')
+    margins.axhline(scenario.min_separation_m, color='#1f77b4', linestyle=':',
+                    label=f'd_min = {scenario.min_separation_m:g} m')
+    margins.axhline(0.0, color='#d62728', linestyle=':', label='strike zone edge')
+    for threat in scenario.threats:
+        margins.axvline(threat.appear_s, color='0.6', linewidth=0.5)
+    margins.set_yscale('symlog', linthresh=10.0)
+    margins.set_xlabel('simulated time [s] (grey lines: pop-ups)')
+    margins.set_ylabel('distance [m]')
+    margins.grid(True, alpha=0.3)
+    margins.legend(loc='upper right', fontsize=8)
+    margins.set_title('margins flown', fontsize=10)
+    figure.tight_layout()
+    figure.savefig(str(path), dpi=100)
 
 
 def _marker_number(threat_id: str) -> str:
@@ -426,9 +499,13 @@ def run_demo(options: argparse.Namespace) -> int:
         except DemoError as error:
             print(f'demo: {error}', file=sys.stderr)
         wall = time.monotonic() - started
-        summary = summarize(recorder.record, scenario, start_ns, options.arrival_m)
+        plan_stamps = [stamp for _, stamp, _ in recorder.record.paths]
+        mission_ns = min(plan_stamps) if plan_stamps else start_ns  # T counts from here
+        summary = summarize(recorder.record, scenario, mission_ns, options.arrival_m)
         png = out / 'demo_flight.png'
-        plot_flight(recorder.record, scenario, summary, png)
+        (out / 'demo_flight.json').write_text(json.dumps(record_to_dict(
+            recorder.record, start_ns)), encoding='utf-8')
+        plot_flight(recorder.record, scenario, summary, start_ns, png)
         print(format_summary(summary, scenario))
         print(f'demo: {wall:.1f} s of wall time; picture: {png}', flush=True)
         code = EXIT_OK if summary.success(scenario.min_separation_m) else EXIT_FAILED

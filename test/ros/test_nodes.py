@@ -208,6 +208,25 @@ def test_mock_in_real_time_uses_the_node_clock_and_no_clock_topic(ros_context):
         _destroy(mock, probe)
 
 
+def test_mock_waits_for_its_pose_subscribers_before_time_starts(ros_context):
+    mock = _mock(ros_context, wait_for_subscribers=2)
+    probe = Node('probe', context=ros_context)
+    first = {d: Collector(probe, PoseStamped, f'/{d}/pose', POSE_SUB_QOS)
+             for d in ('uav1', 'uav2')}
+    executor = _executor(ros_context, mock, probe)
+    try:
+        assert wait_for_discovery(probe, '/uav2/pose', n_pubs=1, n_subs=1, executor=executor)
+        assert not spin_until(executor, lambda: len(first['uav1']) > 0, 1.0)
+        assert mock.sim_time_s == 0.0
+        second = Collector(probe, PoseStamped, '/uav1/pose', POSE_SUB_QOS)
+        assert not spin_until(executor, lambda: len(first['uav1']) > 0, 1.0)
+        Collector(probe, PoseStamped, '/uav2/pose', POSE_SUB_QOS)
+        assert spin_until(executor, lambda: len(second) > 0 and len(first['uav1']) > 0, 10.0)
+        assert time_to_ns(first['uav1'].messages[0].header.stamp) == 200_000_000
+    finally:
+        _destroy(mock, probe)
+
+
 def test_mock_rejects_bad_parameters_with_a_clear_message(ros_context):
     with pytest.raises(NodeInputError, match='starts: need 4 numbers'):
         _mock(ros_context, starts=[0.0, 0.0, 1.0])

@@ -241,6 +241,6 @@ def test_demo_flies_the_popup_scenario_to_the_goals(tmp_path):
     assert code == 0, text
     assert 'demo OK' in text
     for drone in DRONES:
-        assert f'{drone}: arrived after' in text
+        assert f'{drone}: arrived ' in text
     assert (tmp_path / 'demo_flight.png').stat().st_size > 10_000
     assert 'Traceback' not in text
