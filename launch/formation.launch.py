@@ -42,7 +42,10 @@ def _nodes(context):
         Node(package=PACKAGE, executable='threat_publisher', name='threat_publisher',
              output='screen', parameters=threat_params),
         Node(package=PACKAGE, executable='mock_formation', name='mock_formation',
-             output='screen', parameters=[params_file, {'time_scale': time_scale}]),
+             output='screen', parameters=[params_file, {
+                 'time_scale': time_scale,
+                 # in simulated time, start the clock once the replanner listens
+                 'wait_for_subscribers': 1 if sim_time else 0}]),
     ]
 
 
