@@ -28,7 +28,7 @@ import time
 from typing import Dict, List, Mapping, Sequence
 
 from formation_planner_ros.core.model import METHOD_GUIDED, METHOD_PAPER
-from formation_planner_ros.tools import bench_plots
+from formation_planner_ros.tools import bench_plots, bench_report
 from formation_planner_ros.tools.bench_common import (
     DEFAULT_WORKERS, exclusive_stages, payload_head, run_cases, summarise, write_outputs)
 from formation_planner_ros.tools.montecarlo import (
@@ -79,6 +79,7 @@ def register(subparsers) -> None:
         p.set_defaults(func=_timed(func), bench_name=name)
     _register_ros_latency(sub)
     _register_report(sub)
+    _register_all(sub)
     bench.set_defaults(func=lambda args: _missing(bench))
     _register_audit(subparsers)
 
@@ -148,8 +149,31 @@ def _register_report(sub) -> None:
 
 def _run_report(args) -> int:
     """Run ``bench report``."""
-    from formation_planner_ros.tools import bench_report
     return bench_report.run(args)
+
+
+def _register_all(sub) -> None:
+    """Add ``bench all``: every benchmark at its defaults (or --quick), then the report."""
+    p = sub.add_parser('all', help='run every benchmark, then write docs/RESULTS.md',
+                       description='Run every benchmark (at its defaults, or --quick) into '
+                                   '--out, then the report into --docs.')
+    p.add_argument('--quick', action='store_true', help='quick runs only')
+    p.add_argument('--out', default=DEFAULT_OUT, metavar='DIR', help='results folder')
+    p.add_argument('--docs', default='docs', metavar='DIR', help='folder of RESULTS.md')
+    p.set_defaults(func=run_all)
+
+
+def run_all(args) -> int:
+    """Run ``bench all``; return the first non-zero exit status, else 0."""
+    from formation_planner_ros.tools.cli import main
+    extra = ['--quick'] if args.quick else []
+    for name in bench_report.BENCHMARKS:
+        code = main(['bench', name, '--out', args.out] + extra)
+        if code:
+            print('formation-planner bench all: %s failed (exit %d)' % (name, code),
+                  file=sys.stderr)
+            return code
+    return main(['bench', 'report', '--results', args.out, '--docs', args.docs])
 
 
 def _register_audit(subparsers) -> None:

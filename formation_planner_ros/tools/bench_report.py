@@ -108,6 +108,7 @@ def _head(results: Dict[str, Dict]) -> str:
              'Regenerate every number (each benchmark at its defaults; the time each took '
              'is given with its result):', '',
              '```sh']
+    lines.append('formation-planner bench all --out out/bench --docs docs   # all of it, or:')
     for name in BENCHMARKS:
         lines.append('formation-planner bench %s --out out/bench' % name)
     lines.append('formation-planner bench report --results out/bench --docs docs')

@@ -191,6 +191,15 @@ def test_report_writes_every_section_with_the_paper_numbers(results, tmp_path):
         assert '](bench_%s.png)' % name in page
 
 
+def test_bench_all_quick_runs_everything_and_the_report(tmp_path):
+    """`bench all --quick` leaves every result and a page without gaps."""
+    out, docs = tmp_path / 'out', tmp_path / 'docs'
+    assert main(['bench', 'all', '--quick', '--out', str(out), '--docs', str(docs)]) == 0
+    for name in BENCHMARKS:
+        assert (out / (name + '.json')).exists()
+    assert 'Not run yet' not in (docs / 'RESULTS.md').read_text()
+
+
 def test_report_without_results_says_so(tmp_path, capsys):
     """A missing results folder is an error message and exit status 2, not a traceback."""
     assert main(['bench', 'report', '--results', str(tmp_path / 'none'),
