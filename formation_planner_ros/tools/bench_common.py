@@ -118,12 +118,13 @@ def run_cases(cases: Sequence[Mapping], workers: int = DEFAULT_WORKERS,
                 records.append(run_case(case))
                 bar.update()
         else:
-            chunk = max(1, min(8, len(cases) // (8 * workers)))
             # forkserver: never fork a process that may run ROS or other threads
             context = multiprocessing.get_context('forkserver')
             with ProcessPoolExecutor(max_workers=workers, mp_context=context,
                                      initializer=warm_up) as pool:
-                for record in pool.map(run_case, cases, chunksize=chunk):
+                # one case per task: a plan costs far more than the hand-over, and
+                # uneven cases (the scaling grid) then spread over both workers
+                for record in pool.map(run_case, cases, chunksize=1):
                     records.append(record)
                     bar.update()
     finally:
