@@ -1,4 +1,5 @@
-"""Real-time replanning of drone formation paths around pop-up threats.
+"""
+Real-time replanning of drone formation paths around pop-up threats.
 
 Two layers: :mod:`formation_planner_ros.core` is the ROS-free planning core
 (numpy, scipy, piqp), :mod:`formation_planner_ros.ros` holds the thin ROS 2
