@@ -63,7 +63,7 @@ def register(subparsers) -> None:
     sub = bench.add_subparsers(dest='bench_command', metavar='BENCHMARK',
                                parser_class=type(bench))
     specs = (
-        ('latency', run_latency, 'p50/p99 planning time of the paper scenarios', 100),
+        ('latency', run_latency, 'p50/p99 planning time of the paper scenarios', 200),
         ('success', run_success, "the paper's Table 2: success vs threat count", 100),
         ('dcent', run_dcent, "the paper's Figure 10: success vs d_cent", 100),
         ('turn', run_turn, "the paper's Figure 11: success vs theta_r", 100),
@@ -393,7 +393,7 @@ def run_runtime(args) -> int:
 
 def run_latency(args) -> int:
     """Run ``bench latency``: p50/p99 planning time of the paper's scenarios, both methods."""
-    methods, runs = _methods(args), _runs(args, 100, 5)
+    methods, runs = _methods(args), _runs(args, 200, 5)
     cases = [{'kind': 'paper', 'number': number, 'method': m, 'seed': args.seed + k}
              for number in (1, 2) for m in methods for k in range(runs)]
     records = run_cases(cases, args.workers, 'latency')
