@@ -146,11 +146,10 @@ def _drop_nested(circles: np.ndarray, dist: np.ndarray) -> np.ndarray:
 def _blocked_intervals(circles: np.ndarray, delta: np.ndarray, dist: np.ndarray,
                        bounds: Optional[Bounds]) -> Tuple[np.ndarray, np.ndarray]:
     """
-    Return per-circle arcs ``(start, length)`` [rad] covered by other circles or walls.
+    Return the arcs of each circle inside other circles or outside the walls.
 
     ``delta`` ``(k, k, 2)`` holds ``centre_j - centre_i`` [m] and ``dist``
-    its norms. Both returned arrays are ``(k, b)``, padded with length
-    ``-1`` (never blocks). A length of ``4 pi`` blocks the whole circle.
+    its norms. The result is the ``(starts, ends)`` of :func:`_union_keys`.
     """
     k = len(circles)
     r = circles[:, 2]
@@ -178,17 +177,44 @@ def _blocked_intervals(circles: np.ndarray, delta: np.ndarray, dist: np.ndarray,
         w_len[full] = 2.0 * TWO_PI
         start = np.concatenate((start, w_start), axis=1)
         length = np.concatenate((length, w_len), axis=1)
-    real = length > 2.0 * ANG_TOL
-    count = real.sum(axis=1)
-    width = int(count.max()) if k else 0
-    # Pack the real intervals to the left, keep only as many columns as needed.
-    rows, cols = np.nonzero(real)
-    slot = np.arange(len(rows)) - np.repeat(np.cumsum(count) - count, count)
-    out_start = np.zeros((k, width))
-    out_len = np.full((k, width), -1.0)
-    out_start[rows, slot] = np.mod(start[rows, cols], TWO_PI)
-    out_len[rows, slot] = length[rows, cols]
-    return out_start, out_len
+    circle, col = np.nonzero(length > 2.0 * ANG_TOL)
+    return _union_keys(circle, np.mod(start[circle, col], TWO_PI), length[circle, col])
+
+
+KEY_STRIDE = 16.0
+"""Angle keys are ``circle * KEY_STRIDE + angle`` [rad], so circles never mix (> 4 pi)."""
+
+
+def _union_keys(circle: np.ndarray, start: np.ndarray,
+                length: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return the blocked arcs as sorted disjoint key intervals ``(starts, ends)``.
+
+    Arcs ``start`` in [0, 2 pi), ``length`` [rad] on circle ``circle`` are
+    unrolled onto [0, 4 pi] (each also shifted by -2 pi and +2 pi, clipped),
+    so an arc of a query starting in [0, 2 pi) never needs to wrap; then
+    merged per circle.
+    """
+    full = length >= TWO_PI
+    start = np.where(full, -TWO_PI, start)
+    end = np.where(full, 2.0 * TWO_PI, start + length)
+    base = np.tile(circle * KEY_STRIDE, 3)
+    shift = np.repeat([-TWO_PI, 0.0, TWO_PI], len(circle))
+    lo = np.tile(start, 3) + shift
+    hi = np.tile(end, 3) + shift
+    keep = (hi > 0.0) & (lo < 2.0 * TWO_PI)
+    lo = base[keep] + np.maximum(lo[keep], 0.0)
+    hi = base[keep] + np.minimum(hi[keep], 2.0 * TWO_PI)
+    if len(lo) == 0:
+        return lo, hi
+    order = np.argsort(lo, kind='stable')
+    lo, hi = lo[order], hi[order]
+    reach = np.maximum.accumulate(hi)
+    first = np.concatenate(([True], lo[1:] > reach[:-1]))
+    group = np.cumsum(first) - 1
+    ends = np.zeros(int(group[-1]) + 1)
+    np.maximum.at(ends, group, hi)
+    return lo[first], ends
 
 
 class TangentGraph:
@@ -242,7 +268,7 @@ class TangentGraph:
         self._c = circles[keep]
         if len(keep) < len(circles):
             delta, dist = delta[keep][:, keep], dist[keep][:, keep]
-        self._blk_start, self._blk_len = _blocked_intervals(self._c, delta, dist, bounds)
+        self._blk_lo, self._blk_hi = _blocked_intervals(self._c, delta, dist, bounds)
         self._build_static(delta, dist)
         self._circ6 = np.tile(np.arange(len(keep)), 6)
 
@@ -338,24 +364,23 @@ class TangentGraph:
         """
         Return True where the CCW arc ``start``..``start+length`` [rad] is free.
 
-        An arc is blocked when it overlaps (beyond ``ANG_TOL``) a part of its
-        circle that lies inside another circle or outside the bounds.
+        ``start`` is in [0, 2 pi). An arc is blocked when it overlaps (by more
+        than ``ANG_TOL``) a part of its circle that lies inside another
+        circle or outside the bounds.
         """
-        if self._blk_start.shape[1] == 0 or len(circle) == 0:
-            return np.ones(len(circle), dtype=bool)
-        b0 = self._blk_start[circle]
-        bl = self._blk_len[circle]
-        real = bl > 0.0
-        starts_in = np.mod(b0 - start[:, None], TWO_PI) < length[:, None] - ANG_TOL
-        begins_in = np.mod(start[:, None] - b0, TWO_PI) < bl - ANG_TOL
-        return ~((starts_in | begins_in) & real).any(axis=1)
+        key = circle * KEY_STRIDE + start
+        j = np.searchsorted(self._blk_hi, key + ANG_TOL, side='right')
+        j_ok = j < len(self._blk_lo)
+        nxt = self._blk_lo[np.minimum(j, len(self._blk_lo) - 1)] if len(self._blk_lo) else key
+        return ~(j_ok & (nxt < key + length - ANG_TOL))
 
     def _angles_free(self, circle: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        """Return True where angle ``theta`` [rad] of ``circle`` is in no blocked interval."""
-        if self._blk_start.shape[1] == 0 or len(circle) == 0:
+        """Return True where angle ``theta`` [rad] of ``circle`` is in no blocked arc."""
+        if len(self._blk_lo) == 0:
             return np.ones(len(circle), dtype=bool)
-        into = np.mod(theta[:, None] - self._blk_start[circle], TWO_PI)
-        return ~((into > ANG_TOL) & (into < self._blk_len[circle] - ANG_TOL)).any(axis=1)
+        key = circle * KEY_STRIDE + np.mod(theta, TWO_PI)
+        j = np.maximum(np.searchsorted(self._blk_lo, key, side='right') - 1, 0)
+        return ~((key > self._blk_lo[j] + ANG_TOL) & (key < self._blk_hi[j] - ANG_TOL))
 
     @property
     def node_count(self) -> int:
