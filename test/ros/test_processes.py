@@ -222,6 +222,15 @@ def test_bad_input_ends_with_one_clear_line(children, name, args, expected):
     assert expected in err and 'Traceback' not in err, err
 
 
+def test_path_echo_gives_up_at_its_timeout_naming_the_missing_drone(children):
+    proc = children.start('path_echo', '--once', '--timeout', '2',
+                          '--ros-args', '-p', 'drones:=[ghost7]')
+    assert proc.wait(timeout=60) == 1
+    out, err = children.output('path_echo')
+    assert out == ''
+    assert 'no complete set of paths within 2 s (missing: ghost7)' in err, err
+
+
 def test_demo_flies_the_popup_scenario_to_the_goals(tmp_path):
     env = ros_env()
     out = open(tmp_path / 'demo.out', 'w+', encoding='utf-8')
