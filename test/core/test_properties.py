@@ -5,16 +5,17 @@ Hypothesis draws 500 scenarios of the paper's kind (2..20 strike zones of
 radius 150 m, centres uniform in [400, 1600]^2 m, scenario-1 drones, several
 turn limits and both methods). Every plan the real planner calls ok must
 pass the independent audit; every failed plan must say why and carry no
-trajectory. The same holds for replans from mid-flight poses after a threat
-pops up ahead of a drone. A last test makes sure the property is not
-vacuous: most of those scenarios do plan.
+trajectory. The same holds with detection zones (any eta) and for replans
+from mid-flight poses after a threat pops up ahead of a drone. A last test
+makes sure the property is not vacuous: most of those scenarios do plan.
 """
 
 from dataclasses import replace
 import math
 
 from formation_planner_ros.core import plan
-from formation_planner_ros.core.model import METHOD_GUIDED, METHOD_PAPER, Pose2D, STRIKE, Threat
+from formation_planner_ros.core.model import (
+    DETECTION, METHOD_GUIDED, METHOD_PAPER, Pose2D, STRIKE, Threat)
 from formation_planner_ros.core.result import (
     FAIL_INPUT, FAIL_INTERNAL, FAIL_NO_DIRECTION, FAIL_NO_ROUTE, FAIL_NODE_LIMIT,
     FAIL_PATH_LENGTH, FAIL_QP, FAIL_SEPARATION, FAIL_TRAJECTORY)
@@ -82,6 +83,30 @@ def test_every_ok_replan_from_mid_flight_poses_passes_the_audit(
     event('%s replan %s' % (method, result.status if result.ok else result.failure_code))
     if result.ok:
         assert audit_plan(result, replanned, poses=poses, horizon_s=horizon) == []
+    else:
+        assert result.failure and result.failure_code in FAILURE_CODES, result
+        assert result.drones == ()
+
+
+@settings(max_examples=150, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(n_strike=st.integers(2, 12), seed=st.integers(0, 2 ** 31 - 1),
+       method=st.sampled_from((METHOD_PAPER, METHOD_GUIDED)),
+       eta=st.sampled_from((0.0, 0.3, 0.7, 1.0)),
+       detection=st.lists(st.tuples(st.floats(300.0, 1700.0), st.floats(300.0, 1700.0),
+                                    st.floats(60.0, 250.0)), min_size=1, max_size=4))
+def test_every_ok_plan_with_detection_zones_passes_the_audit(
+        n_strike, seed, method, eta, detection):
+    """Detection zones may be crossed at a cost (any eta); strike zones still never entered."""
+    base = monte_carlo_scenario(seed, n_strike, method=method)
+    zones = tuple(Threat('d%d' % k, DETECTION, (x, y), r) for k, (x, y, r) in enumerate(detection))
+    scenario = replace(base, threats=base.threats + zones, eta=eta)
+    result = plan(scenario, seed=seed)
+    event('%s eta %.1f %s' % (method, eta, result.status if result.ok else result.failure_code))
+    if result.ok:
+        assert audit_plan(result, scenario) == []
+        for d in result.drones:
+            assert d.exposure_m >= 0.0
     else:
         assert result.failure and result.failure_code in FAILURE_CODES, result
         assert result.drones == ()
