@@ -237,6 +237,10 @@ class TangentGraph:
         Largest angle [rad] subtended by two consecutive route points on an
         arc.
 
+    A query writes the start's edges into the graph: share a graph between
+    threads only with a lock. A query whose start or goal lies inside an
+    inflated circle builds a graph of its own (the cost of a build).
+
     """
 
     def __init__(self, circles: np.ndarray, bounds: Optional[Bounds] = None,
@@ -318,7 +322,7 @@ class TangentGraph:
         self._n_theta = p_theta[order]
         self._n_xy = p_xy[order]
         self._offset = np.searchsorted(self._n_circle, np.arange(k + 1))
-        self._keys = self._n_circle * 8.0 + self._n_theta
+        self._keys = self._n_circle * KEY_STRIDE + self._n_theta
         self._n = n = len(order)
         node_a, node_b = rank[:m], rank[m:]
         seg_w = np.hypot(*(pb[idx] - pa[idx]).T)
@@ -434,7 +438,7 @@ class TangentGraph:
             return np.full(len(circle), -1), np.zeros(len(circle))
         lo = self._offset[circle]
         hi = self._offset[circle + 1]
-        key = circle * 8.0 + theta
+        key = circle * KEY_STRIDE + theta
         after = np.searchsorted(self._keys, key, side='left')
         after = np.where(after >= hi, lo, after)
         before = np.searchsorted(self._keys, key, side='right') - 1
