@@ -5,7 +5,8 @@ Hypothesis draws 500 scenarios of the paper's kind (2..20 strike zones of
 radius 150 m, centres uniform in [400, 1600]^2 m, scenario-1 drones, several
 turn limits and both methods). Every plan the real planner calls ok must
 pass the independent audit; every failed plan must say why and carry no
-trajectory. The same holds with detection zones (any eta) and for replans
+trajectory. The same holds with detection zones (any eta), under a tight
+L_max, and for replans
 from mid-flight poses after a threat pops up ahead of a drone. A last test
 makes sure the property is not vacuous: most of those scenarios do plan.
 """
@@ -110,6 +111,24 @@ def test_every_ok_plan_with_detection_zones_passes_the_audit(
     else:
         assert result.failure and result.failure_code in FAILURE_CODES, result
         assert result.drones == ()
+
+
+@settings(max_examples=100, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(n_threats=st.integers(2, 16), seed=st.integers(0, 2 ** 31 - 1),
+       method=st.sampled_from((METHOD_PAPER, METHOD_GUIDED)),
+       l_max=st.floats(2280.0, 2600.0))
+def test_every_ok_plan_under_a_tight_length_limit_passes_the_audit(
+        n_threats, seed, method, l_max):
+    """With L_max barely above the straight-line distance, an ok plan still meets it."""
+    scenario = replace(monte_carlo_scenario(seed, n_threats, method=method),
+                       max_path_length_m=l_max)
+    result = plan(scenario, seed=seed)
+    event('%s %s' % (method, result.status if result.ok else result.failure_code))
+    if result.ok:
+        assert audit_plan(result, scenario) == []
+    else:
+        assert result.failure and result.failure_code in FAILURE_CODES, result
 
 
 def test_most_monte_carlo_scenarios_plan_ok():
