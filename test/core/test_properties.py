@@ -6,9 +6,9 @@ radius 150 m, centres uniform in [400, 1600]^2 m, scenario-1 drones, several
 turn limits and both methods). Every plan the real planner calls ok must
 pass the independent audit; every failed plan must say why and carry no
 trajectory. The same holds with detection zones (any eta), under a tight
-L_max, and for replans
-from mid-flight poses after a threat pops up ahead of a drone. A last test
-makes sure the property is not vacuous: most of those scenarios do plan.
+L_max, and for replans from mid-flight poses after a threat pops up ahead of
+a drone. A last test makes sure the property is not vacuous: most of those
+scenarios do plan.
 """
 
 from dataclasses import replace
