@@ -7,7 +7,8 @@ Prints, for random sets of strike zones like the paper's Monte Carlo
 area [0, 2000]^2 m) and the paper's four scenario-1 starts and goals:
 the build time of a TangentGraph, the time of one query, and of "build + 4
 queries" (one replan of the formation), as median and 95th percentile over
-the instances. It also times the graph search of one query (Dijkstra from
+the instances; then a sparse set (64 small circles spread over the area,
+many more tangents). It also times the graph search of one query (Dijkstra from
 the start over the static graph plus the start's edges) with
 scipy.sparse.csgraph.dijkstra (what the module uses) against a pure-Python
 heapq Dijkstra on the same graph. Numbers only, no pass/fail.
@@ -30,14 +31,15 @@ RADIUS_M = 150.0
 MARGIN_M = 5.0
 
 
-def random_circles(rng: np.random.Generator, n: int) -> np.ndarray:
-    """Return ``(n, 3)`` inflated circles [m] whose hard radius keeps off every start and goal."""
+def random_circles(rng: np.random.Generator, n: int, radius: float = RADIUS_M,
+                   low: float = 400.0, high: float = 1600.0) -> np.ndarray:
+    """Return ``(n, 3)`` inflated circles [m], centres uniform in [low, high]^2, off the ends."""
     ends = np.array(STARTS + GOALS)
     out = []
     while len(out) < n:
-        c = rng.uniform(400.0, 1600.0, 2)
-        if np.hypot(*(ends - c).T).min() > RADIUS_M + MARGIN_M + 1.0:
-            out.append((c[0], c[1], RADIUS_M + MARGIN_M))
+        c = rng.uniform(low, high, 2)
+        if np.hypot(*(ends - c).T).min() > radius + MARGIN_M + 1.0:
+            out.append((c[0], c[1], radius + MARGIN_M))
     return np.array(out)
 
 
@@ -78,12 +80,13 @@ def replan(circles: np.ndarray):
     return [graph.shortest_route(s, g) for s, g in zip(STARTS, GOALS)]
 
 
-def bench(n: int, instances: int, rng: np.random.Generator) -> None:
-    """Print the timings for ``instances`` random sets of ``n`` circles."""
+def bench(n: int, instances: int, rng: np.random.Generator, radius: float = RADIUS_M,
+          low: float = 400.0, high: float = 1600.0) -> None:
+    """Print the timings for ``instances`` random sets of ``n`` circles of ``radius`` [m]."""
     build, query, total, t_csgraph, t_heapq = [], [], [], [], []
     nodes, edges, found = [], [], 0
     for _ in range(instances):
-        circles = random_circles(rng, n)
+        circles = random_circles(rng, n, radius, low, high)
         graph = TangentGraph(circles, BOUNDS)
         nodes.append(graph.node_count)
         edges.append(graph.edge_count)
@@ -110,7 +113,7 @@ def bench(n: int, instances: int, rng: np.random.Generator) -> None:
     def stat(values):
         return f'{np.median(values) * ms:7.3f} / {np.percentile(values, 95) * ms:7.3f}'
 
-    print(f'{n:3d} circles | nodes {int(np.median(nodes)):5d} edges {int(np.median(edges)):6d} '
+    print(f'{n:3d} circles r={radius:.0f} m | nodes {int(np.median(nodes)):5d} edges {int(np.median(edges)):6d} '
           f'| build {stat(build)} | query {stat(query)} | build+4 queries {stat(total)} '
           f'| routes found {found}/{4 * instances}')
     if t_csgraph:
@@ -128,6 +131,8 @@ def main() -> None:
     print('times in ms, median / 95th percentile over instances (best of 7 runs each)')
     for n in (8, 20, 64):
         bench(n, args.instances if n < 64 else max(1, args.instances // 3), rng)
+    print('sparse: 64 circles of radius 40 m, centres uniform in [100, 1900]^2 m')
+    bench(64, max(1, args.instances // 3), rng, radius=40.0, low=100.0, high=1900.0)
 
 
 if __name__ == '__main__':
