@@ -5,8 +5,8 @@ The knots stay where the node planner put them; what changes is when each
 drone passes them. A drone's knot times follow ``t(u) = T (u + lam u (1 -
 u))`` (:func:`formation_planner_ros.core.trajectory.knot_times`), which keeps
 the arrival at ``T``. While pairs are too close, the planner tries, for the
-drones of those pairs (the one with the largest total shortfall first), the
-warps ``lam`` in a fixed order, smallest first: the first warp that clears
+two drones with the largest total shortfall over their pairs, the warps
+``lam`` in a fixed order, smallest first: the first warp that clears
 every pair wins, otherwise the one that most reduces the total shortfall.
 A re-timed cubic bends slightly differently, so the winner is refitted and
 re-checked against every constraint of its own. The search is deterministic
@@ -15,7 +15,7 @@ conflict.
 """
 
 from dataclasses import dataclass
-from typing import Callable, List, Sequence, Tuple
+from typing import Callable, List, Optional, Sequence, Tuple
 
 from formation_planner_ros.core.result import sample_times, Trajectory
 from formation_planner_ros.core.trajectory import SmoothResult
@@ -23,6 +23,7 @@ import numpy as np
 
 
 WARP_FRACTIONS = (0.05, 0.1, 0.2, 0.4, 0.7, 1.0)   # of the largest warp, tried in order
+DRONES_PER_ROUND = 2                               # most-involved drones re-timed per round
 
 
 @dataclass
@@ -144,7 +145,7 @@ def _max_speed(traj: Trajectory, t: np.ndarray) -> float:
 def coordinate(results: Sequence[SmoothResult], names: Sequence[str], d_min: float,
                dt: float, fit: Callable[[int, float], Trajectory],
                refit: Callable[[int, float], SmoothResult], max_speed_ratio: float,
-               max_iterations: int = 12) -> TimingOutcome:
+               max_iterations: Optional[int] = None) -> TimingOutcome:
     """
     Re-time drones until ``d_ij(t) >= d_min`` for all pairs, or fail with a reason.
 
@@ -157,6 +158,8 @@ def coordinate(results: Sequence[SmoothResult], names: Sequence[str], d_min: flo
     """
     results = list(results)
     lams = [0.0] * len(results)
+    if max_iterations is None:
+        max_iterations = max(12, 2 * len(results))
     if len(results) < 2:
         return TimingOutcome(True, results, float('inf'), 0, lams)
     table = PairTable([r.trajectory for r in results], d_min, dt)
@@ -167,8 +170,8 @@ def coordinate(results: Sequence[SmoothResult], names: Sequence[str], d_min: flo
         iteration += 1
         accepted = None
         ranked = []
-        for drone, lam in ((d, lam) for d in table.involved() for lam in candidates
-                           if lam != lams[d]):
+        for drone, lam in ((d, lam) for d in table.involved()[:DRONES_PER_ROUND]
+                           for lam in candidates if lam != lams[d]):
             trial = table.replaced(drone, fit(drone, lam))
             violation = trial.violation()
             if violation <= 0.0:
