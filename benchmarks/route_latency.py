@@ -114,7 +114,8 @@ def bench(n: int, instances: int, rng: np.random.Generator, radius: float = RADI
         return f'{np.median(values) * ms:7.3f} / {np.percentile(values, 95) * ms:7.3f}'
 
     print(f'{n:3d} circles r={radius:.0f} m | nodes {int(np.median(nodes)):5d} '
-          f'edges {int(np.median(edges)):6d} | build {stat(build)} | query {stat(query)} | build+4 queries {stat(total)} '
+          f'edges {int(np.median(edges)):6d} | build {stat(build)} | query {stat(query)} '
+          f'| build+4 queries {stat(total)} '
           f'| routes found {found}/{4 * instances}')
     if t_csgraph:
         print(f'    graph search of one query: csgraph.dijkstra {stat(t_csgraph)}  '
