@@ -10,7 +10,11 @@ CYLINDER marker per threat, ``ns`` ``'strike'`` or ``'detection'``, ``id``
 unique within its ``ns``, ``pose.position`` the centre, ``scale.x`` =
 ``scale.y`` the diameter, ``header.frame_id`` the planning frame. ADD adds or
 moves a threat, DELETE removes it, DELETEALL clears all. Inside the node a
-threat is named ``f'{ns}/{id}'``.
+threat is named ``f'{ns}/{id}'``. An invalid ADD marker is skipped (with its
+reason) and a threat it would have replaced keeps its last valid state; an
+array of more threats than the node accepts is rejected whole
+(:class:`MessageError`). Coordinates and radii beyond
+:data:`COORDINATE_LIMIT_M` are refused as corrupt.
 """
 
 from dataclasses import dataclass
@@ -33,6 +37,8 @@ SCALE_TOLERANCE_M = 1e-3
 MARKER_HEIGHT_M = 20.0
 #: Speeds below this are treated as standing still when orienting poses [m/s].
 _STILL_SPEED = 1e-9
+#: Largest accepted |coordinate| and radius [m]: beyond it a number is corrupt.
+COORDINATE_LIMIT_M = 1.0e7
 _NS_PER_S = 1_000_000_000
 _INT32_MAX = 2 ** 31 - 1
 
@@ -102,29 +108,44 @@ def marker_to_threat(marker: Marker, frame_id: str) -> Threat:
     p = marker.pose.position
     if not _finite(p.x, p.y):
         raise MessageError(f'centre ({p.x}, {p.y}) is not finite')
+    if max(abs(p.x), abs(p.y)) > COORDINATE_LIMIT_M:
+        raise MessageError(f'centre ({p.x}, {p.y}) is beyond +-{COORDINATE_LIMIT_M:g} m')
     sx, sy = marker.scale.x, marker.scale.y
     if not _finite(sx, sy):
         raise MessageError(f'diameter scale.x={sx}, scale.y={sy} is not finite')
     if sx <= 0.0:
         raise MessageError(f'diameter scale.x={sx} must be > 0 m')
+    if sx > 2.0 * COORDINATE_LIMIT_M:
+        raise MessageError(f'diameter scale.x={sx} is beyond {2.0 * COORDINATE_LIMIT_M:g} m')
     if abs(sx - sy) > SCALE_TOLERANCE_M:
         raise MessageError(f'scale.x={sx} and scale.y={sy} differ: a threat is a circle')
     return Threat(id=threat_id(marker.ns, marker.id), kind=marker.ns,
                   center=(float(p.x), float(p.y)), radius=0.5 * float(sx))
 
 
-def apply_marker_array(current: Dict[str, Threat], msg: MarkerArray,
-                       frame_id: str) -> Tuple[Dict[str, Threat], List[RejectedMarker]]:
+def apply_marker_array(current: Dict[str, Threat], msg: MarkerArray, frame_id: str,
+                       max_threats: Optional[int] = None
+                       ) -> Tuple[Dict[str, Threat], List[RejectedMarker]]:
     """
     Return the threat set after ``msg``, and the markers that were not applied.
 
     ``current`` maps threat names (``'ns/id'``) to threats and is not
     modified. Markers apply in order: DELETEALL clears, DELETE removes (a
     missing threat is no error), ADD adds or moves. An invalid marker is
-    skipped with its reason and the others still apply; when one array adds
-    the same threat twice, the last marker wins and the earlier one is
-    reported.
+    skipped with its reason and the others still apply; a threat of
+    ``current`` that an invalid ADD would have replaced keeps its last valid
+    state (even after a DELETEALL in the same array), so a corrupt marker
+    never makes a known threat disappear. When one array adds the same threat
+    twice, the last marker wins and the earlier one is reported.
+
+    Raises :class:`MessageError` (and applies nothing) when the array has
+    more than ``2 * max_threats + 1`` markers or its result more than
+    ``max_threats`` threats.
     """
+    if max_threats is not None and len(msg.markers) > 2 * max_threats + 1:
+        raise MessageError(f'MarkerArray of {len(msg.markers)} markers: more than the '
+                           f'max_threats={max_threats} threats the node accepts; '
+                           'rejected whole, threat set unchanged')
     threats = dict(current)
     rejected: List[RejectedMarker] = []
     added_here: Dict[str, int] = {}
@@ -143,7 +164,12 @@ def apply_marker_array(current: Dict[str, Threat], msg: MarkerArray,
             try:
                 threat = marker_to_threat(marker, frame_id)
             except MessageError as err:
-                rejected.append(RejectedMarker(marker.ns, marker.id, str(err)))
+                name = threat_id(marker.ns, marker.id)
+                reason = str(err)
+                if name in current and name not in threats:
+                    threats[name] = current[name]
+                    reason += '; the threat keeps its last valid state'
+                rejected.append(RejectedMarker(marker.ns, marker.id, reason))
                 continue
             if threat.id in added_here:
                 rejected.append(RejectedMarker(
@@ -154,6 +180,9 @@ def apply_marker_array(current: Dict[str, Threat], msg: MarkerArray,
         else:
             rejected.append(RejectedMarker(marker.ns, marker.id,
                                            f'unknown action {marker.action}'))
+    if max_threats is not None and len(threats) > max_threats:
+        raise MessageError(f'MarkerArray gives {len(threats)} threats: more than '
+                           f'max_threats={max_threats}; rejected whole, threat set unchanged')
     return threats, rejected
 
 
@@ -269,8 +298,9 @@ def pose_to_pose2d(msg: PoseStamped, frame_id: Optional[str] = None) -> Pose2D:
     """
     Return the planar pose (x, y [m], heading [rad]) of a PoseStamped.
 
-    Raises :class:`MessageError` for a non-finite position, a NaN or zero
-    quaternion, or (when ``frame_id`` is given) another frame.
+    Raises :class:`MessageError` for a non-finite position or one beyond
+    :data:`COORDINATE_LIMIT_M`, a NaN or zero quaternion, or (when
+    ``frame_id`` is given) another frame (no tf: it is rejected, naming both).
     """
     if frame_id is not None and msg.header.frame_id != frame_id:
         raise MessageError(f'frame {msg.header.frame_id!r} is not the planning frame '
@@ -278,6 +308,8 @@ def pose_to_pose2d(msg: PoseStamped, frame_id: Optional[str] = None) -> Pose2D:
     p = msg.pose.position
     if not _finite(p.x, p.y):
         raise MessageError(f'position ({p.x}, {p.y}) is not finite')
+    if max(abs(p.x), abs(p.y)) > COORDINATE_LIMIT_M:
+        raise MessageError(f'position ({p.x}, {p.y}) is beyond +-{COORDINATE_LIMIT_M:g} m')
     q = msg.pose.orientation
     yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
     return Pose2D(x=float(p.x), y=float(p.y), heading_rad=yaw)

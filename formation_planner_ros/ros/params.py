@@ -16,6 +16,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from formation_planner_ros.core.model import (
     Bounds, Drone, METHOD_GUIDED, METHODS, PlannerConfig, Scenario, Threat)
+from formation_planner_ros.core.planner import MAX_THREATS
 from formation_planner_ros.ros.node_support import (
     float_descriptor, int_descriptor, plain_descriptor)
 from rcl_interfaces.msg import ParameterDescriptor
@@ -75,6 +76,19 @@ PARAMETERS: Tuple[Tuple[str, Any, ParameterDescriptor], ...] = (
     ('replan_period_s', 0.1, float_descriptor(
         'Period of the replan check [s] (node clock, simulated with use_sim_time): '
         'events within it coalesce into one replan.', 0.001, 60.0, read_only=True)),
+    ('max_threats', 200, int_descriptor(
+        'Largest threat set accepted from /threats: a MarkerArray that would exceed it is '
+        'rejected whole (the threat set is kept).', 1, MAX_THREATS)),
+    ('plan_timeout_s', 2.0, float_descriptor(
+        "Planning time budget of one replan [s] (the core's time_budget_s): past it the "
+        'replan fails with timeout and the last safe plan stays.', 0.001, 60.0)),
+    ('watchdog_timeout_s', 5.0, float_descriptor(
+        'A replan still running after this long [s] (steady time) is declared hung: '
+        'reported, abandoned (its result is never published) and planning goes on in a '
+        'new worker. Must exceed plan_timeout_s.', 0.01, 600.0)),
+    ('pose_timeout_s', 2.0, float_descriptor(
+        'A drone whose last pose is older than this [s] (steady time) is reported stale '
+        'and planned from that last pose; 0 = never stale.', 0.0, 3600.0)),
 )
 
 PARAMETER_NAMES = tuple(name for name, _, _ in PARAMETERS)
@@ -101,6 +115,10 @@ class ReplannerSettings:
     safety_margin_m: float
     initial_threats_wait_s: float
     replan_period_s: float
+    max_threats: int = 200
+    plan_timeout_s: float = 2.0
+    watchdog_timeout_s: float = 5.0
+    pose_timeout_s: float = 2.0
 
     def start_of(self, drone: str) -> Optional[Point]:
         """Return the start parameter of ``drone`` [m], ``None`` when not given."""
@@ -165,6 +183,31 @@ def _check_bounds(values: Mapping[str, Any], problems: List[str]) -> Optional[Bo
     return Bounds(*(float(v) for v in raw))
 
 
+def _cross_check(checked: Mapping[str, float], starts: Optional[Tuple[Point, ...]],
+                 goals: Optional[Tuple[Point, ...]], drones: Sequence[str],
+                 bounds: Optional[Bounds], problems: List[str]) -> None:
+    """Append the problems between parameters: horizons, watchdog, starts and goals."""
+    if checked['min_horizon_s'] > checked['horizon_s']:
+        problems.append(f"min_horizon_s={checked['min_horizon_s']} must be <= "
+                        f"horizon_s={checked['horizon_s']}")
+    if not checked['watchdog_timeout_s'] > checked['plan_timeout_s']:
+        problems.append(f"watchdog_timeout_s={checked['watchdog_timeout_s']} must be > "
+                        f"plan_timeout_s={checked['plan_timeout_s']}")
+    d_min = checked['min_separation_m']
+    for name, points in (('starts', starts), ('goals', goals)):
+        if points is None:
+            continue
+        for k, point in enumerate(points):
+            if bounds is not None and not bounds.contains(point):
+                problems.append(f'{name}: {drones[k]} at {point} is outside the bounds')
+        for i in range(len(points)):
+            for j in range(i + 1, len(points)):
+                gap = math.dist(points[i], points[j])
+                if math.isfinite(d_min) and gap < d_min:
+                    problems.append(f'{name}: {drones[i]} and {drones[j]} are {gap:.2f} m '
+                                    f'apart, closer than min_separation_m={d_min:g}')
+
+
 def settings_from_values(values: Mapping[str, Any]) -> ReplannerSettings:
     """
     Return validated settings from ``{parameter name: value}`` (all parameters).
@@ -193,6 +236,9 @@ def settings_from_values(values: Mapping[str, Any]) -> ReplannerSettings:
         'safety_margin_m': (0.0, _BIG, False),
         'initial_threats_wait_s': (0.0, 60.0, False),
         'replan_period_s': (0.0, 60.0, True),
+        'plan_timeout_s': (0.0, 60.0, True),
+        'watchdog_timeout_s': (0.0, 600.0, True),
+        'pose_timeout_s': (0.0, 3600.0, False),
     }
     checked = {name: _check_number(values, name, low, high, problems, low_open)
                for name, (low, high, low_open) in numbers.items()}
@@ -202,7 +248,13 @@ def settings_from_values(values: Mapping[str, Any]) -> ReplannerSettings:
     method = values['method']
     if method not in METHODS:
         problems.append(f'method={method!r} is unknown (expected one of {", ".join(METHODS)})')
+    max_threats = values['max_threats']
+    if (not isinstance(max_threats, int) or isinstance(max_threats, bool)
+            or not 1 <= max_threats <= MAX_THREATS):
+        problems.append(f'max_threats={max_threats!r} must be an integer in [1, {MAX_THREATS}] '
+                        '(the most the planner accepts)')
     bounds = _check_bounds(values, problems)
+    _cross_check(checked, starts, goals, drones, bounds, problems)
     if problems:
         raise ParameterError('; '.join(problems))
     return ReplannerSettings(
@@ -213,7 +265,10 @@ def settings_from_values(values: Mapping[str, Any]) -> ReplannerSettings:
         seed=int(seed), path_dt=checked['path_dt'], bounds=bounds, method=method,
         safety_margin_m=checked['safety_margin_m'],
         initial_threats_wait_s=checked['initial_threats_wait_s'],
-        replan_period_s=checked['replan_period_s'])
+        replan_period_s=checked['replan_period_s'], max_threats=int(max_threats),
+        plan_timeout_s=checked['plan_timeout_s'],
+        watchdog_timeout_s=checked['watchdog_timeout_s'],
+        pose_timeout_s=checked['pose_timeout_s'])
 
 
 def values_with(current: Mapping[str, Any], parameters: Sequence[Parameter]) -> Dict[str, Any]:

@@ -383,7 +383,7 @@ def test_drone_caught_inside_a_popup_leaves_it_and_the_node_warns(rig):
     status = rig.wait_plan_status(2)
     assert status.level == DiagnosticStatus.WARN
     assert 'uav1' in status.message
-    assert diagnostic_values(status)['audit'].startswith('skipped')
+    assert diagnostic_values(status)['audit'].startswith('passed with the zones drones started in')
     _, xy, _ = path_to_arrays(paths['uav1'])
     inside = np.hypot(*(xy - center).T) < radius
     assert inside[0], 'the path starts where the drone is: inside the zone'
