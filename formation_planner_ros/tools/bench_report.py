@@ -103,8 +103,9 @@ def _head(results: Dict[str, Dict]) -> str:
              'sampled every 0.1 s against strike zones, bounds, L_max, d_min, start, goal, '
              'arrival by T and the reported length) finds no violation. The **node stage** '
              'rate counts runs whose node polylines were found (failure neither "no '
-             'feasible direction", "node limit", "QP" nor "no route"): that is what the paper\'s Table 2 measures. A '
-             '**false success** is an ok plan the audit rejects.', '',
+             'feasible direction", "node limit", "QP" nor "no route"): that is what the '
+             'paper\'s Table 2 measures. A **false success** is an ok plan the audit '
+             'rejects.', '',
              'Regenerate every number (each benchmark at its defaults; the time each took '
              'is given with its result):', '',
              '```sh']
