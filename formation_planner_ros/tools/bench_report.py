@@ -104,7 +104,7 @@ def _head(results: Dict[str, Dict]) -> str:
              'arrival by T and the reported length) finds no violation. The **node stage** '
              'rate counts runs whose node polylines were found (failure neither "no '
              'feasible direction", "node limit", "QP" nor "no route"): that is what the '
-             'paper\'s Table 2 measures. A **false success** is an ok plan the audit '
+             "paper's Table 2 measures. A **false success** is an ok plan the audit "
              'rejects.', '',
              'Regenerate every number (each benchmark at its defaults; the time each took '
              'is given with its result):', '',
