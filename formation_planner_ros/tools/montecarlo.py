@@ -19,7 +19,7 @@ import math
 from typing import Optional, Sequence, Tuple
 
 from formation_planner_ros.core.model import (
-    Bounds, Drone, METHOD_GUIDED, PlannerConfig, Scenario, STRIKE, Threat)
+    Bounds, Drone, METHOD_GUIDED, METHOD_PAPER, PlannerConfig, Scenario, STRIKE, Threat)
 import numpy as np
 
 PAPER_GOALS = ((1600.0, 1850.0), (1600.0, 1750.0), (1550.0, 1900.0), (1450.0, 1900.0))
@@ -90,7 +90,11 @@ def monte_carlo_scenario(seed: int, n_threats: int, d_cent: float = 0.0,
     Raises :class:`SamplingError` when ``d_cent`` cannot be met.
     """
     rng = np.random.default_rng([int(seed), int(n_threats), int(round(d_cent))])
+    # The paper's method runs once per scenario (no retries with fresh random
+    # steps), as in its Table 2; the guided mode keeps the planner's default.
     config = PlannerConfig(method=method)
+    if method == METHOD_PAPER:
+        config = replace(config, attempts=1)
     drones = paper_drones()
     centres = sample_centres(rng, n_threats, d_cent, radius + config.safety_margin_m,
                              [p for d in drones for p in (d.start, d.goal)])
