@@ -89,6 +89,9 @@ PARAMETERS: Tuple[Tuple[str, Any, ParameterDescriptor], ...] = (
     ('pose_timeout_s', 2.0, float_descriptor(
         'A drone whose last pose is older than this [s] (steady time) is reported stale '
         'and planned from that last pose; 0 = never stale.', 0.0, 3600.0)),
+    ('retry_period_s', 1.0, float_descriptor(
+        'After a planner fault (exception, hang, refused plan) or a timeout, the same '
+        'state is planned again this much later [s] (steady time).', 0.01, 3600.0)),
 )
 
 PARAMETER_NAMES = tuple(name for name, _, _ in PARAMETERS)
@@ -119,6 +122,7 @@ class ReplannerSettings:
     plan_timeout_s: float = 2.0
     watchdog_timeout_s: float = 5.0
     pose_timeout_s: float = 2.0
+    retry_period_s: float = 1.0
 
     def start_of(self, drone: str) -> Optional[Point]:
         """Return the start parameter of ``drone`` [m], ``None`` when not given."""
@@ -239,6 +243,7 @@ def settings_from_values(values: Mapping[str, Any]) -> ReplannerSettings:
         'plan_timeout_s': (0.0, 60.0, True),
         'watchdog_timeout_s': (0.0, 600.0, True),
         'pose_timeout_s': (0.0, 3600.0, False),
+        'retry_period_s': (0.0, 3600.0, True),
     }
     checked = {name: _check_number(values, name, low, high, problems, low_open)
                for name, (low, high, low_open) in numbers.items()}
@@ -268,7 +273,8 @@ def settings_from_values(values: Mapping[str, Any]) -> ReplannerSettings:
         replan_period_s=checked['replan_period_s'], max_threats=int(max_threats),
         plan_timeout_s=checked['plan_timeout_s'],
         watchdog_timeout_s=checked['watchdog_timeout_s'],
-        pose_timeout_s=checked['pose_timeout_s'])
+        pose_timeout_s=checked['pose_timeout_s'],
+        retry_period_s=checked['retry_period_s'])
 
 
 def values_with(current: Mapping[str, Any], parameters: Sequence[Parameter]) -> Dict[str, Any]:

@@ -37,7 +37,7 @@ from typing import Callable, Dict, List, Optional, Tuple
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from formation_planner_ros import core
 from formation_planner_ros.core.model import Pose2D, Scenario, STRIKE, Threat
-from formation_planner_ros.core.result import Plan
+from formation_planner_ros.core.result import FAIL_INTERNAL, FAIL_TIMEOUT, Plan
 from formation_planner_ros.ros.conversions import (
     apply_marker_array, MessageError, ns_to_time, plan_to_diagnostic_status, plan_to_paths,
     pose_to_pose2d, time_to_ns)
@@ -186,6 +186,7 @@ class Replanner(Node):
         self._worker_token = 0
         self._stopping = False
         self._worker: Optional[threading.Thread] = None
+        self._retry_at_ns: Optional[int] = None   # steady time of a retry after a fault
 
         frame = self._settings.frame_id
         self._input_group = MutuallyExclusiveCallbackGroup()
@@ -279,6 +280,13 @@ class Replanner(Node):
         """Return a copy of the goals received on the goal topics [m]."""
         with self._lock:
             return dict(self._goals)
+
+    @property
+    def idle(self) -> bool:
+        """Return True when no replan is pending, queued or running."""
+        with self._lock:
+            return (self._generation == self._planned_generation and not self._jobs
+                    and self._busy_since_ns is None)
 
     @property
     def stats(self) -> Dict[str, int]:
@@ -435,6 +443,7 @@ class Replanner(Node):
         """Steady-time checks: the planner watchdog and the age of every drone's pose."""
         try:
             self._check_watchdog()
+            self._check_retry()
             self._check_pose_ages()
         except _SHUTDOWN_ERRORS:
             if rclpy.ok(context=self.context):
@@ -465,6 +474,19 @@ class Replanner(Node):
         self._report_fault(text, {'hung': hung})
         if restart:
             self._start_worker()
+
+    def _schedule_retry(self) -> None:
+        with self._lock:
+            self._retry_at_ns = (self._steady.now().nanoseconds
+                                 + int(self._settings.retry_period_s * 1e9))
+
+    def _check_retry(self) -> None:
+        with self._lock:
+            due = (self._retry_at_ns is not None
+                   and self._steady.now().nanoseconds >= self._retry_at_ns)
+            if due:
+                self._retry_at_ns = None
+                self._generation += 1   # the replan timer plans the current state again
 
     def _check_pose_ages(self) -> None:
         now = self._steady.now().nanoseconds
@@ -625,6 +647,9 @@ class Replanner(Node):
             if token is not None and token != self._worker_token:
                 return None, 'abandoned by the watchdog: result discarded'
             text = f'planning failed: {result.failure}; keeping the last plan'
+            if result.failure_code in (FAIL_TIMEOUT, FAIL_INTERNAL):
+                self._schedule_retry()
+                text += f' (retry in {settings.retry_period_s:g} s)'
             self.get_logger().error(f'{text} ({trigger})')
         extra['last_plan_kept'] = (not result.ok) and self._last_plan is not None
         self._publish_diagnostics(plan_to_diagnostic_status(
@@ -646,6 +671,7 @@ class Replanner(Node):
             if token is not None and token != self._worker_token:
                 return None, 'abandoned by the watchdog: result discarded'
             self._stats['faults'] += 1
+        self._schedule_retry()
         self.get_logger().error(f'{text}; keeping the last plan')
         self._publish_diagnostics(DiagnosticStatus(
             level=DiagnosticStatus.ERROR, name=DIAG_PLAN, hardware_id=self.get_name(),

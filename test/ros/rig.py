@@ -1,0 +1,173 @@
+"""
+A running replanner and a probe node for the reliability and storm tests.
+
+The replanner runs with the parameters of ``config/formation.yaml`` (paper
+scenario 1) on a MultiThreadedExecutor, as its ``main()`` runs it; the probe
+publishes threats, poses and goals as a user would and collects what comes
+back. Every wait has a deadline.
+"""
+
+from typing import Callable, List, Optional
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from formation_planner_ros.core.model import Pose2D
+from formation_planner_ros.ros.conversions import (
+    path_to_arrays, pose2d_to_pose_stamped, threats_to_marker_array, time_to_ns)
+from formation_planner_ros.ros.replanner import (
+    DIAG_PLAN, DIAGNOSTICS_QOS, GOAL_QOS, PATH_QOS, Replanner, THREATS_QOS)
+from geometry_msgs.msg import PoseStamped
+from helpers import (
+    call_service, Collector, params_file_args, spin_for, spin_until, wait_for_discovery,
+    wait_for_service)
+from nav_msgs.msg import Path
+import numpy as np
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter_client import AsyncParameterClient
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
+
+DRONES = ('uav1', 'uav2', 'uav3', 'uav4')
+STARTS = {'uav1': (150.0, 100.0), 'uav2': (250.0, 100.0), 'uav3': (100.0, 150.0),
+          'uav4': (100.0, 250.0)}
+GOALS = {'uav1': (1600.0, 1850.0), 'uav2': (1600.0, 1750.0), 'uav3': (1550.0, 1900.0),
+         'uav4': (1450.0, 1900.0)}
+TIMEOUT_S = 20.0
+
+
+class Rig:
+    """The replanner under test, a probe node and one multi-threaded executor."""
+
+    def __init__(self, context, overrides=(), planner: Optional[Callable] = None,
+                 threads: int = 4, wait_first_plan: bool = True) -> None:
+        """Start both nodes, wait for discovery of every topic, publish an empty threat set."""
+        kwargs = {} if planner is None else {'planner': planner}
+        self.replanner = Replanner(context=context, cli_args=params_file_args(),
+                                   parameter_overrides=list(overrides), **kwargs)
+        self.probe = Node('probe', context=context)
+        self.executor = MultiThreadedExecutor(num_threads=threads, context=context)
+        self.executor.add_node(self.replanner)
+        self.executor.add_node(self.probe)
+        self.paths = {d: Collector(self.probe, Path, f'/{d}/planned_path', PATH_QOS)
+                      for d in DRONES}
+        self.diagnostics = Collector(self.probe, DiagnosticArray, '/diagnostics',
+                                     DIAGNOSTICS_QOS)
+        self.threat_pub = self.probe.create_publisher(MarkerArray, '/threats', THREATS_QOS)
+        self.pose_pubs = {d: self.probe.create_publisher(PoseStamped, f'/{d}/pose', 10)
+                          for d in DRONES}
+        self.goal_pubs = {d: self.probe.create_publisher(PoseStamped, f'/{d}/goal', GOAL_QOS)
+                          for d in DRONES}
+        self.client = self.probe.create_client(Trigger, '/replanner/replan')
+        for d in DRONES:
+            for topic in (f'/{d}/planned_path', f'/{d}/pose', f'/{d}/goal'):
+                assert wait_for_discovery(self.probe, topic, n_pubs=1, n_subs=1,
+                                          executor=self.executor), topic
+        assert wait_for_discovery(self.probe, '/threats', n_pubs=1, n_subs=1,
+                                  executor=self.executor)
+        assert wait_for_discovery(self.probe, '/diagnostics', n_pubs=1, n_subs=1,
+                                  executor=self.executor)
+        assert wait_for_service(self.client, self.executor)
+        self.publish_threats([])
+        if wait_first_plan:
+            self.wait_paths(1)
+
+    # ------------------------------------------------------------------ publishing
+
+    def publish_threats(self, threats) -> None:
+        """Publish the full threat set (DELETEALL + ADDs)."""
+        self.threat_pub.publish(threats_to_marker_array(threats, 'map'))
+
+    def publish_pose(self, drone: str, x: float, y: float, heading: float = 0.8) -> None:
+        """Publish a good pose of ``drone`` [m], [rad]."""
+        self.pose_pubs[drone].publish(pose2d_to_pose_stamped(Pose2D(x, y, heading), 'map'))
+
+    def publish_goal(self, drone: str, x: float, y: float) -> None:
+        """Publish a goal of ``drone`` [m]."""
+        self.goal_pubs[drone].publish(pose2d_to_pose_stamped(Pose2D(x, y, 0.0), 'map'))
+
+    # ---------------------------------------------------------------------- waiting
+
+    def publications(self) -> int:
+        """Return how many path messages each drone received (the minimum over drones)."""
+        return min(len(c) for c in self.paths.values())
+
+    def wait_paths(self, count: int, timeout_s: float = TIMEOUT_S):
+        """Spin until every drone received ``count`` paths; return the last of each."""
+        assert spin_until(self.executor, lambda: self.publications() >= count, timeout_s), (
+            f'expected {count} path publications, got {self.publications()}')
+        return {d: c.last for d, c in self.paths.items()}
+
+    def settle(self, timeout_s: float = TIMEOUT_S) -> int:
+        """Spin until the replanner is idle and every published plan arrived; return the count."""
+        def settled():
+            return (self.replanner.idle
+                    and self.publications() >= self.replanner.stats['published'])
+
+        assert spin_until(self.executor, settled, timeout_s), 'the replanner did not settle'
+        return self.publications()
+
+    def statuses(self, name: str = DIAG_PLAN, since: int = 0) -> List[DiagnosticStatus]:
+        """Return the DiagnosticStatus entries called ``name`` from message ``since`` on."""
+        return [s for m in self.diagnostics.messages[since:] for s in m.status
+                if s.name == name]
+
+    def wait_status(self, name: str, since: int, predicate=lambda s: True,
+                    timeout_s: float = TIMEOUT_S) -> DiagnosticStatus:
+        """Spin until a status ``name`` that satisfies ``predicate`` arrived after ``since``."""
+        def found():
+            return [s for s in self.statuses(name, since) if predicate(s)]
+
+        assert spin_until(self.executor, lambda: bool(found()), timeout_s), (
+            f'no {name!r} status as expected; got '
+            f'{[(s.level, s.message) for s in self.statuses(name, since)]}')
+        return found()[-1]
+
+    def mark(self) -> int:
+        """Return the current number of diagnostics messages (for ``since``)."""
+        return len(self.diagnostics.messages)
+
+    def replan(self, timeout_s: float = TIMEOUT_S):
+        """Call ~/replan and return the response; raise at the deadline [s]."""
+        return call_service(self.client, Trigger.Request(), self.executor, timeout_s)
+
+    def set_parameters(self, *params):
+        """Set parameters through the parameter services; return the results."""
+        client = AsyncParameterClient(self.probe, 'replanner')
+        assert spin_until(self.executor, client.services_are_ready, TIMEOUT_S)
+        future = client.set_parameters(list(params))
+        assert spin_until(self.executor, future.done, TIMEOUT_S)
+        return future.result().results
+
+    def spin(self, duration_s: float) -> None:
+        """Spin for ``duration_s`` [s] of wall time."""
+        spin_for(self.executor, duration_s)
+
+    def destroy(self) -> None:
+        """Destroy both nodes."""
+        self.executor.shutdown(timeout_sec=2.0)
+        self.replanner.destroy_node()
+        self.probe.destroy_node()
+
+
+def stamp(path: Path) -> int:
+    """Return a path's header stamp [ns]."""
+    return time_to_ns(path.header.stamp)
+
+
+def min_distance(path: Path, center) -> float:
+    """Return the least distance [m] of a path's poses from ``center``."""
+    _, xy, _ = path_to_arrays(path)
+    return float(np.min(np.hypot(xy[:, 0] - center[0], xy[:, 1] - center[1])))
+
+
+def dense_clearance(path: Path, center, radius: float) -> float:
+    """Return the least distance [m] of a path's polyline from a circle's boundary."""
+    _, xy, _ = path_to_arrays(path)
+    if len(xy) == 1:
+        return float(np.hypot(*(xy[0] - center))) - radius
+    a, b = xy[:-1], xy[1:]
+    ab = b - a
+    denom = np.maximum(np.einsum('ij,ij->i', ab, ab), 1e-12)
+    s = np.clip(np.einsum('ij,ij->i', np.asarray(center) - a, ab) / denom, 0.0, 1.0)
+    closest = a + s[:, None] * ab
+    return float(np.min(np.hypot(*(closest - center).T))) - radius
