@@ -15,6 +15,7 @@ from typing import List, Optional, Sequence, Tuple
 
 from formation_planner_ros.core.model import Bounds
 import numpy as np
+from scipy.spatial.distance import cdist
 
 Interval = Tuple[float, float]
 AngleSet = List[Interval]
@@ -210,9 +211,10 @@ def points_clearance(points: np.ndarray, circles: np.ndarray) -> np.ndarray:
     """Return, per point ``(s, 2)``, the distance [m] to the nearest circle boundary."""
     if len(circles) == 0:
         return np.full(len(points), math.inf)
-    dx = points[:, 0, None] - circles[None, :, 0]
-    dy = points[:, 1, None] - circles[None, :, 1]
-    return (np.sqrt(dx * dx + dy * dy) - circles[None, :, 2]).min(axis=1)
+    # circles x points, so that the minimum runs over contiguous rows
+    d = cdist(circles[:, :2], points)
+    d -= circles[:, 2:3]
+    return d.min(axis=0)
 
 
 def polyline_length(points: np.ndarray) -> float:

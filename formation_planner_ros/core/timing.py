@@ -82,24 +82,35 @@ class PairTable:
         for k in range(n):
             self._update_row(k)
 
-    def _update_row(self, k: int) -> None:
-        """Recompute the closest approach of drone ``k`` to every other drone."""
-        diff = self.xy - self.xy[k]
+    def _row(self, k: int, xy_k: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Return closest distances [m] and their times [s] of positions ``xy_k`` to all drones."""
+        diff = self.xy - xy_k
         dist = np.sqrt(np.einsum('ijk,ijk->ij', diff, diff))
         dist[k] = np.inf
         arg = np.argmin(dist, axis=1)
-        best = dist[np.arange(len(dist)), arg]
+        return dist[np.arange(len(dist)), arg], self.t[arg]
+
+    def _update_row(self, k: int) -> None:
+        """Recompute the closest approach of drone ``k`` to every other drone."""
+        best, when = self._row(k, self.xy[k])
         self.pair_min[k, :] = best
         self.pair_min[:, k] = best
-        self.pair_t[k, :] = self.t[arg]
-        self.pair_t[:, k] = self.t[arg]
+        self.pair_t[k, :] = when
+        self.pair_t[:, k] = when
+
+    def trial(self, k: int, traj: Trajectory) -> float:
+        """Return the summed shortfall [m] if drone ``k`` flew ``traj`` (nothing is copied)."""
+        best, _ = self._row(k, traj(self.t))
+        pair_min = self.pair_min.copy()
+        pair_min[k, :] = best
+        pair_min[:, k] = best
+        v_max = self.v_max.copy()
+        v_max[k] = _max_speed(traj, self.t)
+        return float(_shortfall(pair_min, v_max, self.d_min, self.dt).sum())
 
     def shortfall(self) -> np.ndarray:
         """Return how far [m] each pair's closest approach falls short (0 when fine)."""
-        required = self.d_min + 0.5 * self.dt * (self.v_max[:, None] + self.v_max[None, :])
-        short = np.maximum(0.0, required + 1e-6 - self.pair_min)
-        np.fill_diagonal(short, 0.0)
-        return np.triu(short)
+        return _shortfall(self.pair_min, self.v_max, self.d_min, self.dt)
 
     def violation(self) -> float:
         """Return the summed shortfall of all pairs [m]."""
@@ -134,6 +145,14 @@ class PairTable:
         other.pair_t = self.pair_t.copy()
         other._update_row(k)
         return other
+
+
+def _shortfall(pair_min: np.ndarray, v_max: np.ndarray, d_min: float, dt: float) -> np.ndarray:
+    """Return per pair (upper triangle) how far [m] the closest approach falls short."""
+    required = d_min + 0.5 * dt * (v_max[:, None] + v_max[None, :])
+    short = np.maximum(0.0, required + 1e-6 - pair_min)
+    np.fill_diagonal(short, 0.0)
+    return np.triu(short)
 
 
 def _max_speed(traj: Trajectory, t: np.ndarray) -> float:
@@ -172,8 +191,7 @@ def coordinate(results: Sequence[SmoothResult], names: Sequence[str], d_min: flo
         ranked = []
         for drone, lam in ((d, lam) for d in table.involved()[:DRONES_PER_ROUND]
                            for lam in candidates if lam != lams[d]):
-            trial = table.replaced(drone, fit(drone, lam))
-            violation = trial.violation()
+            violation = table.trial(drone, fit(drone, lam))
             if violation <= 0.0:
                 checked = refit(drone, lam)
                 if checked.trajectory is not None:
