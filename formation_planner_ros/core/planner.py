@@ -356,21 +356,21 @@ def _trajectories(scenario: Scenario, starts: Sequence[_Start], paths: Sequence[
     clearance = TRAJECTORY_CLEARANCE_FACTOR * cfg.safety_margin_m
     results: List[SmoothResult] = []
 
-    def refit(i: int, lam: float) -> SmoothResult:
+    def refit(i: int, warp: Tuple[float, float]) -> SmoothResult:
         warm = results[i] if i < len(results) else None
         res = smooth_path(paths[i], horizon, starts[i].heading, strike, scenario.bounds,
-                          scenario.max_path_length_m, cfg.check_dt_s, lam, clearance,
+                          scenario.max_path_length_m, cfg.check_dt_s, warp[0], clearance,
                           rho=None if warm is None else warm.rho,
                           splits=None if warm is None else warm.splits,
-                          escape_from=starts[i].escape_from)
+                          escape_from=starts[i].escape_from, alpha=warp[1])
         diag.trajectory_repairs += res.repairs
         return res
 
-    def fit(i: int, lam: float) -> Trajectory:
-        return retime(results[i].trajectory, horizon, starts[i].heading, lam)
+    def fit(i: int, warp: Tuple[float, float]) -> Trajectory:
+        return retime(results[i].trajectory, horizon, starts[i].heading, *warp)
 
     for i, d in enumerate(scenario.drones):
-        res = refit(i, 0.0)
+        res = refit(i, (0.0, 1.0))
         if res.trajectory is None:
             stage['trajectory'] = stage.get('trajectory', 0.0) + perf_counter() - t_traj
             code = FAIL_PATH_LENGTH if 'L_max' in res.reason else FAIL_TRAJECTORY

@@ -2,15 +2,17 @@
 Time coordination: re-time drones until every pair keeps ``d_min``.
 
 The knots stay where the node planner put them; what changes is when each
-drone passes them. A drone's knot times follow ``t(u) = T (u + lam u (1 -
-u))`` (:func:`formation_planner_ros.core.trajectory.knot_times`), which keeps
-the arrival at ``T``. While pairs are too close, the planner tries, for the
-two drones with the largest total shortfall over their pairs, the warps
-``lam`` in a fixed order, smallest first: the first warp that clears
-every pair wins, otherwise the one that most reduces the total shortfall.
-A re-timed cubic bends slightly differently, so the winner is refitted and
-re-checked against every constraint of its own. The search is deterministic
-and bounded; when no warp helps it fails with the pair and the time of the
+drone passes them. A drone's knot times follow ``t(u) = alpha T (u + lam u
+(1 - u))`` (:func:`formation_planner_ros.core.trajectory.knot_times`): a
+speed profile ``lam`` that keeps the arrival at ``T``, or an early arrival
+``alpha < 1`` after which the drone holds its goal (no drone arrives after
+``T``). While pairs are too close, the planner tries, for the two drones
+with the largest total shortfall over their pairs, the warps in a fixed
+order, smallest first: the first warp that clears every pair wins,
+otherwise the one that most reduces the total shortfall. A re-timed cubic
+bends slightly differently, so the winner is refitted and re-checked
+against every constraint of its own. The search is deterministic and
+bounded; when no warp helps it fails with the pair and the time of the
 conflict.
 """
 
@@ -21,8 +23,12 @@ from formation_planner_ros.core.result import sample_times, Trajectory
 from formation_planner_ros.core.trajectory import SmoothResult
 import numpy as np
 
+Warp = Tuple[float, float]      # (lam, alpha) of knot_times
+NO_WARP: Warp = (0.0, 1.0)
+
 
 WARP_FRACTIONS = (0.05, 0.1, 0.2, 0.4, 0.7, 1.0)   # of the largest warp, tried in order
+EARLY_ARRIVALS = (0.97, 0.94, 0.9)                 # arrival at alpha T, tried after the warps
 DRONES_PER_ROUND = 2                               # most-involved drones re-timed per round
 
 
@@ -39,23 +45,29 @@ class TimingOutcome:
     results: List[SmoothResult]
     min_separation_m: float
     iterations: int
-    lams: List[float]
+    lams: List[Warp]
     reason: str = ''
 
 
-def warp_candidates(max_speed_ratio: float) -> List[float]:
+def warp_candidates(max_speed_ratio: float) -> List[Warp]:
     """
-    Return the time warps ``lam`` to try, smallest first, alternating signs.
+    Return the time warps ``(lam, alpha)`` to try, in order.
 
-    ``|lam| <= 1 - 1/max_speed_ratio`` keeps every speed within the ratio. At
-    mid-path a warp shifts the drone by ``T lam / 4`` [s], so small warps
-    already separate two drones on the same curve; large ones come last.
+    First the speed profiles ``lam`` (smallest first, alternating signs; at
+    mid-path a warp shifts the drone by ``T lam / 4`` [s]), then early
+    arrivals ``alpha < 1``, which shift the end of the flight, where a warp
+    cannot. Every candidate keeps the speed within ``max_speed_ratio`` of
+    nominal.
     """
     limit = max(0.0, min(0.9, 1.0 - 1.0 / max_speed_ratio))
     out = []
     for fraction in WARP_FRACTIONS:
         lam = limit * fraction
-        out.extend((lam, -lam))
+        out.extend(((lam, 1.0), (-lam, 1.0)))
+    for alpha in EARLY_ARRIVALS:
+        for lam in (0.0, 0.1 * limit, -0.1 * limit):
+            if 1.0 / (alpha * (1.0 - abs(lam))) <= max_speed_ratio:
+                out.append((lam, alpha))
     return out
 
 
@@ -162,21 +174,22 @@ def _max_speed(traj: Trajectory, t: np.ndarray) -> float:
 
 
 def coordinate(results: Sequence[SmoothResult], names: Sequence[str], d_min: float,
-               dt: float, fit: Callable[[int, float], Trajectory],
-               refit: Callable[[int, float], SmoothResult], max_speed_ratio: float,
+               dt: float, fit: Callable[[int, Warp], Trajectory],
+               refit: Callable[[int, Warp], SmoothResult], max_speed_ratio: float,
                max_iterations: Optional[int] = None) -> TimingOutcome:
     """
     Re-time drones until ``d_ij(t) >= d_min`` for all pairs, or fail with a reason.
 
-    ``results`` are the checked curves at ``lam = 0``; ``fit(i, lam)`` returns
-    drone ``i``'s curve re-timed with ``lam`` (unchecked, cheap) and
-    ``refit(i, lam)`` the same curve checked and repaired against the drone's
+    ``results`` are the checked curves without warp; ``fit(i, warp)``
+    returns drone ``i``'s curve re-timed with ``warp = (lam, alpha)``
+    (unchecked, cheap) and ``refit(i, warp)`` the same curve checked and
+    repaired against the drone's
     own constraints. Candidates are tried smallest warp first and the first
     that clears every pair wins; otherwise the one that reduces the total
     shortfall most. Only the winner pays for the full check.
     """
     results = list(results)
-    lams = [0.0] * len(results)
+    lams = [NO_WARP] * len(results)
     if max_iterations is None:
         max_iterations = max(12, 2 * len(results))
     if len(results) < 2:

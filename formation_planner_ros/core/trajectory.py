@@ -44,17 +44,18 @@ class SmoothResult:
     splits: Optional[np.ndarray] = None
 
 
-def knot_times(s: np.ndarray, horizon_s: float, lam: float) -> np.ndarray:
+def knot_times(s: np.ndarray, horizon_s: float, lam: float, alpha: float = 1.0) -> np.ndarray:
     """
     Return knot times [s] for arc lengths ``s`` [m] over ``horizon_s`` [s].
 
-    ``t(u) = T (u + lam u (1 - u))`` with ``u = s / L``: ``lam = 0`` flies at
-    constant speed, ``lam > 0`` slower first and faster later, ``lam < 0`` the
-    reverse; the speed stays within ``1/(1+|lam|)`` and ``1/(1-|lam|)`` of
-    nominal.
+    ``t(u) = alpha T (u + lam u (1 - u))`` with ``u = s / L``: ``lam = 0``
+    flies at constant speed, ``lam > 0`` slower first and faster later, ``lam
+    < 0`` the reverse; ``alpha <= 1`` arrives early, at ``alpha T``, and holds
+    the goal. The speed stays within ``1/(alpha (1+|lam|))`` and ``1/(alpha
+    (1-|lam|))`` of nominal.
     """
     u = s / s[-1]
-    return horizon_s * (u + lam * u * (1.0 - u))
+    return alpha * horizon_s * (u + lam * u * (1.0 - u))
 
 
 def _knots(waypoints: np.ndarray, rho: np.ndarray, splits: np.ndarray) -> Tuple[
@@ -88,7 +89,8 @@ def initial_splits(waypoints: np.ndarray) -> np.ndarray:
 
 
 def fit_trajectory(waypoints: np.ndarray, horizon_s: float, heading: Optional[float],
-                   rho: np.ndarray, splits: np.ndarray, lam: float = 0.0) -> Trajectory:
+                   rho: np.ndarray, splits: np.ndarray, lam: float = 0.0,
+                   alpha: float = 1.0) -> Trajectory:
     """
     Return the cubic trajectory through the knots of ``waypoints`` ([m], [s], [rad]).
 
@@ -96,11 +98,11 @@ def fit_trajectory(waypoints: np.ndarray, horizon_s: float, heading: Optional[fl
     end velocity along the last segment, both at the speed the time law gives.
     """
     knots_xy, s = _knots(waypoints, rho, splits)
-    return fit_knots(knots_xy, s, horizon_s, heading, lam)
+    return fit_knots(knots_xy, s, horizon_s, heading, lam, alpha)
 
 
 def fit_knots(knots_xy: np.ndarray, s: np.ndarray, horizon_s: float,
-              heading: Optional[float], lam: float) -> Trajectory:
+              heading: Optional[float], lam: float, alpha: float = 1.0) -> Trajectory:
     """
     Return the cubic trajectory through knots on a polyline at arc lengths ``s`` [m].
 
@@ -108,10 +110,10 @@ def fit_knots(knots_xy: np.ndarray, s: np.ndarray, horizon_s: float,
     ``heading`` [rad] (or the first knot interval), the end velocity along the
     last knot interval.
     """
-    t = knot_times(s, horizon_s, lam)
+    t = knot_times(s, horizon_s, lam, alpha)
     length = s[-1]
-    v_start = length / (horizon_s * (1.0 + lam))
-    v_end = length / (horizon_s * (1.0 - lam))
+    v_start = length / (alpha * horizon_s * (1.0 + lam))
+    v_end = length / (alpha * horizon_s * (1.0 - lam))
     if heading is None:
         first = knots_xy[1] - knots_xy[0]
         heading = math.atan2(first[1], first[0])
@@ -123,9 +125,9 @@ def fit_knots(knots_xy: np.ndarray, s: np.ndarray, horizon_s: float,
 
 
 def retime(traj: Trajectory, horizon_s: float, heading: Optional[float],
-           lam: float) -> Trajectory:
+           lam: float, alpha: float = 1.0) -> Trajectory:
     """
-    Return ``traj`` flown with the time warp ``lam``: same knots, new knot times.
+    Return ``traj`` flown with the time warp ``(lam, alpha)``: same knots, new times.
 
     The knots lie on the node polyline, so their arc length is the running sum
     of the distances between consecutive knots.
@@ -134,7 +136,7 @@ def retime(traj: Trajectory, horizon_s: float, heading: Optional[float],
         return traj                          # a drone holding its goal
     d = np.diff(traj.knots_xy, axis=0)
     s = np.concatenate([[0.0], np.cumsum(np.hypot(d[:, 0], d[:, 1]))])
-    return fit_knots(traj.knots_xy, s, horizon_s, heading, lam)
+    return fit_knots(traj.knots_xy, s, horizon_s, heading, lam, alpha)
 
 
 def clamped_cubic(t: np.ndarray, y: np.ndarray, v_start: np.ndarray,
@@ -194,7 +196,7 @@ def smooth_path(waypoints: np.ndarray, horizon_s: float, heading: Optional[float
                 dt: float, lam: float = 0.0, min_clearance_m: float = 0.0,
                 rho: Optional[np.ndarray] = None,
                 splits: Optional[np.ndarray] = None,
-                escape_from: Sequence[int] = ()) -> SmoothResult:
+                escape_from: Sequence[int] = (), alpha: float = 1.0) -> SmoothResult:
     """
     Fit a cubic trajectory through ``waypoints`` and repair it until it passes the check.
 
@@ -216,7 +218,7 @@ def smooth_path(waypoints: np.ndarray, horizon_s: float, heading: Optional[float
     splits = initial_splits(waypoints) if splits is None else splits.copy()
     check = None
     for repair in range(MAX_REPAIRS + 1):
-        traj = fit_trajectory(waypoints, horizon_s, heading, rho, splits, lam)
+        traj = fit_trajectory(waypoints, horizon_s, heading, rho, splits, lam, alpha)
         check = check_trajectory(traj, strike, bounds, max_length_m, dt, min_clearance_m,
                                  escape_from)
         if check.ok:

@@ -9,7 +9,7 @@ with both drones named.
 
 import math
 
-from formation_planner_ros.core.timing import coordinate, PairTable, warp_candidates
+from formation_planner_ros.core.timing import coordinate, NO_WARP, PairTable, warp_candidates
 from formation_planner_ros.core.trajectory import knot_times, retime, smooth_path
 from hypothesis import given, settings, strategies as st
 import numpy as np
@@ -27,11 +27,12 @@ def plan_pair(paths, d_min, max_speed_ratio=2.0, names=('uav1', 'uav2')):
     results = [smooth_path(p, HORIZON, None, NO_CIRCLES, None, None, DT) for p in paths]
     assert all(r.trajectory is not None for r in results)
 
-    def fit(i, lam):
-        return retime(results[i].trajectory, HORIZON, None, lam)
+    def fit(i, warp):
+        return retime(results[i].trajectory, HORIZON, None, *warp)
 
-    def refit(i, lam):
-        return smooth_path(paths[i], HORIZON, None, NO_CIRCLES, None, None, DT, lam)
+    def refit(i, warp):
+        return smooth_path(paths[i], HORIZON, None, NO_CIRCLES, None, None, DT, warp[0],
+                           alpha=warp[1])
 
     return results, coordinate(results, list(names), d_min, DT, fit, refit, max_speed_ratio)
 
@@ -57,7 +58,7 @@ def test_crossing_drones_are_retimed_apart():
     before, outcome = plan_pair(CROSSING, d_min)
     assert closest_approach([r.trajectory for r in before]) < 1.0     # they would collide
     assert outcome.ok, outcome.reason
-    assert sum(lam != 0.0 for lam in outcome.lams) == 1
+    assert sum(warp != NO_WARP for warp in outcome.lams) == 1
     trajs = [r.trajectory for r in outcome.results]
     assert closest_approach(trajs) >= d_min
     assert outcome.min_separation_m >= d_min
@@ -87,11 +88,12 @@ def test_three_drones_through_one_point():
     results = [smooth_path(np.array(p), HORIZON, None, NO_CIRCLES, None, None, DT)
                for p in paths]
 
-    def fit(i, lam):
-        return retime(results[i].trajectory, HORIZON, None, lam)
+    def fit(i, warp):
+        return retime(results[i].trajectory, HORIZON, None, *warp)
 
-    def refit(i, lam):
-        return smooth_path(np.array(paths[i]), HORIZON, None, NO_CIRCLES, None, None, DT, lam)
+    def refit(i, warp):
+        return smooth_path(np.array(paths[i]), HORIZON, None, NO_CIRCLES, None, None, DT,
+                           warp[0], alpha=warp[1])
 
     outcome = coordinate(results, ['a', 'b', 'c'], 10.0, DT, fit, refit, 2.0)
     assert outcome.ok, outcome.reason
@@ -102,7 +104,7 @@ def test_already_separated_needs_no_retiming():
     """Parallel lines 100 m apart: ok at once, nobody re-timed."""
     paths = ([[0.0, 0.0], [1000.0, 0.0]], [[0.0, 100.0], [1000.0, 100.0]])
     _, outcome = plan_pair(paths, 10.0)
-    assert outcome.ok and outcome.iterations == 0 and outcome.lams == [0.0, 0.0]
+    assert outcome.ok and outcome.iterations == 0 and outcome.lams == [NO_WARP, NO_WARP]
     assert outcome.min_separation_m == pytest.approx(100.0, abs=1e-6)
 
 
@@ -132,20 +134,24 @@ def test_pair_table_matches_brute_force():
 @SETTINGS
 @given(ratio=st.floats(1.0, 10.0))
 def test_warp_candidates_within_the_speed_ratio(ratio):
-    """Every warp keeps the speeds within the ratio; smallest first, both signs."""
-    lams = warp_candidates(ratio)
-    assert len(lams) >= 2 and len(lams) % 2 == 0
-    mags = [abs(lam) for lam in lams]
+    """Every warp keeps the speeds within the ratio; profiles smallest first, both signs."""
+    warps = warp_candidates(ratio)
+    profiles = [lam for lam, alpha in warps if alpha == 1.0]
+    assert len(profiles) >= 2 and len(profiles) % 2 == 0
+    mags = [abs(lam) for lam in profiles]
     assert mags == sorted(mags)
-    assert all(a == -b for a, b in zip(lams[0::2], lams[1::2]))
+    assert all(a == -b for a, b in zip(profiles[0::2], profiles[1::2]))
     if ratio > 1.01:
         assert min(mags) > 0.0
+    if ratio > 1.2:
+        assert any(alpha < 1.0 for _, alpha in warps)     # early arrivals come last
+    assert all(alpha <= 1.0 for _, alpha in warps)          # nobody arrives after T
     s = np.linspace(0.0, 1000.0, 201)
-    for lam in lams:
-        assert abs(lam) <= 1.0 - 1.0 / ratio + 1e-12
+    for lam, alpha in warps:
         assert abs(lam) < 1.0
-        t = knot_times(s, HORIZON, lam)
+        t = knot_times(s, HORIZON, lam, alpha)
         assert np.all(np.diff(t) > 0.0)
+        assert t[-1] <= HORIZON + 1e-9
         speed = np.diff(s) / np.diff(t) / (s[-1] / HORIZON)
         assert speed.max() <= ratio + 1e-9
         assert speed.min() >= 1.0 / ratio - 1e-9
@@ -153,4 +159,4 @@ def test_warp_candidates_within_the_speed_ratio(ratio):
 
 def test_warp_candidates_without_speed_freedom_are_zero():
     """A speed ratio of 1 allows no warp at all."""
-    assert all(lam == 0.0 for lam in warp_candidates(1.0))
+    assert all(warp == NO_WARP for warp in warp_candidates(1.0))
