@@ -97,6 +97,10 @@ DIAGNOSTICS_QOS = QoSProfile(
 DIAG_PLAN = 'replanner: plan'
 DIAG_INPUT = 'replanner: input'
 DIAG_POSES = 'replanner: pose age'
+#: Interpreter thread switch interval set by :func:`main` [s] (Python's default
+#: is 5 ms): callbacks then wait at most this long for the planning thread to
+#: yield the interpreter lock, instead of 5 ms per executor wake-up.
+SWITCH_INTERVAL_S = 0.0005
 #: Planning threads the watchdog may abandon before planning stops for good.
 MAX_HUNG_PLANNERS = 3
 _INPUT_DIAG_PERIOD_NS = 1_000_000_000
@@ -638,6 +642,7 @@ class Replanner(Node):
                     self._path_pubs[drone].publish(paths[drone])
                 self._last_plan = result
                 self._stats['published'] += 1
+                extra['paths_stamp_ns'] = now_ns
                 if self._mission_start_ns is None:
                     self._mission_start_ns = now_ns
             text = (f'published paths of {len(result.drones)} drones, '
@@ -732,6 +737,7 @@ def main(args=None) -> int:
         return EXIT_BAD_INPUT
     node = None
     code = 0
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     try:
         node = Replanner()
         # Inputs, timers and the service each in a group of their own: three
