@@ -17,6 +17,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 from formation_planner_ros.core.model import (
     Bounds, Drone, METHOD_GUIDED, METHODS, PlannerConfig, Scenario, Threat)
 from formation_planner_ros.core.planner import MAX_THREATS
+from formation_planner_ros.ros.conversions import COORDINATE_LIMIT_M
 from formation_planner_ros.ros.node_support import (
     float_descriptor, int_descriptor, plain_descriptor)
 from rcl_interfaces.msg import ParameterDescriptor
@@ -133,9 +134,20 @@ class ReplannerSettings:
         return None if self.goals is None else self.goals[self.drones.index(drone)]
 
 
+def _numbers(name: str, values: Any, problems: List[str]) -> Optional[List[float]]:
+    """Return an array parameter as a list of numbers; None (and a problem) if it is not."""
+    if values is None:
+        return []
+    if not isinstance(values, (list, tuple)) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        problems.append(f'{name}={values!r} must be an array of numbers')
+        return None
+    return [float(v) for v in values]
+
+
 def _points(name: str, values: Optional[Sequence[float]], n: int,
             problems: List[str]) -> Optional[Tuple[Point, ...]]:
-    values = list(values or [])
+    values = _numbers(name, values, problems)
     if not values:
         return None
     if len(values) != 2 * n:
@@ -144,6 +156,10 @@ def _points(name: str, values: Optional[Sequence[float]], n: int,
         return None
     if not all(math.isfinite(v) for v in values):
         problems.append(f'{name} contains a number that is not finite: {values}')
+        return None
+    if max(abs(v) for v in values) > COORDINATE_LIMIT_M:
+        problems.append(f'{name} contains a coordinate beyond +-{COORDINATE_LIMIT_M:g} m: '
+                        f'{values}')
         return None
     return tuple((float(values[2 * i]), float(values[2 * i + 1])) for i in range(n))
 
@@ -161,7 +177,11 @@ def _check_number(values: Mapping[str, Any], name: str, low: float, high: float,
 
 
 def _check_drones(values: Mapping[str, Any], problems: List[str]) -> Tuple[str, ...]:
-    drones = tuple(values['drones'] or ())
+    raw = values['drones'] or ()
+    if not isinstance(raw, (list, tuple)) or not all(isinstance(d, str) for d in raw):
+        problems.append(f'drones={raw!r} must be an array of names')
+        return ()
+    drones = tuple(raw)
     if not drones:
         problems.append('drones is empty: name at least one drone')
     for name in drones:
@@ -174,12 +194,13 @@ def _check_drones(values: Mapping[str, Any], problems: List[str]) -> Tuple[str, 
 
 
 def _check_bounds(values: Mapping[str, Any], problems: List[str]) -> Optional[Bounds]:
-    raw = list(values['bounds'] or [])
+    raw = _numbers('bounds', values['bounds'], problems)
     if not raw:
         return None
-    if len(raw) != 4 or not all(math.isfinite(v) for v in raw):
+    if len(raw) != 4 or not all(math.isfinite(v) and abs(v) <= COORDINATE_LIMIT_M
+                                for v in raw):
         problems.append(f'bounds={raw} must be 4 finite numbers xmin, ymin, xmax, ymax '
-                        'or empty')
+                        f'within +-{COORDINATE_LIMIT_M:g} m, or empty')
         return None
     if not (raw[0] < raw[2] and raw[1] < raw[3]):
         problems.append(f'bounds={raw} must have xmin < xmax and ymin < ymax')
@@ -248,10 +269,10 @@ def settings_from_values(values: Mapping[str, Any]) -> ReplannerSettings:
     checked = {name: _check_number(values, name, low, high, problems, low_open)
                for name, (low, high, low_open) in numbers.items()}
     seed = values['seed']
-    if not isinstance(seed, int) or seed < 0:
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         problems.append(f'seed={seed!r} must be an integer >= 0')
     method = values['method']
-    if method not in METHODS:
+    if not isinstance(method, str) or method not in METHODS:
         problems.append(f'method={method!r} is unknown (expected one of {", ".join(METHODS)})')
     max_threats = values['max_threats']
     if (not isinstance(max_threats, int) or isinstance(max_threats, bool)

@@ -620,7 +620,7 @@ class Replanner(Node):
             if not isinstance(result, Plan):
                 raise TypeError(f'the planner returned {type(result).__name__}, not a Plan')
             paths = self._paths_of(result, settings, now_ns) if result.ok else None
-            violations, audit = (_gate(result, scenario, poses, horizon) if result.ok
+            violations, audit = (safety_gate(result, scenario, poses, horizon) if result.ok
                                  else ([], ''))
         except Exception as err:  # noqa: B902 - a planner fault must not stop the node
             return self._report_fault(f'planner raised {type(err).__name__}: {err}', extra,
@@ -691,7 +691,7 @@ class Replanner(Node):
         self._diag_pub.publish(msg)
 
 
-def _gate(plan: Plan, scenario: Scenario, poses: Dict[str, Pose2D],
+def safety_gate(plan: Plan, scenario: Scenario, poses: Dict[str, Pose2D],
           horizon_s: float) -> Tuple[List[str], str]:
     """
     Return ``(violations, audit text)`` of the independent audit of an ok plan.
