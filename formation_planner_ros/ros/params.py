@@ -9,6 +9,7 @@ settings plus the current threats and goals into a core
 :class:`~formation_planner_ros.core.model.Scenario`.
 """
 
+import array
 from dataclasses import dataclass
 import math
 import re
@@ -27,6 +28,8 @@ Point = Tuple[float, float]
 
 _NAME_RE = re.compile(r'[A-Za-z][A-Za-z0-9_]*')
 _BIG = 1.0e7
+#: Array parameter values: rclpy gives ``array.array`` for number arrays.
+_ARRAY_TYPES = (list, tuple, array.array)
 
 
 class ParameterError(ValueError):
@@ -138,7 +141,7 @@ def _numbers(name: str, values: Any, problems: List[str]) -> Optional[List[float
     """Return an array parameter as a list of numbers; None (and a problem) if it is not."""
     if values is None:
         return []
-    if not isinstance(values, (list, tuple)) or not all(
+    if not isinstance(values, _ARRAY_TYPES) or not all(
             isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
         problems.append(f'{name}={values!r} must be an array of numbers')
         return None
@@ -178,7 +181,7 @@ def _check_number(values: Mapping[str, Any], name: str, low: float, high: float,
 
 def _check_drones(values: Mapping[str, Any], problems: List[str]) -> Tuple[str, ...]:
     raw = values['drones'] or ()
-    if not isinstance(raw, (list, tuple)) or not all(isinstance(d, str) for d in raw):
+    if not isinstance(raw, _ARRAY_TYPES) or not all(isinstance(d, str) for d in raw):
         problems.append(f'drones={raw!r} must be an array of names')
         return ()
     drones = tuple(raw)
