@@ -692,7 +692,7 @@ class Replanner(Node):
 
 
 def safety_gate(plan: Plan, scenario: Scenario, poses: Dict[str, Pose2D],
-          horizon_s: float) -> Tuple[List[str], str]:
+                horizon_s: float) -> Tuple[List[str], str]:
     """
     Return ``(violations, audit text)`` of the independent audit of an ok plan.
 
