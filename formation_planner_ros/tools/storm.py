@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import gc
 import os
 import pickle
+import queue
 import subprocess
 import sys
 import threading
@@ -343,11 +344,17 @@ def run_storm(rate_hz: float, duration_s: float, seed: int = 0, warmup_s: float 
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=dict(os.environ),
             start_new_session=True)
 
-        def ask(command: Optional[str]) -> List[str]:
+        lines: 'queue.Queue[str]' = queue.Queue()
+        threading.Thread(target=lambda: [lines.put(x) for x in child.stdout], daemon=True).start()
+
+        def ask(command: Optional[str], timeout_s: float = 60.0) -> List[str]:
             if command is not None:
                 child.stdin.write(command + '\n')
                 child.stdin.flush()
-            line = child.stdout.readline().split()
+            try:
+                line = lines.get(timeout=timeout_s).split()
+            except queue.Empty:
+                raise RuntimeError(f'storm publisher: no answer within {timeout_s} s') from None
             if not line or line[0] == 'error':
                 raise RuntimeError(f'storm publisher: {line}')
             return line
@@ -358,7 +365,7 @@ def run_storm(rate_hz: float, duration_s: float, seed: int = 0, warmup_s: float 
             raise RuntimeError('the replanner did not come up')
         storm = _Storm(seed)
         # warm-up: the same storm, not measured, for a steady heap
-        warm = int(ask('warmup')[1])
+        warm = int(ask('warmup', 60.0 + 2.0 * warmup_s)[1])
         _wait(lambda: replanner.idle, settle_timeout_s)
         with lock:
             plans.clear()
@@ -369,10 +376,16 @@ def run_storm(rate_hz: float, duration_s: float, seed: int = 0, warmup_s: float 
         child.stdin.write('storm\n')
         child.stdin.flush()
         t_start = time.monotonic()
+        deadline = t_start + 60.0 + 2.0 * duration_s
         answer: List[str] = []
-        reader = threading.Thread(target=lambda: answer.extend(ask(None)), daemon=True)
-        reader.start()
-        while reader.is_alive():
+        while not answer:
+            try:
+                answer = lines.get_nowait().split()
+                break
+            except queue.Empty:
+                pass
+            if time.monotonic() > deadline:
+                raise RuntimeError('storm publisher: the storm did not end in time')
             t_call = time.monotonic()
             future = client.call_async(Trigger.Request())
             if _wait(future.done, service_deadline_s, 0.002):
