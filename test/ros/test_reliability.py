@@ -20,25 +20,31 @@ import threading
 from diagnostic_msgs.msg import DiagnosticStatus
 from formation_planner_ros import core
 from formation_planner_ros.core.model import Pose2D, STRIKE, Threat
+from formation_planner_ros.core.result import Trajectory
+from formation_planner_ros.core.scenario import scenario_from_dict
 from formation_planner_ros.ros.conversions import (
     diagnostic_values, path_to_arrays, pose2d_to_pose_stamped, threat_to_marker,
     threats_to_marker_array)
 from formation_planner_ros.ros.replanner import (
-    DIAG_INPUT, DIAG_PLAN, DIAG_POSES, PATH_QOS, Replanner)
+    DIAG_INPUT, DIAG_PLAN, DIAG_POSES, PATH_QOS, Replanner, safety_gate)
 from geometry_msgs.msg import PoseStamped
 from helpers import Collector, params_file_args, spin_until
 from nav_msgs.msg import Path
+import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rig import DRONES, GOALS, min_distance, Rig, stamp, STARTS, TIMEOUT_S
+from scipy.interpolate import CubicSpline
 from visualization_msgs.msg import Marker, MarkerArray
 
 #: A threat away from every path of scenario 1 (the "good later message").
 FAR = Threat('strike/900', STRIKE, (1900.0, 150.0), 30.0)
 #: A threat across uav1's straight line to its goal.
 ON_PATH = Threat('strike/1', STRIKE, (875.0, 975.0), 80.0)
+#: A pop-up around uav1's start (not uav2's, 100 m away).
+CAUGHT = Threat('strike/3', STRIKE, (170.0, 110.0), 50.0)
 
 
 def _marker(threat=ON_PATH, **changes) -> Marker:
@@ -280,6 +286,65 @@ def test_drones_closer_than_d_min_at_replan_time_is_an_error(rig):
     _assert_kept(rig, first, 1)
 
 
+def test_a_drone_caught_in_a_zone_gets_a_way_out_and_the_way_out_is_audited(ros_context):
+    planner = FaultyPlanner()
+    rig = Rig(ros_context, planner=planner)
+    try:
+        first = rig.wait_paths(1)
+        # a planner that plans the way out of CAUGHT but ignores ON_PATH: refused
+        planner.mode = 'half-blind'
+        mark = rig.mark()
+        rig.publish_threats([CAUGHT, ON_PATH])
+        status = rig.wait_status(DIAG_PLAN, mark, lambda s: 'plan refused' in s.message)
+        assert status.level == DiagnosticStatus.ERROR
+        assert 'enters strike zone strike/1' in status.message, status.message
+        _assert_kept(rig, first, 1)
+        # the real planner: WARN naming the drone, published, out at once and never back
+        planner.mode = 'ok'
+        mark = rig.mark()
+        paths = rig.wait_paths(2)
+        status = rig.wait_status(DIAG_PLAN, mark, lambda s: s.level == DiagnosticStatus.WARN)
+        assert 'uav1: started inside strike zone strike/3' in status.message
+        assert diagnostic_values(status)['audit'].startswith('passed with the zones')
+        _, xy, _ = path_to_arrays(paths['uav1'])
+        inside = np.hypot(xy[:, 0] - CAUGHT.center[0], xy[:, 1] - CAUGHT.center[1]) < \
+            CAUGHT.radius
+        assert inside[0] and not inside[int(np.argmax(~inside)):].any()
+        for drone, path in paths.items():
+            assert min_distance(path, ON_PATH.center) >= ON_PATH.radius, drone
+    finally:
+        rig.destroy()
+
+
+def test_the_gate_refuses_a_way_out_that_goes_back_in_or_through_another_zone():
+    start_zone = Threat('a', STRIKE, (100.0, 100.0), 40.0)
+    scenario = scenario_from_dict({
+        'name': 'gate', 'horizon_s': 100.0, 'min_separation_m': 10.0,
+        'max_turn_rad': 1.0, 'drones': [{'id': 'd', 'start': [0.0, 0.0],
+                                         'goal': [1000.0, 1000.0]}]}, 'gate')
+    poses = {'d': Pose2D(110.0, 100.0, 0.0)}
+    caught = dataclasses.replace(scenario, threats=(start_zone,))
+    plan = core.plan(caught, poses=poses)
+    assert plan.ok and plan.warnings
+    assert safety_gate(plan, caught, poses, 100.0)[0] == []
+    # a zone on the way (the planner did not know it): refused
+    other = Threat('b', STRIKE, (550.0, 550.0), 60.0)
+    violations, _ = safety_gate(plan, dataclasses.replace(caught, threats=(start_zone, other)),
+                                poses, 100.0)
+    assert any('strike zone b' in v for v in violations), violations
+    # a way out that goes back into the start zone: refused
+    t = np.array([0.0, 10.0, 20.0, 30.0, 90.0])
+    xy = np.array([[110.0, 100.0], [200.0, 100.0], [100.0, 110.0], [100.0, 300.0],
+                   [1000.0, 1000.0]])
+    trajectory = Trajectory(t, xy, CubicSpline(t, xy))
+    _, samples = trajectory.sample(0.1)
+    length = float(np.sum(np.hypot(*np.diff(samples, axis=0).T)))
+    back = dataclasses.replace(plan, drones=(dataclasses.replace(
+        plan.drones[0], trajectory=trajectory, waypoints=xy, length_m=length),))
+    violations, _ = safety_gate(back, caught, poses, 100.0)
+    assert violations == ['d is inside strike zone a again after leaving it'], violations
+
+
 # ----------------------------------------------------------------------- parameters
 
 def test_bad_parameter_sets_are_rejected_with_the_reason(rig):
@@ -366,6 +431,9 @@ class FaultyPlanner:
             return None
         if mode == 'blind':   # ignores every threat: an unsafe "ok" plan
             return core.plan(dataclasses.replace(scenario, threats=()), **kwargs)
+        if mode == 'half-blind':   # sees only the zone a drone is caught in
+            caught = tuple(t for t in scenario.threats if t.id == CAUGHT.id)
+            return core.plan(dataclasses.replace(scenario, threats=caught), **kwargs)
         if mode == 'hang':   # once: the next call plans again
             self.mode = 'ok'
             self.release.wait(30.0)
