@@ -196,17 +196,18 @@ class Replanner(Node):
         self._input_group = MutuallyExclusiveCallbackGroup()
         self._timer_group = MutuallyExclusiveCallbackGroup()
         self._service_group = MutuallyExclusiveCallbackGroup()
-        self.create_subscription(MarkerArray, '/threats', self._on_threats, THREATS_SUB_QOS,
+        self.create_subscription(MarkerArray, '/threats',
+                                 self._guarded('threats', self._on_threats), THREATS_SUB_QOS,
                                  callback_group=self._input_group)
         self._path_pubs = {}
         for drone in self._settings.drones:
             self.create_subscription(
                 PoseStamped, f'/{drone}/pose',
-                lambda msg, d=drone: self._on_pose(d, msg), POSE_QOS,
+                self._guarded('poses', lambda msg, d=drone: self._on_pose(d, msg)), POSE_QOS,
                 callback_group=self._input_group)
             self.create_subscription(
                 PoseStamped, f'/{drone}/goal',
-                lambda msg, d=drone: self._on_goal(d, msg), GOAL_QOS,
+                self._guarded('goals', lambda msg, d=drone: self._on_goal(d, msg)), GOAL_QOS,
                 callback_group=self._input_group)
             self._path_pubs[drone] = self.create_publisher(
                 Path, f'/{drone}/planned_path', PATH_QOS)
@@ -215,11 +216,13 @@ class Replanner(Node):
                             callback_group=self._service_group)
         # On the node clock: with use_sim_time the coalescing period is simulated
         # time, so a faster-than-real-time simulation does not delay replans.
-        self._timer = self.create_timer(self._settings.replan_period_s, self._on_timer,
+        self._timer = self.create_timer(self._settings.replan_period_s,
+                                        self._guarded('timer', self._on_timer),
                                         callback_group=self._timer_group)
         # Watchdog and pose ages on steady time: they must run even when
         # simulated time stops.
-        self._health_timer = self.create_timer(_HEALTH_PERIOD_S, self._on_health,
+        self._health_timer = self.create_timer(_HEALTH_PERIOD_S,
+                                               self._guarded('timer', self._on_health),
                                                callback_group=self._timer_group,
                                                clock=self._steady)
         self._start_worker()
@@ -239,6 +242,29 @@ class Replanner(Node):
             worker.join(timeout=1.0)
         super().destroy_node()
 
+    def _guarded(self, category: str, callback: Callable) -> Callable:
+        """
+        Return ``callback`` wrapped so that an unexpected exception cannot stop the node.
+
+        An exception escaping a callback would end ``spin()`` and the node
+        with it: it is logged and reported (WARN, as rejected input)
+        instead. While the context shuts down, errors pass silently.
+        """
+        def run(*args):
+            try:
+                return callback(*args)
+            except Exception as err:  # noqa: B902 - the node must survive any input
+                if not rclpy.ok(context=self.context):
+                    return None
+                try:
+                    self._report_rejected(category, [
+                        f'internal error while handling it: {type(err).__name__}: {err}'])
+                except Exception:  # noqa: B902 - reporting itself failed: log only
+                    self.get_logger().error(f'{category}: {type(err).__name__}: {err}')
+                return None
+
+        return run
+
     # ------------------------------------------------------------------ parameters
 
     def _parameter_values(self) -> Dict[str, object]:
@@ -249,6 +275,9 @@ class Replanner(Node):
             settings_from_values(values_with(self._parameter_values(), parameters))
         except ParameterError as err:
             return SetParametersResult(successful=False, reason=str(err))
+        except Exception as err:  # noqa: B902 - a bad value must be refused, not crash
+            return SetParametersResult(successful=False,
+                                       reason=f'invalid value: {type(err).__name__}: {err}')
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, parameters) -> None:

@@ -209,6 +209,16 @@ class TestBadMessages:
         assert {d: stamp(p) for d, p in published.items()} == {
             d: stamp(c.last) for d, c in rig.paths.items()}
 
+    def test_an_unexpected_error_in_a_callback_is_reported_not_raised(self, shared_rig):
+        rig = shared_rig
+        mark = rig.mark()
+        guarded = rig.replanner._guarded('threats', lambda msg: 1 / 0)
+        assert guarded(MarkerArray()) is None   # an escaping exception would end spin()
+        status = rig.wait_status(f'{DIAG_INPUT} threats', mark,
+                                 lambda s: 'ZeroDivisionError' in s.message)
+        assert status.level == DiagnosticStatus.WARN
+        assert rig.replan().success
+
     def test_poses_of_an_unknown_drone_reach_no_subscription_and_change_nothing(self,
                                                                                 shared_rig):
         rig = shared_rig
