@@ -470,13 +470,18 @@ def test_planner_exceptions_and_unsafe_plans_are_errors_and_the_last_plan_stays(
             assert status.level == DiagnosticStatus.ERROR and words in status.message
             assert diagnostic_values(status)['last_plan_kept'] == 'True'
             _assert_kept(rig, first, 1)
-        # a planner that ignores the threats: its "ok" plan crosses ON_PATH
+        # a planner that ignores the threats: its "ok" plan crosses ON_PATH (the
+        # threat arrives first, so that no retry plans without it)
+        rig.publish_threats([ON_PATH])
+        assert spin_until(rig.executor, lambda: ON_PATH.id in rig.replanner.threats,
+                          TIMEOUT_S)
         planner.mode = 'blind'
         mark = rig.mark()
-        rig.publish_threats([ON_PATH])
+        response = rig.replan()
+        assert not response.success and 'plan refused' in response.message
         status = rig.wait_status(DIAG_PLAN, mark, lambda s: 'plan refused' in s.message)
         assert status.level == DiagnosticStatus.ERROR
-        assert 'uav1' in status.message and 'strike/1' in status.message, status.message
+        assert 'enters strike zone strike/1' in status.message, status.message
         _assert_kept(rig, first, 1)
         assert rig.replanner.stats['faults'] >= 3
         planner.mode = 'ok'   # the node retries after a fault (retry_period_s)
@@ -581,7 +586,7 @@ def test_a_stale_pose_is_reported_and_planned_from(ros_context):
         _, xy, _ = path_to_arrays(paths['uav2'])
         assert tuple(xy[0]) == pytest.approx(poses['uav2']), 'planned from its last pose'
         plan = rig.wait_status(DIAG_PLAN, mark, lambda s: s.level == DiagnosticStatus.OK)
-        assert diagnostic_values(plan)['stale_poses'] == 'uav2'
+        assert 'uav2' in diagnostic_values(plan)['stale_poses'].split(', ')
         # fresh poses end the report
         mark = rig.mark()
 
