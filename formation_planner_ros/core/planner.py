@@ -45,6 +45,7 @@ ROUTE_NARROW_FACTOR = 1.5           # fallback berth where the wide one is block
 TRAJECTORY_CLEARANCE_FACTOR = 0.4   # flown curve keeps this x safety margin from strike zones
 ESCAPE_CLEARANCE_FACTOR = 2.0       # a way out ends this x safety margin outside the zone
 MAX_THREATS = 500                   # larger threat sets are refused
+COORDINATE_LIMIT_M = 1.0e7          # farther points are refused as input errors [m]
 MAX_ROUTE_CIRCLES = 120             # beyond this the route graph (cubic cost) is skipped
 
 
@@ -197,6 +198,13 @@ def _check_inputs(scenario: Scenario, starts: Sequence[_Start], horizon: float) 
         values = [*s.xy, *s.goal] + ([] if s.heading is None else [s.heading])
         if not all(math.isfinite(v) for v in values):
             fail(f'{d.id}: non-finite start, goal or heading')
+        if max(abs(v) for v in (*s.xy, *s.goal)) > COORDINATE_LIMIT_M:
+            fail(f'{d.id}: start or goal farther than {COORDINATE_LIMIT_M:g} m from the origin')
+    for t in scenario.threats:
+        if not all(math.isfinite(v) for v in (*t.center, t.radius)) or t.radius <= 0.0:
+            fail(f'threat {t.id}: centre and radius must be finite, radius > 0')
+        if max(abs(t.center[0]), abs(t.center[1]), t.radius) > COORDINATE_LIMIT_M:
+            fail(f'threat {t.id}: farther than {COORDINATE_LIMIT_M:g} m from the origin')
         for t in scenario.strike_zones:
             if math.hypot(s.goal[0] - t.center[0], s.goal[1] - t.center[1]) <= t.radius:
                 fail(f'{d.id}: goal is inside strike zone {t.id}')

@@ -139,14 +139,11 @@ def test_the_planner_answers_nonsense_numbers_with_a_failure(threats, ends):
     _check_plan(plan, scenario, None, None)
 
 
-@pytest.mark.xfail(strict=True, reason='core defect found by fuzzing: a goal 1e300 m away '
-                   'gets an ok plan whose trajectory ends at inf (the audit refuses it; the '
-                   'node never passes such numbers: COORDINATE_LIMIT_M)')
 def test_the_planner_refuses_a_goal_beyond_any_range():
     scenario = Scenario(name='far', drones=(Drone('d0', (0.0, 0.0), (0.0, 1e300)),),
                         horizon_s=100.0, min_separation_m=5.0, max_turn_rad=1.0)
     plan = core.plan(scenario, time_budget_s=2.0)
-    _check_plan(plan, scenario, None, None)
+    assert not plan.ok and plan.failure_code == 'input' and 'd0' in plan.failure
 
 
 # ------------------------------------------------------------------- conversions
