@@ -58,7 +58,7 @@ def test_storm_keeps_the_node_responsive_coalesces_and_loses_nothing():
 def test_the_storm_benchmark_quick_run_prints_its_numbers():
     env = dict(os.environ)
     assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
-    domain = str((int(env['ROS_DOMAIN_ID']) + 1) % 100)   # not this test run's domain
+    domain = env['ROS_DOMAIN_ID']   # this test run's domain (no other node is up now)
     proc = subprocess.run([sys.executable, BENCHMARK, '--quick', '--domain-id', domain],
                           capture_output=True, text=True, timeout=120, env=env,
                           stdin=subprocess.DEVNULL)
