@@ -194,17 +194,17 @@ def _check_inputs(scenario: Scenario, starts: Sequence[_Start], horizon: float) 
         fail(f'unknown planner method {scenario.planner.method!r} (one of {METHODS})')
     if not (math.isfinite(horizon) and horizon > 0.0):
         fail(f'horizon must be a finite time > 0 s, got {horizon}')
+    for t in scenario.threats:
+        if not all(math.isfinite(v) for v in (*t.center, t.radius)) or t.radius <= 0.0:
+            fail(f'threat {t.id}: centre and radius must be finite, radius > 0')
+        if max(abs(t.center[0]), abs(t.center[1]), t.radius) > COORDINATE_LIMIT_M:
+            fail(f'threat {t.id}: farther than {COORDINATE_LIMIT_M:g} m from the origin')
     for d, s in zip(scenario.drones, starts):
         values = [*s.xy, *s.goal] + ([] if s.heading is None else [s.heading])
         if not all(math.isfinite(v) for v in values):
             fail(f'{d.id}: non-finite start, goal or heading')
         if max(abs(v) for v in (*s.xy, *s.goal)) > COORDINATE_LIMIT_M:
             fail(f'{d.id}: start or goal farther than {COORDINATE_LIMIT_M:g} m from the origin')
-    for t in scenario.threats:
-        if not all(math.isfinite(v) for v in (*t.center, t.radius)) or t.radius <= 0.0:
-            fail(f'threat {t.id}: centre and radius must be finite, radius > 0')
-        if max(abs(t.center[0]), abs(t.center[1]), t.radius) > COORDINATE_LIMIT_M:
-            fail(f'threat {t.id}: farther than {COORDINATE_LIMIT_M:g} m from the origin')
         for t in scenario.strike_zones:
             if math.hypot(s.goal[0] - t.center[0], s.goal[1] - t.center[1]) <= t.radius:
                 fail(f'{d.id}: goal is inside strike zone {t.id}')
