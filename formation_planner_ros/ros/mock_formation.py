@@ -26,30 +26,16 @@ from formation_planner_ros.ros.conversions import (
     MessageError, ns_to_time, path_start_ns, path_to_arrays, pose2d_to_pose_stamped)
 from formation_planner_ros.ros.node_support import (
     float_descriptor, int_descriptor, NodeInputError, plain_descriptor, run_node)
+from formation_planner_ros.ros.qos import CLOCK_QOS, PATH_QOS, POSE_QOS
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 NODE_NAME = 'mock_formation'
-
-#: QoS of ``/<drone>/planned_path``: a late subscriber gets the current plan.
-PATH_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: QoS of ``/<drone>/pose``: reliable; transient-local so a late subscriber
-#: (the replanner, a recorder) gets the latest pose at once.
-POSE_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: QoS of ``/clock`` (the subscriber in rclpy's TimeSource is best effort, depth 1).
-CLOCK_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE)
 
 
 @dataclass

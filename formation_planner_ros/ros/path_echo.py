@@ -23,12 +23,12 @@ from formation_planner_ros.ros.conversions import (
     apply_marker_array, MessageError, path_start_ns, path_to_arrays)
 from formation_planner_ros.ros.node_support import (
     EXIT_BAD_INPUT, EXIT_OK, NodeInputError, optional_list, plain_descriptor, run_node)
+from formation_planner_ros.ros.qos import PATH_QOS
 from nav_msgs.msg import Path
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 from visualization_msgs.msg import MarkerArray
 
@@ -39,10 +39,6 @@ EXIT_TIMEOUT = 1
 #: In discovery mode, a set of paths is complete only when no new path
 #: topic appeared for this long [s] (wall time).
 DISCOVERY_SETTLE_S = 1.0
-
-LATCHED_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 @dataclass(frozen=True)
@@ -171,7 +167,7 @@ class PathEcho(Node):
         self.summaries: List[PathSummary] = []
         self.finished = False
         self.timed_out = False
-        self.create_subscription(MarkerArray, '/threats', self._on_threats, LATCHED_QOS)
+        self.create_subscription(MarkerArray, '/threats', self._on_threats, PATH_QOS)
         for name in given:
             self._subscribe(name)
         if self._discover:
@@ -203,7 +199,7 @@ class PathEcho(Node):
         """Subscribe to the planned path of ``drone``."""
         self._subscriptions_by_drone[drone] = self.create_subscription(
             Path, f'/{drone}{PATH_TOPIC_SUFFIX}',
-            lambda msg, name=drone: self._on_path(name, msg), LATCHED_QOS)
+            lambda msg, name=drone: self._on_path(name, msg), PATH_QOS)
         self._last_new_topic = time.monotonic()
 
     def _on_threats(self, msg: MarkerArray) -> None:

@@ -44,6 +44,8 @@ from formation_planner_ros.ros.conversions import (
 from formation_planner_ros.ros.params import (
     build_scenario, PARAMETER_NAMES, ParameterError, PARAMETERS, ReplannerSettings,
     settings_from_values, values_with)
+from formation_planner_ros.ros.qos import (
+    DIAGNOSTICS_QOS, GOAL_QOS, PATH_QOS, POSE_SUB_QOS, THREATS_SUB_QOS)
 from formation_planner_ros.tools.audit import audit_plan
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
@@ -56,42 +58,12 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 NODE_NAME = 'replanner'
 EXIT_BAD_INPUT = 2
 
-#: ``/threats``: the publisher sends the full set each time (DELETEALL + ADDs);
-#: transient-local so that a (re)started replanner gets the current set.
-THREATS_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: Subscription side of ``/threats``: up to 100 arrays queue while the node is
-#: busy, so incremental ADD/DELETE arrays of a burst apply in order; the newest
-#: sample always arrives (reliable), so a full set is never lost, and the
-#: queue bounds both memory and how stale the state can get in a storm.
-THREATS_SUB_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: ``/<drone>/pose`` (sensor-like): best effort accepts reliable and
-#: best-effort publishers alike.
-POSE_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.BEST_EFFORT,
-    durability=DurabilityPolicy.VOLATILE)
-#: ``/<drone>/goal``: latched, so a restarted replanner gets the last goal.
-GOAL_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: ``/<drone>/planned_path``: a late subscriber gets the current plan.
-PATH_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: ``/diagnostics``.
-DIAGNOSTICS_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE)
 
 #: Name of the DiagnosticStatus of each replan, of rejected input, of pose age.
 DIAG_PLAN = 'replanner: plan'
@@ -203,7 +175,7 @@ class Replanner(Node):
         for drone in self._settings.drones:
             self.create_subscription(
                 PoseStamped, f'/{drone}/pose',
-                self._guarded('poses', lambda msg, d=drone: self._on_pose(d, msg)), POSE_QOS,
+                self._guarded('poses', lambda msg, d=drone: self._on_pose(d, msg)), POSE_SUB_QOS,
                 callback_group=self._input_group)
             self.create_subscription(
                 PoseStamped, f'/{drone}/goal',

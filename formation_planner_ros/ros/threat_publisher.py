@@ -24,20 +24,16 @@ from formation_planner_ros.core.model import STRIKE, Threat, THREAT_KINDS
 from formation_planner_ros.ros.conversions import threats_to_marker_array
 from formation_planner_ros.ros.node_support import (
     float_descriptor, NodeInputError, optional_list, plain_descriptor, run_node)
+from formation_planner_ros.ros.qos import THREATS_QOS
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 import yaml
 
 NODE_NAME = 'threat_publisher'
 
-#: QoS of ``/threats``: the full current set, kept for late subscribers.
-THREATS_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 #: Numbers per threat in the ``threats`` parameter: x, y, radius, appear_s.
 THREAT_FIELDS = 4

@@ -129,8 +129,7 @@ class _Probe:
     def __init__(self, context):
         """Create the node, its publishers and subscriptions on ``context``."""
         from diagnostic_msgs.msg import DiagnosticArray
-        from formation_planner_ros.ros.replanner import (
-            DIAGNOSTICS_QOS, PATH_QOS, THREATS_QOS)
+        from formation_planner_ros.ros.qos import DIAGNOSTICS_QOS, PATH_QOS, THREATS_QOS
         from nav_msgs.msg import Path
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
@@ -346,7 +345,8 @@ def _replanner_overrides(period: float) -> list:
 def serve(period: float) -> int:
     """Run the replanner and the echo node until stdin closes (child side); return 0."""
     import rclpy
-    from formation_planner_ros.ros.replanner import PATH_QOS, Replanner, THREATS_QOS
+    from formation_planner_ros.ros.qos import PATH_QOS, THREATS_QOS
+    from formation_planner_ros.ros.replanner import Replanner
     from nav_msgs.msg import Path
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node

@@ -195,7 +195,7 @@ def publish_main(argv=None) -> int:
         return 2
     import rclpy
     from formation_planner_ros.ros.mock_formation import MockFormation
-    from formation_planner_ros.ros.replanner import THREATS_QOS
+    from formation_planner_ros.ros.qos import THREATS_QOS
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from visualization_msgs.msg import MarkerArray
@@ -278,8 +278,8 @@ def run_storm(rate_hz: float, duration_s: float, seed: int = 0, warmup_s: float 
         raise RuntimeError('set ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST first')
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-    from formation_planner_ros.ros.replanner import (
-        DIAG_PLAN, DIAGNOSTICS_QOS, PATH_QOS, Replanner)
+    from formation_planner_ros.ros.qos import DIAGNOSTICS_QOS, PATH_QOS
+    from formation_planner_ros.ros.replanner import DIAG_PLAN, Replanner
     from nav_msgs.msg import Path
     from rclpy.context import Context
     from rclpy.executors import MultiThreadedExecutor

@@ -13,8 +13,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from formation_planner_ros.core.model import Pose2D
 from formation_planner_ros.ros.conversions import (
     path_to_arrays, pose2d_to_pose_stamped, threats_to_marker_array, time_to_ns)
-from formation_planner_ros.ros.replanner import (
-    DIAG_PLAN, DIAGNOSTICS_QOS, GOAL_QOS, PATH_QOS, Replanner, THREATS_QOS)
+from formation_planner_ros.ros.qos import DIAGNOSTICS_QOS, GOAL_QOS, PATH_QOS, THREATS_QOS
+from formation_planner_ros.ros.replanner import DIAG_PLAN, Replanner
 from geometry_msgs.msg import PoseStamped
 from helpers import (
     call_service, Collector, params_file_args, spin_for, spin_until, wait_for_discovery,

@@ -18,7 +18,8 @@ from typing import Tuple
 
 from formation_planner_ros.ros.conversions import path_to_arrays, time_to_ns
 from formation_planner_ros.ros.mock_formation import MockFormation
-from formation_planner_ros.ros.replanner import PATH_QOS, Replanner
+from formation_planner_ros.ros.qos import PATH_QOS
+from formation_planner_ros.ros.replanner import Replanner
 from formation_planner_ros.ros.threat_publisher import ThreatPublisher
 from geometry_msgs.msg import PoseStamped
 from helpers import (

@@ -18,7 +18,7 @@ import sys
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from formation_planner_ros.core import load_scenario
 from formation_planner_ros.ros.conversions import path_to_arrays, time_to_ns
-from formation_planner_ros.ros.threat_publisher import THREATS_QOS
+from formation_planner_ros.ros.qos import THREATS_QOS
 from geometry_msgs.msg import PoseStamped
 from helpers import (
     call_service, Collector, FORMATION_YAML, spin_until, wait_for_discovery, wait_for_service)

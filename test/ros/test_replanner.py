@@ -15,8 +15,8 @@ from formation_planner_ros.ros.conversions import (
     diagnostic_values, path_to_arrays, pose2d_to_pose_stamped, threats_to_marker_array,
     time_to_ns)
 from formation_planner_ros.ros.params import ParameterError
-from formation_planner_ros.ros.replanner import (
-    DIAG_INPUT, DIAG_PLAN, DIAGNOSTICS_QOS, GOAL_QOS, PATH_QOS, Replanner, THREATS_QOS)
+from formation_planner_ros.ros.qos import DIAGNOSTICS_QOS, GOAL_QOS, PATH_QOS, THREATS_QOS
+from formation_planner_ros.ros.replanner import DIAG_INPUT, DIAG_PLAN, Replanner
 from geometry_msgs.msg import PoseStamped
 from helpers import (
     call_service, Collector, params_file_args, spin_for, spin_until, wait_for_discovery,
