@@ -387,7 +387,7 @@ def _trajectories(scenario: Scenario, starts: Sequence[_Start], paths: Sequence[
     stage['trajectory'] = stage.get('trajectory', 0.0) + perf_counter() - t_traj
     t_sep = perf_counter()
     timing = coordinate(results, [d.id for d in scenario.drones], scenario.min_separation_m,
-                        cfg.check_dt_s, fit, refit, cfg.max_speed_ratio)
+                        cfg.check_dt_s, fit, refit, cfg.max_speed_ratio, horizon)
     stage['separation'] = stage.get('separation', 0.0) + perf_counter() - t_sep
     diag.retiming_iterations += timing.iterations
     if not timing.ok:

@@ -30,6 +30,8 @@ NO_WARP: Warp = (0.0, 1.0)
 WARP_FRACTIONS = (0.05, 0.1, 0.2, 0.4, 0.7, 1.0)   # of the largest warp, tried in order
 EARLY_ARRIVALS = (0.97, 0.94, 0.9)                 # arrival at alpha T, tried after the warps
 DRONES_PER_ROUND = 2                               # most-involved drones re-timed per round
+MIN_SHIFT_S = 0.25                                 # a useful warp moves the conflict this much [s]
+CANDIDATES_PER_DRONE = 10                          # warps tried per drone and round
 
 
 @dataclass
@@ -135,6 +137,12 @@ class PairTable:
         order = np.argsort(-per_drone, kind='stable')
         return [int(k) for k in order if per_drone[k] > 0.0]
 
+    def conflict_time(self, k: int) -> float:
+        """Return the time [s] of drone ``k``'s worst shortfall with another drone."""
+        short = self.shortfall()
+        row = short[k, :] + short[:, k]
+        return float(self.pair_t[k, int(np.argmax(row))])
+
     def worst(self) -> Tuple[int, int, float]:
         """Return the pair ``(i, j)`` with the largest shortfall and its time [s]."""
         short = self.shortfall()
@@ -159,6 +167,15 @@ class PairTable:
         return other
 
 
+def _useful(candidates: Sequence[Warp], current: Warp, t_conflict: float,
+            horizon_s: float) -> List[Warp]:
+    """Return the candidates that move the drone at its conflict, smallest move first."""
+    moves = [(abs(time_shift(w, current, t_conflict, horizon_s)), k, w)
+             for k, w in enumerate(candidates) if w != current]
+    moves = sorted(m for m in moves if m[0] >= MIN_SHIFT_S)
+    return [w for _, _, w in moves[:CANDIDATES_PER_DRONE]]
+
+
 def _shortfall(pair_min: np.ndarray, v_max: np.ndarray, d_min: float, dt: float) -> np.ndarray:
     """Return per pair (upper triangle) how far [m] the closest approach falls short."""
     required = d_min + 0.5 * dt * (v_max[:, None] + v_max[None, :])
@@ -173,20 +190,36 @@ def _max_speed(traj: Trajectory, t: np.ndarray) -> float:
     return float(np.sqrt(np.einsum('ij,ij->i', v, v)).max())
 
 
+def time_shift(warp: Warp, current: Warp, t_conflict: float, horizon_s: float) -> float:
+    """
+    Return how much later [s] a drone passes its conflict point with ``warp``.
+
+    The conflict point is where the drone is at ``t_conflict`` [s] flying
+    ``current``; negative values mean earlier.
+    """
+    u = np.linspace(0.0, 1.0, 201)
+    lam, alpha = current
+    t_now = alpha * horizon_s * (u + lam * u * (1.0 - u))
+    u0 = float(np.interp(min(t_conflict, t_now[-1]), t_now, u))
+    lam, alpha = warp
+    return alpha * horizon_s * (u0 + lam * u0 * (1.0 - u0)) - t_conflict
+
+
 def coordinate(results: Sequence[SmoothResult], names: Sequence[str], d_min: float,
                dt: float, fit: Callable[[int, Warp], Trajectory],
                refit: Callable[[int, Warp], SmoothResult], max_speed_ratio: float,
-               max_iterations: Optional[int] = None) -> TimingOutcome:
+               horizon_s: float, max_iterations: Optional[int] = None) -> TimingOutcome:
     """
     Re-time drones until ``d_ij(t) >= d_min`` for all pairs, or fail with a reason.
 
     ``results`` are the checked curves without warp; ``fit(i, warp)``
     returns drone ``i``'s curve re-timed with ``warp = (lam, alpha)``
     (unchecked, cheap) and ``refit(i, warp)`` the same curve checked and
-    repaired against the drone's
-    own constraints. Candidates are tried smallest warp first and the first
-    that clears every pair wins; otherwise the one that reduces the total
-    shortfall most. Only the winner pays for the full check.
+    repaired against the drone's own constraints. For each drone the
+    candidates are the warps that move it at its worst conflict by at least
+    ``MIN_SHIFT_S``, smallest move first; the first that clears every pair
+    wins, otherwise the one that reduces the total shortfall most. Only the
+    winner pays for the full check.
     """
     results = list(results)
     lams = [NO_WARP] * len(results)
@@ -202,8 +235,9 @@ def coordinate(results: Sequence[SmoothResult], names: Sequence[str], d_min: flo
         iteration += 1
         accepted = None
         ranked = []
-        for drone, lam in ((d, lam) for d in table.involved()[:DRONES_PER_ROUND]
-                           for lam in candidates if lam != lams[d]):
+        trials = [(d, lam) for d in table.involved()[:DRONES_PER_ROUND]
+                  for lam in _useful(candidates, lams[d], table.conflict_time(d), horizon_s)]
+        for drone, lam in trials:
             violation = table.trial(drone, fit(drone, lam))
             if violation <= 0.0:
                 checked = refit(drone, lam)

@@ -9,7 +9,8 @@ with both drones named.
 
 import math
 
-from formation_planner_ros.core.timing import coordinate, NO_WARP, PairTable, warp_candidates
+from formation_planner_ros.core.timing import (
+    coordinate, NO_WARP, PairTable, time_shift, warp_candidates)
 from formation_planner_ros.core.trajectory import knot_times, retime, smooth_path
 from hypothesis import given, settings, strategies as st
 import numpy as np
@@ -34,7 +35,8 @@ def plan_pair(paths, d_min, max_speed_ratio=2.0, names=('uav1', 'uav2')):
         return smooth_path(paths[i], HORIZON, None, NO_CIRCLES, None, None, DT, warp[0],
                            alpha=warp[1])
 
-    return results, coordinate(results, list(names), d_min, DT, fit, refit, max_speed_ratio)
+    return results, coordinate(results, list(names), d_min, DT, fit, refit, max_speed_ratio,
+                               HORIZON)
 
 
 def closest_approach(trajectories, dt=0.01):
@@ -62,10 +64,10 @@ def test_crossing_drones_are_retimed_apart():
     trajs = [r.trajectory for r in outcome.results]
     assert closest_approach(trajs) >= d_min
     assert outcome.min_separation_m >= d_min
-    for traj, path in zip(trajs, CROSSING):           # same paths, same ends, same horizon
+    for traj, path in zip(trajs, CROSSING):           # same paths and ends, never late
         np.testing.assert_allclose(traj(0.0), path[0], atol=1e-9)
         np.testing.assert_allclose(traj(traj.arrival_s), path[1], atol=1e-6)
-        assert traj.arrival_s == pytest.approx(HORIZON)
+        assert 0.9 * HORIZON - 1e-9 <= traj.arrival_s <= HORIZON + 1e-9
         _, xy = traj.sample(0.5)
         u = np.subtract(path[1], path[0]) / 1000.0
         w = xy - path[0]
@@ -95,7 +97,7 @@ def test_three_drones_through_one_point():
         return smooth_path(np.array(paths[i]), HORIZON, None, NO_CIRCLES, None, None, DT,
                            warp[0], alpha=warp[1])
 
-    outcome = coordinate(results, ['a', 'b', 'c'], 10.0, DT, fit, refit, 2.0)
+    outcome = coordinate(results, ['a', 'b', 'c'], 10.0, DT, fit, refit, 2.0, HORIZON)
     assert outcome.ok, outcome.reason
     assert closest_approach([r.trajectory for r in outcome.results]) >= 10.0
 
@@ -160,3 +162,14 @@ def test_warp_candidates_within_the_speed_ratio(ratio):
 def test_warp_candidates_without_speed_freedom_are_zero():
     """A speed ratio of 1 allows no warp at all."""
     assert all(warp == NO_WARP for warp in warp_candidates(1.0))
+
+
+def test_time_shift_of_a_warp_at_the_conflict():
+    """The shift is what the warp does to the time the drone passes its conflict point."""
+    assert time_shift(NO_WARP, NO_WARP, 60.0, HORIZON) == pytest.approx(0.0, abs=1e-9)
+    assert time_shift((0.0, 0.9), NO_WARP, 100.0, HORIZON) == pytest.approx(-10.0, abs=1e-6)
+    # lam shifts by T lam u (1 - u): at mid-path T lam / 4
+    assert time_shift((0.2, 1.0), NO_WARP, HORIZON / 2, HORIZON) == pytest.approx(
+        HORIZON * 0.2 / 4, rel=1e-3)
+    # relative to a drone already warped: undoing the warp moves it back
+    assert time_shift(NO_WARP, (0.2, 1.0), HORIZON * 0.55, HORIZON) < 0.0
