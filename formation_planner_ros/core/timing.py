@@ -31,7 +31,6 @@ WARP_FRACTIONS = (0.05, 0.1, 0.2, 0.4, 0.7, 1.0)   # of the largest warp, tried 
 EARLY_ARRIVALS = (0.97, 0.94, 0.9)                 # arrival at alpha T, tried after the warps
 DRONES_PER_ROUND = 2                               # most-involved drones re-timed per round
 MIN_SHIFT_S = 0.25                                 # a useful warp moves the conflict this much [s]
-CANDIDATES_PER_DRONE = 10                          # warps tried per drone and round
 
 
 @dataclass
@@ -169,11 +168,12 @@ class PairTable:
 
 def _useful(candidates: Sequence[Warp], current: Warp, t_conflict: float,
             horizon_s: float) -> List[Warp]:
-    """Return the candidates that move the drone at its conflict, smallest move first."""
+    """Return the candidates, those that move the drone at its conflict first (smallest first)."""
     moves = [(abs(time_shift(w, current, t_conflict, horizon_s)), k, w)
              for k, w in enumerate(candidates) if w != current]
-    moves = sorted(m for m in moves if m[0] >= MIN_SHIFT_S)
-    return [w for _, _, w in moves[:CANDIDATES_PER_DRONE]]
+    useful = sorted(m for m in moves if m[0] >= MIN_SHIFT_S)
+    rest = [m for m in moves if m[0] < MIN_SHIFT_S]     # in their fixed order
+    return [w for _, _, w in useful + rest]
 
 
 def _shortfall(pair_min: np.ndarray, v_max: np.ndarray, d_min: float, dt: float) -> np.ndarray:
@@ -215,11 +215,11 @@ def coordinate(results: Sequence[SmoothResult], names: Sequence[str], d_min: flo
     ``results`` are the checked curves without warp; ``fit(i, warp)``
     returns drone ``i``'s curve re-timed with ``warp = (lam, alpha)``
     (unchecked, cheap) and ``refit(i, warp)`` the same curve checked and
-    repaired against the drone's own constraints. For each drone the
-    candidates are the warps that move it at its worst conflict by at least
-    ``MIN_SHIFT_S``, smallest move first; the first that clears every pair
-    wins, otherwise the one that reduces the total shortfall most. Only the
-    winner pays for the full check.
+    repaired against the drone's own constraints. For each drone the warps
+    that move it at its worst conflict by at least ``MIN_SHIFT_S`` come
+    first, smallest move first; the first warp that clears every pair wins,
+    otherwise the one that reduces the total shortfall most. Only the winner
+    pays for the full check.
     """
     results = list(results)
     lams = [NO_WARP] * len(results)
