@@ -7,12 +7,12 @@ traceback, and that shuts rclpy down the same way in every node.
 """
 
 import sys
-from typing import Callable, Optional, Sequence
+from typing import Callable, Optional, Sequence, Tuple
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -54,7 +54,9 @@ def optional_list(node: Node, name: str) -> list:
 
 def run_node(make_node: Callable[[], Node],
              args: Optional[Sequence[str]] = None,
-             after_spin: Optional[Callable[[Node], int]] = None) -> int:
+             after_spin: Optional[Callable[[Node], int]] = None,
+             make_executor: Callable[[], Executor] = SingleThreadedExecutor,
+             input_errors: Tuple[type, ...] = ()) -> int:
     """
     Init rclpy, spin the node ``make_node()`` builds, shut down; return an exit code.
 
@@ -62,7 +64,9 @@ def run_node(make_node: Callable[[], Node],
     stderr naming the problem and exit code 2, never a traceback. Ctrl-C and
     an external shutdown end it with exit code 0. Spinning also stops when
     the node sets its attribute ``finished`` (``path_echo --once``);
-    ``after_spin``, when given, then returns the exit code.
+    ``after_spin``, when given, then returns the exit code. ``make_executor``
+    builds the executor (single-threaded by default); ``input_errors`` are
+    further exception types that mean bad input (exit code 2).
     """
     try:
         rclpy.init(args=args)
@@ -73,7 +77,7 @@ def run_node(make_node: Callable[[], Node],
     code = EXIT_OK
     try:
         node = make_node()
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         while rclpy.ok() and not getattr(node, 'finished', False):
             try:
@@ -86,7 +90,7 @@ def run_node(make_node: Callable[[], Node],
             code = after_spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (NodeInputError, ParameterException) as error:
+    except (NodeInputError, ParameterException) + tuple(input_errors) as error:
         print(f'error: {error}', file=sys.stderr)
         code = EXIT_BAD_INPUT
     finally:

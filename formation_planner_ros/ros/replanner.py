@@ -41,6 +41,7 @@ from formation_planner_ros.core.result import FAIL_INTERNAL, FAIL_TIMEOUT, Plan
 from formation_planner_ros.ros.conversions import (
     apply_marker_array, MessageError, ns_to_time, plan_to_diagnostic_status, plan_to_paths,
     pose_to_pose2d, time_to_ns)
+from formation_planner_ros.ros.node_support import run_node
 from formation_planner_ros.ros.params import (
     build_scenario, PARAMETER_NAMES, ParameterError, PARAMETERS, ReplannerSettings,
     settings_from_values, values_with)
@@ -54,15 +55,13 @@ from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 NODE_NAME = 'replanner'
-EXIT_BAD_INPUT = 2
 
 
 #: Name of the DiagnosticStatus of each replan, of rejected input, of pose age.
@@ -731,31 +730,11 @@ def safety_gate(plan: Plan, scenario: Scenario, poses: Dict[str, Pose2D],
 
 def main(args=None) -> int:
     """Run the replanner node until Ctrl-C; return 2 (one line on stderr) on bad parameters."""
-    try:
-        rclpy.init(args=args)
-    except _rclpy.RCLError as err:
-        print(f'replanner: cannot start ROS: {str(err).splitlines()[0]}', file=sys.stderr)
-        return EXIT_BAD_INPUT
-    node = None
-    code = 0
     sys.setswitchinterval(SWITCH_INTERVAL_S)
-    try:
-        node = Replanner()
-        # Inputs, timers and the service each in a group of their own: three
-        # threads, so that none waits for another (planning has its own thread).
-        executor = MultiThreadedExecutor(num_threads=3)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ParameterError, ParameterException) as err:
-        print(f'replanner: bad parameters: {err}', file=sys.stderr)
-        code = EXIT_BAD_INPUT
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    # Inputs, timers and the service each in a group of their own: three
+    # threads, so that none waits for another (planning has its own thread).
+    return run_node(Replanner, args, make_executor=lambda: MultiThreadedExecutor(num_threads=3),
+                    input_errors=(ParameterError,))
 
 
 if __name__ == '__main__':

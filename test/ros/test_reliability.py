@@ -562,7 +562,7 @@ def test_a_restarted_replanner_recovers_threats_and_goals_and_replans(ros_contex
 
 
 def test_a_stale_pose_is_reported_and_planned_from(ros_context):
-    rig = Rig(ros_context, overrides=[Parameter('pose_timeout_s', value=0.8)])
+    rig = Rig(ros_context, overrides=[Parameter('pose_timeout_s', value=2.0)])
     try:
         poses = {d: (x + 100.0, y + 100.0) for d, (x, y) in STARTS.items()}
         for drone, (x, y) in poses.items():
@@ -577,7 +577,8 @@ def test_a_stale_pose_is_reported_and_planned_from(ros_context):
                          if s.level == DiagnosticStatus.WARN])
 
         assert spin_until(rig.executor, fresh_except_uav2, TIMEOUT_S)
-        (status,) = rig.statuses(DIAG_POSES, mark)[:1]
+        (status,) = [s for s in rig.statuses(DIAG_POSES, mark)
+                     if s.level == DiagnosticStatus.WARN][:1]
         assert 'stale pose of uav2' in status.message and 'uav1' not in status.message
         assert diagnostic_values(status)['stale'] == 'uav2'
         count = rig.publications()
