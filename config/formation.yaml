@@ -21,7 +21,7 @@ replanner:
     bounds: [0.0, 0.0, 2000.0, 2000.0]   # xmin, ymin, xmax, ymax
     method: guided                 # guided | paper
     safety_margin_m: 5.0
-    initial_threats_wait_s: 2.0    # first plan waits this long for a /threats publisher's set
+    initial_threats_wait_s: 2.0    # first plan waits up to this long for the latched threat set
     replan_period_s: 0.1           # coalescing period (node clock)
 
 mock_formation:

@@ -75,8 +75,8 @@ PARAMETERS: Tuple[Tuple[str, Any, ParameterDescriptor], ...] = (
     ('safety_margin_m', 5.0, float_descriptor(
         'Inflation of every threat radius while choosing directions [m].', 0.0, _BIG)),
     ('initial_threats_wait_s', 2.0, float_descriptor(
-        'How long the first plan waits for the threat set when a /threats publisher '
-        'exists [s] (steady time).', 0.0, 60.0)),
+        'How long the first plan waits for the threat set (the latched /threats '
+        'message) after the start [s] (steady time).', 0.0, 60.0)),
     ('replan_period_s', 0.1, float_descriptor(
         'Period of the replan check [s] (node clock, simulated with use_sim_time): '
         'events within it coalesce into one replan.', 0.001, 60.0, read_only=True)),

@@ -556,12 +556,18 @@ class Replanner(Node):
         return missing
 
     def _threats_pending(self, settings: ReplannerSettings) -> bool:
-        """Return True while a /threats publisher exists whose set has not arrived yet."""
+        """
+        Return True while the first threat set may still be on its way.
+
+        That is until a /threats message arrived or ``initial_threats_wait_s``
+        passed since the start, whether or not a publisher is discovered yet:
+        right after a (re)start discovery may not have seen the latched
+        publisher, and planning without its threats would fly through them.
+        """
         if self._threats_received:
             return False
         waited_s = (self._steady.now().nanoseconds - self._started_ns) * 1e-9
-        return (waited_s < settings.initial_threats_wait_s
-                and self.count_publishers('/threats') > 0)
+        return waited_s < settings.initial_threats_wait_s
 
     def replan(self, trigger: str, only_when_ready: bool = False,
                token: Optional[int] = None) -> Tuple[Optional[Plan], str]:

@@ -21,7 +21,7 @@ from helpers import (
     wait_for_service)
 from nav_msgs.msg import Path
 import numpy as np
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter_client import AsyncParameterClient
 from std_srvs.srv import Trigger
@@ -39,13 +39,21 @@ class Rig:
     """The replanner under test, a probe node and one multi-threaded executor."""
 
     def __init__(self, context, overrides=(), planner: Optional[Callable] = None,
-                 threads: int = 4, wait_first_plan: bool = True) -> None:
-        """Start both nodes, wait for discovery of every topic, publish an empty threat set."""
+                 threads: int = 4, wait_first_plan: bool = True,
+                 params_file: bool = True) -> None:
+        """
+        Start both nodes, wait for discovery of every topic, publish an empty threat set.
+
+        ``threads`` = 1 spins a single-threaded executor; ``params_file`` False
+        starts the replanner from its defaults and ``overrides`` only.
+        """
         kwargs = {} if planner is None else {'planner': planner}
-        self.replanner = Replanner(context=context, cli_args=params_file_args(),
+        self.replanner = Replanner(context=context,
+                                   cli_args=params_file_args() if params_file else None,
                                    parameter_overrides=list(overrides), **kwargs)
         self.probe = Node('probe', context=context)
-        self.executor = MultiThreadedExecutor(num_threads=threads, context=context)
+        self.executor = (SingleThreadedExecutor(context=context) if threads == 1 else
+                         MultiThreadedExecutor(num_threads=threads, context=context))
         self.executor.add_node(self.replanner)
         self.executor.add_node(self.probe)
         self.paths = {d: Collector(self.probe, Path, f'/{d}/planned_path', PATH_QOS)
@@ -121,6 +129,12 @@ class Rig:
             f'no {name!r} status as expected; got '
             f'{[(s.level, s.message) for s in self.statuses(name, since)]}')
         return found()[-1]
+
+    def wait_plan_status(self, count: int, timeout_s: float = TIMEOUT_S) -> DiagnosticStatus:
+        """Spin until ``count`` replan statuses arrived in all; return the last one."""
+        assert spin_until(self.executor, lambda: len(self.statuses(DIAG_PLAN)) >= count,
+                          timeout_s), 'no replan diagnostics'
+        return self.statuses(DIAG_PLAN)[-1]
 
     def mark(self) -> int:
         """Return the current number of diagnostics messages (for ``since``)."""

@@ -8,14 +8,15 @@ back on the planned-path topics, ``/diagnostics`` and ``~/replan``.
 """
 
 import math
+import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from formation_planner_ros.core.model import DETECTION, Pose2D, STRIKE, Threat
 from formation_planner_ros.ros.conversions import (
     diagnostic_values, path_to_arrays, pose2d_to_pose_stamped, threats_to_marker_array,
     time_to_ns)
 from formation_planner_ros.ros.params import ParameterError
-from formation_planner_ros.ros.qos import DIAGNOSTICS_QOS, GOAL_QOS, PATH_QOS, THREATS_QOS
+from formation_planner_ros.ros.qos import GOAL_QOS, PATH_QOS, THREATS_QOS
 from formation_planner_ros.ros.replanner import DIAG_INPUT, DIAG_PLAN, Replanner
 from geometry_msgs.msg import PoseStamped
 from helpers import (
@@ -24,90 +25,20 @@ from helpers import (
 from nav_msgs.msg import Path
 import numpy as np
 import pytest
-from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rig import DRONES, GOALS, Rig, TIMEOUT_S
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
-
-DRONES = ('uav1', 'uav2', 'uav3', 'uav4')
-GOALS = {'uav1': (1600.0, 1850.0), 'uav2': (1600.0, 1750.0), 'uav3': (1550.0, 1900.0),
-         'uav4': (1450.0, 1900.0)}
-TIMEOUT_S = 20.0
-
-
-class Rig:
-    """The replanner under test, a probe node and their executor."""
-
-    def __init__(self, context, overrides=(), params_file=True, threads=1):
-        self.replanner = Replanner(context=context,
-                                   cli_args=params_file_args() if params_file else None,
-                                   parameter_overrides=list(overrides))
-        self.probe = Node('probe', context=context)
-        self.executor = (SingleThreadedExecutor(context=context) if threads == 1 else
-                         MultiThreadedExecutor(num_threads=threads, context=context))
-        self.executor.add_node(self.replanner)
-        self.executor.add_node(self.probe)
-        self.paths = {d: Collector(self.probe, Path, f'/{d}/planned_path', PATH_QOS)
-                      for d in DRONES}
-        self.diagnostics = Collector(self.probe, DiagnosticArray, '/diagnostics',
-                                     DIAGNOSTICS_QOS)
-        self.threat_pub = self.probe.create_publisher(MarkerArray, '/threats', THREATS_QOS)
-        self.pose_pubs = {d: self.probe.create_publisher(PoseStamped, f'/{d}/pose', 10)
-                          for d in DRONES}
-        self.goal_pubs = {d: self.probe.create_publisher(PoseStamped, f'/{d}/goal', GOAL_QOS)
-                          for d in DRONES}
-        for d in DRONES:
-            assert wait_for_discovery(self.probe, f'/{d}/planned_path', n_pubs=1, n_subs=1,
-                                      executor=self.executor)
-        assert wait_for_discovery(self.probe, '/threats', n_pubs=1, n_subs=1,
-                                  executor=self.executor)
-        for d in DRONES:
-            assert wait_for_discovery(self.probe, f'/{d}/pose', n_pubs=1, n_subs=1,
-                                      executor=self.executor)
-            assert wait_for_discovery(self.probe, f'/{d}/goal', n_pubs=1, n_subs=1,
-                                      executor=self.executor)
-        # Like a threat publisher: the (empty) set at once, so the first plan need
-        # not wait for it (initial_threats_wait_s).
-        self.publish_threats([])
-
-    def publications(self):
-        """Return how many path messages each drone received (the minimum over drones)."""
-        return min(len(c) for c in self.paths.values())
-
-    def wait_paths(self, count):
-        """Spin until every drone received ``count`` paths; return the last of each."""
-        assert spin_until(self.executor, lambda: self.publications() >= count, TIMEOUT_S), (
-            f'expected {count} path publications, got {self.publications()}')
-        return {d: c.last for d, c in self.paths.items()}
-
-    def plan_statuses(self):
-        """Return the DiagnosticStatus entries of replans received so far."""
-        return [s for m in self.diagnostics.messages for s in m.status if s.name == DIAG_PLAN]
-
-    def wait_plan_status(self, count):
-        """Spin until ``count`` replan diagnostics arrived; return the last one."""
-        assert spin_until(self.executor, lambda: len(self.plan_statuses()) >= count,
-                          TIMEOUT_S), 'no replan diagnostics'
-        return self.plan_statuses()[-1]
-
-    def publish_threats(self, threats):
-        """Publish the full threat set."""
-        self.threat_pub.publish(threats_to_marker_array(threats, 'map'))
-
-    def destroy(self):
-        """Destroy both nodes."""
-        self.executor.shutdown(timeout_sec=1.0)
-        self.replanner.destroy_node()
-        self.probe.destroy_node()
 
 
 @pytest.fixture
 def rig(ros_context):
     """Yield a running replanner with scenario-1 parameters and a probe node."""
-    r = Rig(ros_context)
+    r = Rig(ros_context, threads=1, wait_first_plan=False)
     yield r
     r.destroy()
 
@@ -180,7 +111,7 @@ def test_unchanged_threat_set_does_not_replan(rig):
     rig.publish_threats(threats)
     spin_for(rig.executor, 1.0)
     assert rig.publications() == 2
-    assert len(rig.plan_statuses()) == 2
+    assert len(rig.statuses(DIAG_PLAN)) == 2
 
 
 def test_replan_starts_from_the_current_poses(rig):
@@ -321,7 +252,8 @@ def test_bad_start_parameters_are_refused_with_the_reason(ros_context):
 
 def test_without_starts_it_waits_for_the_poses(ros_context):
     goals = [v for d in DRONES for v in GOALS[d]]
-    rig = Rig(ros_context, overrides=[Parameter('goals', value=goals)], params_file=False)
+    rig = Rig(ros_context, overrides=[Parameter('goals', value=goals)], params_file=False,
+              threads=1, wait_first_plan=False)
     try:
         client = rig.probe.create_client(Trigger, '/replanner/replan')
         assert wait_for_service(client, rig.executor)
@@ -337,12 +269,19 @@ def test_without_starts_it_waits_for_the_poses(ros_context):
         starts = {'uav1': (150.0, 100.0), 'uav2': (250.0, 100.0), 'uav3': (100.0, 150.0),
                   'uav4': (100.0, 250.0)}
 
+        last = [0.0]
+
         def publish_poses():
-            for d, (x, y) in starts.items():
-                pubs[d].publish(pose2d_to_pose_stamped(Pose2D(x, y, 0.8), 'map'))
+            # like a 20 Hz pose source, not a flood that starves the executor
+            if time.monotonic() - last[0] >= 0.05:
+                last[0] = time.monotonic()
+                for d, (x, y) in starts.items():
+                    pubs[d].publish(pose2d_to_pose_stamped(Pose2D(x, y, 0.8), 'map'))
             return rig.publications() >= 1
 
-        assert spin_until(rig.executor, publish_poses, TIMEOUT_S), 'no plan after the poses'
+        assert spin_until(rig.executor, publish_poses, TIMEOUT_S), (
+            'no plan after the poses; diagnostics: '
+            f'{[(s.level, s.message) for s in rig.statuses(DIAG_PLAN)]}')
         for d, (x, y) in starts.items():
             first = rig.paths[d].last.poses[0].pose.position
             assert (first.x, first.y) == pytest.approx((x, y))
@@ -395,7 +334,7 @@ def test_drone_caught_inside_a_popup_leaves_it_and_the_node_warns(rig):
 
 def test_a_burst_of_threat_events_coalesces_and_the_last_set_wins(ros_context):
     # Two threads, as the node's main() runs it: events may arrive during a plan.
-    rig = Rig(ros_context, threads=2)
+    rig = Rig(ros_context, threads=2, wait_first_plan=False)
     try:
         rig.wait_paths(1)
         rig.wait_plan_status(1)
@@ -407,15 +346,15 @@ def test_a_burst_of_threat_events_coalesces_and_the_last_set_wins(ros_context):
         assert spin_until(rig.executor, lambda: set(rig.replanner.threats) == final, TIMEOUT_S)
 
         def settled():
-            statuses = rig.plan_statuses()
+            statuses = rig.statuses(DIAG_PLAN)
             return (statuses[-1].level == DiagnosticStatus.OK
                     and diagnostic_values(statuses[-1])['threats'] == str(len(final)))
 
         assert spin_until(rig.executor, settled, TIMEOUT_S), 'the final set was not planned'
         spin_for(rig.executor, 0.5)
-        replans = len(rig.plan_statuses()) - 1
+        replans = len(rig.statuses(DIAG_PLAN)) - 1
         assert 1 <= replans < len(sets) // 2, f'{replans} replans for {len(sets)} events'
-        assert diagnostic_values(rig.plan_statuses()[-1])['threats'] == str(len(final))
+        assert diagnostic_values(rig.statuses(DIAG_PLAN)[-1])['threats'] == str(len(final))
         for drone in DRONES:
             path = rig.paths[drone].last
             for threat in sets[-1]:
