@@ -647,6 +647,7 @@ class Replanner(Node):
                 for drone in settings.drones:
                     self._path_pubs[drone].publish(paths[drone])
                 self._last_plan = result
+                self._retry_at_ns = None    # a fresh safe plan: no retry of an old fault
                 self._stats['published'] += 1
                 extra['paths_stamp_ns'] = now_ns
                 if self._mission_start_ns is None:

@@ -228,7 +228,8 @@ class TestBadMessages:
         assert '/uav1/pose' in topics and '/uav1/goal' in topics
         assert not any(t.startswith('/uav9') for t in topics), topics
         pub = rig.probe.create_publisher(PoseStamped, '/uav9/pose', 10)
-        poses, count = rig.replanner.poses, rig.publications()
+        count = rig.settle()     # a replan of the previous test may still be in flight
+        poses = rig.replanner.poses
         for _ in range(5):
             pub.publish(_pose())
             rig.spin(0.05)
