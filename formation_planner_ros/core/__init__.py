@@ -15,5 +15,6 @@ from formation_planner_ros.core.model import (  # noqa: F401
 from formation_planner_ros.core.planner import plan  # noqa: F401
 from formation_planner_ros.core.result import (  # noqa: F401
     Diagnostics, DronePlan, Plan, STATUS_FAILED, STATUS_OK, Trajectory)
+from formation_planner_ros.core.route import Route, shortest_route, TangentGraph  # noqa: F401
 from formation_planner_ros.core.scenario import (  # noqa: F401
     load_scenario, scenario_from_dict, ScenarioError)
