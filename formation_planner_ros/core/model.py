@@ -41,7 +41,8 @@ class Threat:
 
     ``kind`` is ``'strike'`` (must never be entered) or ``'detection'``
     (may be crossed, the length inside it is the exposure).
-    ``appear_s`` is the pop-up time [s] used by the threat publisher.
+    ``appear_s`` is the pop-up time [s] used by the threat publisher,
+    ``disappear_s`` the time it goes away [s] (``None``: it stays).
     """
 
     id: str  # noqa: A003
@@ -49,6 +50,7 @@ class Threat:
     center: Point
     radius: float
     appear_s: float = 0.0
+    disappear_s: Optional[float] = None
 
 
 @dataclass(frozen=True)

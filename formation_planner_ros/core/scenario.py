@@ -32,7 +32,7 @@ _TOP_OPTIONAL = ('frame_id', 'bounds', 'max_path_length_m', 'eta', 'threats', 'p
 _DRONE_REQUIRED = ('id', 'start', 'goal')
 _DRONE_OPTIONAL = ('heading_rad',)
 _THREAT_REQUIRED = ('id', 'kind', 'center', 'radius')
-_THREAT_OPTIONAL = ('appear_s',)
+_THREAT_OPTIONAL = ('appear_s', 'disappear_s')
 _PLANNER_KEYS = ('method', 'step_range', 'max_nodes', 'safety_margin_m', 'weights',
                  'check_dt_s', 'max_speed_ratio')
 
@@ -210,8 +210,11 @@ def _drone_to_dict(drone: Drone) -> Dict[str, Any]:
 
 def _threat_to_dict(threat: Threat) -> Dict[str, Any]:
     """Return one threat as a mapping of the YAML format."""
-    return {'id': threat.id, 'kind': threat.kind, 'center': list(threat.center),
+    data = {'id': threat.id, 'kind': threat.kind, 'center': list(threat.center),
             'radius': threat.radius, 'appear_s': threat.appear_s}
+    if threat.disappear_s is not None:
+        data['disappear_s'] = threat.disappear_s
+    return data
 
 
 def _planner_to_dict(config: PlannerConfig) -> Dict[str, Any]:
@@ -379,7 +382,9 @@ class _Parser:
                       center=self.point(data['center'], _join(path, 'center')),
                       radius=self.number(data['radius'], _join(path, 'radius')),
                       appear_s=0.0 if appear is None else self.number(
-                          appear, _join(path, 'appear_s')))
+                          appear, _join(path, 'appear_s')),
+                      disappear_s=self.optional_number(data.get('disappear_s'),
+                                                       _join(path, 'disappear_s')))
 
     def bounds(self, value: Any, path: str) -> Optional[Bounds]:
         """Return the Bounds ``[[x_min, y_min], [x_max, y_max]]``, or None when null."""
@@ -547,6 +552,11 @@ class _Validator:
             appear = self.finite(t.appear_s, f'{path}.appear_s')
             if appear < 0.0:
                 self.fail(f'{path}.appear_s', f'must be >= 0, got {_fmt(appear)}')
+            if t.disappear_s is not None:
+                gone = self.finite(t.disappear_s, f'{path}.disappear_s')
+                if gone <= appear:
+                    self.fail(f'{path}.disappear_s', f'must be later than appear_s '
+                              f'({_fmt(appear)} s), got {_fmt(gone)}')
 
     def planner(self, p: PlannerConfig, n_drones: int) -> None:
         """Check the planner settings."""

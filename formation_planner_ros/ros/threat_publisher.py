@@ -3,7 +3,7 @@ Threat publisher: pops up the threats of a scenario at their own times.
 
 The threats come from the scenario YAML named by the parameter
 ``scenario_file`` (each threat's ``appear_s``, default 0, and an optional
-``disappear_s`` this node reads besides the core loader), or from the
+``disappear_s``), or from the
 parameters ``threats`` / ``threat_kinds`` (handy for tests). Whenever the
 set of active threats changes, the node publishes the FULL current set on
 ``/threats`` (one DELETEALL, then one ADD per threat), reliable and
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import math
 from typing import List, Optional, Sequence, Tuple
 
-from formation_planner_ros.core import load_scenario, scenario_from_dict, ScenarioError
+from formation_planner_ros.core import load_scenario, ScenarioError
 from formation_planner_ros.core.model import STRIKE, Threat, THREAT_KINDS
 from formation_planner_ros.ros.conversions import threats_to_marker_array
 from formation_planner_ros.ros.node_support import (
@@ -30,7 +30,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
-import yaml
 
 NODE_NAME = 'threat_publisher'
 
@@ -52,52 +51,19 @@ class ScheduledThreat:
         return self.appear_s <= t and (self.disappear_s is None or t < self.disappear_s)
 
 
-def _pop_disappear_times(data, source: str) -> List[Optional[float]]:
-    """Remove ``disappear_s`` from the threats of a parsed scenario; return them in order."""
-    threats = data.get('threats') if isinstance(data, dict) else None
-    if not isinstance(threats, list):
-        return []
-    times = []
-    for index, item in enumerate(threats):
-        value = item.pop('disappear_s', None) if isinstance(item, dict) else None
-        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
-                                  or not math.isfinite(value)):
-            raise NodeInputError(f'{source}: threats[{index}].disappear_s: must be a finite '
-                                 f'number [s], got {value!r}')
-        times.append(None if value is None else float(value))
-    return times
-
-
 def load_threat_schedule(path: str) -> Tuple[List[ScheduledThreat], str]:
     """
     Return the threats of the scenario file ``path`` with their times, and its frame.
 
-    The file is validated by the core loader; ``disappear_s`` is read here
-    and must be later than the threat's ``appear_s``. Raises
-    :class:`NodeInputError` naming the file, the field and the problem.
+    The file is read and validated by the core loader (``appear_s``,
+    ``disappear_s``). Raises :class:`NodeInputError` naming the file, the
+    field and the problem.
     """
     try:
-        with open(path, encoding='utf-8') as stream:
-            data = yaml.safe_load(stream)
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
-        data = None
-    try:
-        if isinstance(data, dict):
-            disappear = _pop_disappear_times(data, path)
-            scenario = scenario_from_dict(data, source=path)
-        else:
-            disappear = []
-            scenario = load_scenario(path)  # raises the loader's clear message
+        scenario = load_scenario(path)
     except ScenarioError as error:
         raise NodeInputError(str(error)) from None
-    schedule = []
-    for index, threat in enumerate(scenario.threats):
-        gone = disappear[index] if index < len(disappear) else None
-        if gone is not None and gone <= threat.appear_s:
-            raise NodeInputError(
-                f'{path}: threats[{index}].disappear_s: must be later than appear_s '
-                f'({threat.appear_s:g} s), got {gone:g} s')
-        schedule.append(ScheduledThreat(threat, threat.appear_s, gone))
+    schedule = [ScheduledThreat(t, t.appear_s, t.disappear_s) for t in scenario.threats]
     return schedule, scenario.frame_id
 
 

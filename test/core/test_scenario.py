@@ -414,10 +414,22 @@ def test_dump_then_load_gives_the_same_scenario(s):
 
 def test_read_scenario_yaml_returns_the_raw_mapping(tmp_path):
     data = valid_data()
-    data['threats'][0]['disappear_s'] = 30.0
+    data['threats'][0]['vanish_s'] = 30.0
     raw = read_scenario_yaml(write(tmp_path, data))
-    assert raw['threats'][0]['disappear_s'] == 30.0
+    assert raw['threats'][0]['vanish_s'] == 30.0
     message = error_of(write(tmp_path, data))
-    assert 'threats[0].disappear_s: unknown key' in message
+    assert 'threats[0].vanish_s: unknown key' in message
     with pytest.raises(ScenarioError, match='duplicate key'):
         read_scenario_yaml(write(tmp_path, 'a: 1\na: 2\n'))
+
+
+def test_disappear_s_is_read_and_must_follow_appear_s(tmp_path):
+    data = valid_data()
+    data['threats'][0]['appear_s'] = 10.0
+    data['threats'][0]['disappear_s'] = 30.0
+    scenario = load_scenario(write(tmp_path, data))
+    assert (scenario.threats[0].appear_s, scenario.threats[0].disappear_s) == (10.0, 30.0)
+    assert load_scenario_text(dump_scenario(scenario)) == scenario
+    data['threats'][0]['disappear_s'] = 5.0
+    message = error_of(write(tmp_path, data))
+    assert 'threats[0].disappear_s: must be later than appear_s' in message
