@@ -16,6 +16,9 @@ METHOD_GUIDED = 'guided'
 METHOD_PAPER = 'paper'
 METHODS = (METHOD_GUIDED, METHOD_PAPER)
 
+#: Coordinates farther from the origin are refused as corrupt input [m].
+COORDINATE_LIMIT_M = 1.0e7
+
 Point = Tuple[float, float]
 
 

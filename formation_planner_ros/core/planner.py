@@ -28,7 +28,8 @@ from time import perf_counter
 from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from formation_planner_ros.core import geometry
-from formation_planner_ros.core.model import METHOD_GUIDED, METHODS, Pose2D, Scenario
+from formation_planner_ros.core.model import (
+    COORDINATE_LIMIT_M, METHOD_GUIDED, METHODS, Pose2D, Scenario)
 from formation_planner_ros.core.nodes import DroneTask, plan_nodes
 from formation_planner_ros.core.qp import DeviationQP
 from formation_planner_ros.core.result import (
@@ -45,7 +46,6 @@ ROUTE_NARROW_FACTOR = 1.5           # fallback berth where the wide one is block
 TRAJECTORY_CLEARANCE_FACTOR = 0.4   # flown curve keeps this x safety margin from strike zones
 ESCAPE_CLEARANCE_FACTOR = 2.0       # a way out ends this x safety margin outside the zone
 MAX_THREATS = 500                   # larger threat sets are refused
-COORDINATE_LIMIT_M = 1.0e7          # farther points are refused as input errors [m]
 MAX_ROUTE_CIRCLES = 120             # beyond this the route graph (cubic cost) is skipped
 
 

@@ -3,18 +3,18 @@ The planner's own check of flown trajectories against every constraint.
 
 Trajectories are sampled every ``dt`` [s]. A sampled check alone could miss a
 violation between two samples, so every margin is tightened by how far the
-drone (or a pair of drones) can move in half a sampling step: a trajectory
-that passes here satisfies the constraint on the continuous curve, not only
-at the samples.
+drone can move in half a sampling step: a trajectory that passes here
+satisfies the constraint on the continuous curve, not only at the samples.
+(The same holds for pairs of drones in :class:`.timing.PairTable`.)
 """
 
 from dataclasses import dataclass, field
 import math
-from typing import List, Optional, Sequence, Tuple
+from typing import List, Optional, Sequence
 
 from formation_planner_ros.core import geometry
 from formation_planner_ros.core.model import Bounds
-from formation_planner_ros.core.result import sample_times, Trajectory
+from formation_planner_ros.core.result import Trajectory
 import numpy as np
 from scipy import integrate
 
@@ -90,56 +90,6 @@ def check_trajectory(traj: Trajectory, strike: np.ndarray, bounds: Optional[Boun
     if max_length_m is not None and length > max_length_m:
         problems.append(f'flown length {length:.1f} m exceeds L_max {max_length_m:.1f} m')
     return TrajectoryCheck(not problems, min_clearance, length, v_max, t[bad], problems)
-
-
-@dataclass
-class SeparationCheck:
-    """
-    Outcome of :func:`check_separation`.
-
-    ``violation`` is the sum over drone pairs of how far [m] their closest
-    approach falls short of the required distance (0 when all pairs pass);
-    ``worst`` names the pair ``(i, j)`` and time [s] of the worst shortfall.
-    """
-
-    ok: bool
-    min_separation_m: float
-    violation: float
-    worst: Optional[Tuple[int, int, float]] = None
-
-
-def positions_at(trajectories: Sequence[Trajectory], t: np.ndarray) -> np.ndarray:
-    """Return positions ``(n, len(t), 2)`` [m]; drones that arrived hold their goal."""
-    return np.stack([traj(t) for traj in trajectories])
-
-
-def check_separation(trajectories: Sequence[Trajectory], d_min: float, dt: float,
-                     max_speeds: Optional[Sequence[float]] = None) -> SeparationCheck:
-    """
-    Check ``d_ij(t) >= d_min`` for every pair, from ``t = 0`` to the last arrival.
-
-    ``max_speeds`` [m/s] per drone tighten the requirement by the relative
-    motion within half a sample, so the result holds between samples too.
-    """
-    n = len(trajectories)
-    if n < 2:
-        return SeparationCheck(True, math.inf, 0.0)
-    end = max(traj.arrival_s for traj in trajectories)
-    t = sample_times(end, dt)
-    xy = positions_at(trajectories, t)
-    i, j = np.triu_indices(n, 1)
-    diff = xy[i] - xy[j]                                    # (pairs, samples, 2)
-    dist = np.hypot(diff[..., 0], diff[..., 1])
-    speeds = np.zeros(n) if max_speeds is None else np.asarray(max_speeds, dtype=float)
-    required = d_min + 0.5 * dt * (speeds[i] + speeds[j]) + 1e-6
-    pair_min = dist.min(axis=1)
-    shortfall = np.maximum(0.0, required - pair_min)
-    min_sep = float(pair_min.min())
-    if not shortfall.any():
-        return SeparationCheck(True, min_sep, 0.0)
-    k = int(np.argmax(shortfall))
-    worst_t = float(t[int(np.argmin(dist[k]))])
-    return SeparationCheck(False, min_sep, float(shortfall.sum()), (int(i[k]), int(j[k]), worst_t))
 
 
 def exposure_length(xy: np.ndarray, detection: np.ndarray) -> float:

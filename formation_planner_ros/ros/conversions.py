@@ -24,7 +24,8 @@ from typing import Dict, Iterable, List, Optional, Tuple
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from formation_planner_ros.core.model import DETECTION, Pose2D, STRIKE, Threat, THREAT_KINDS
+from formation_planner_ros.core.model import (
+    COORDINATE_LIMIT_M, DETECTION, Pose2D, STRIKE, Threat, THREAT_KINDS)
 from formation_planner_ros.core.result import DronePlan, Plan
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
@@ -37,8 +38,6 @@ SCALE_TOLERANCE_M = 1e-3
 MARKER_HEIGHT_M = 20.0
 #: Speeds below this are treated as standing still when orienting poses [m/s].
 _STILL_SPEED = 1e-9
-#: Largest accepted |coordinate| and radius [m]: beyond it a number is corrupt.
-COORDINATE_LIMIT_M = 1.0e7
 _NS_PER_S = 1_000_000_000
 _INT32_MAX = 2 ** 31 - 1
 

@@ -21,6 +21,7 @@ import math
 from typing import Dict, List, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Time as TimeMsg
+from formation_planner_ros.core.geometry import wrap_angle
 from formation_planner_ros.core.model import Pose2D
 from formation_planner_ros.ros.conversions import (
     MessageError, ns_to_time, path_start_ns, path_to_arrays, pose2d_to_pose_stamped)
@@ -63,11 +64,6 @@ class TimedPath:
             return self.xy[-1].copy()
         return np.array([np.interp(t, self.t, self.xy[:, 0]),
                          np.interp(t, self.t, self.xy[:, 1])])
-
-
-def wrap_angle(angle: float) -> float:
-    """Return ``angle`` [rad] wrapped to ``(-pi, pi]``."""
-    return math.atan2(math.sin(angle), math.cos(angle))
 
 
 def step_unicycle(state: UnicycleState, path: Optional[TimedPath], hold: np.ndarray,
