@@ -11,7 +11,10 @@ where the lead-in ends. Of the candidate headings the one that spends the
 least length inside zones the drone is not in already wins (a way out
 never runs into a second zone when it need not), then the least length
 inside zones, then the shortest; a given heading (an evasive turn the
-replanner chose) is taken as it is.
+replanner chose) is taken as it is. A :class:`BrakeTurn` first brakes
+straight ahead with all of ``max_accel_mps2`` to a share of its speed,
+then turns onto its heading on the much tighter circle of that speed: the
+drone brakes and turns, instead of turning wide at its full speed.
 """
 
 import dataclasses
@@ -20,7 +23,8 @@ import math
 from typing import List, Optional, Tuple
 
 from formation_planner_ros.core import geometry
-from formation_planner_ros.core.line_arc import line_arc_path, LineArcPath, PathError
+from formation_planner_ros.core.line_arc import (
+    line_arc_path, LineArcPath, MIN_RADIUS_M, PathError)
 from formation_planner_ros.core.model import Bounds
 from formation_planner_ros.core.speed_profile import is_flying, Limits
 import numpy as np
@@ -33,6 +37,15 @@ BRAKE_FACTOR = 1.02        # a stop's straight is this much longer than the brak
 TURN_STRAIGHT_FACTOR = 0.6  # after a turn, fly straight at least this x its radius [-]
 #: The lead-in that brakes straight ahead to (almost) a stop, then turns any way.
 STOP = 'stop'
+MAX_BRAKE_TURN_RAD = math.radians(150.0)   # the largest turn of a braked corner [rad]
+
+
+@dataclass(frozen=True)
+class BrakeTurn:
+    """A lead-in: brake straight on to ``speed_share`` of the speed, then turn onto ``psi``."""
+
+    psi: float
+    speed_share: float
 
 
 @dataclass(frozen=True)
@@ -52,6 +65,8 @@ class Lead:
     inside_m: float
     path: LineArcPath
     entered_m: float = 0.0
+    corner: Optional[np.ndarray] = None
+    corner_radius_m: float = 0.0
 
 
 def _turn_end(xy: np.ndarray, heading: float, radius: float,
@@ -85,8 +100,14 @@ def _clear_distance(point: np.ndarray, u: np.ndarray, circles: np.ndarray) -> fl
 
 def _lead(xy: np.ndarray, heading: Optional[float], radius: float, psi: float,
           strike: np.ndarray, clearance: float, bounds: Optional[Bounds],
-          brake_m: float = 0.0, min_straight_m: float = MIN_STRAIGHT_M) -> Optional[Lead]:
-    """Return the lead-in onto ``psi`` [rad], ``None`` when it leaves the area."""
+          brake_m: float = 0.0, min_straight_m: float = MIN_STRAIGHT_M,
+          start: Optional[np.ndarray] = None, corner_radius: float = 0.0) -> Optional[Lead]:
+    """
+    Return the lead-in onto ``psi`` [rad], ``None`` when it leaves the area.
+
+    With ``start`` [m] the drone flies straight from ``start`` to the corner
+    ``xy`` and turns there on ``corner_radius`` [m] (a braked turn).
+    """
     end, _ = _turn_end(xy, heading, radius, psi) if heading is not None else (xy.copy(), psi)
     u = np.array([math.cos(psi), math.sin(psi)])
     grown = strike.copy()
@@ -97,8 +118,11 @@ def _lead(xy: np.ndarray, heading: Optional[float], radius: float, psi: float,
     for _ in range(3):      # the turn itself may run into zones the straight must leave
         via = end + straight * u
         try:
-            path = line_arc_path(np.array([xy, via]), [0.0, 0.0],
-                                 heading if radius > 0.0 else None, radius)
+            if start is None:
+                path = line_arc_path(np.array([xy, via]), [0.0, 0.0],
+                                     heading if radius > 0.0 else None, radius)
+            else:
+                path = line_arc_path(np.array([start, xy, via]), [0.0, corner_radius, 0.0])
         except PathError:
             return None
         p = np.append(np.arange(0.0, path.total_length, SAMPLE_STEP_M), path.total_length)
@@ -115,14 +139,15 @@ def _lead(xy: np.ndarray, heading: Optional[float], radius: float, psi: float,
         return None
     if bounds is not None and not path.inside(bounds):
         return None
+    corner = None if start is None else xy.copy()
     if not len(strike):
-        return Lead(via, psi, path.total_length, (), 0.0, path)
+        return Lead(via, psi, path.total_length, (), 0.0, path, 0.0, corner, corner_radius)
     inside = (gap < 0.0).any(axis=1)
     new = gap[0] >= 0.0                        # zones the drone is not in already
     entered = (gap[:, new] < 0.0).any(axis=1) if new.any() else np.zeros(len(p), dtype=bool)
     crosses = tuple(int(k) for k in np.nonzero((gap < 0.0).any(axis=0))[0])
     return Lead(via, psi, path.total_length, crosses, float(inside.sum() * SAMPLE_STEP_M),
-                path, float(entered.sum() * SAMPLE_STEP_M))
+                path, float(entered.sum() * SAMPLE_STEP_M), corner, corner_radius)
 
 
 def way_out(xy: np.ndarray, heading: Optional[float], speed: float, strike: np.ndarray,
@@ -135,18 +160,21 @@ def way_out(xy: np.ndarray, heading: Optional[float], speed: float, strike: np.n
     ``clearance`` [m] outside every zone it entered and inside ``bounds``.
     With ``psi`` [rad] that heading is taken; with :data:`STOP` the drone
     brakes straight ahead and the node planner may then turn it any way;
+    with a :class:`BrakeTurn` it brakes, then turns (:func:`brake_turn`);
     otherwise the best of :data:`DIRECTIONS` headings (and the radial ones
     out of the zones the drone is in). ``None`` when every lead-in leaves
     the area.
     """
     flying = is_flying(heading, speed)
-    radius = START_RADIUS_FACTOR * limits.turn_radius_m(speed) if flying else 0.0
+    radius = START_RADIUS_FACTOR * limits.start_turn_radius_m(speed) if flying else 0.0
     brake = BRAKE_FACTOR * speed * speed / (2.0 * limits.max_accel_mps2)
     if psi == STOP:
         if not flying or heading is None:
             return None
         lead = _lead(xy, heading, 0.0, heading, strike, clearance, bounds, brake + 0.3, 1.0)
         return None if lead is None else dataclasses.replace(lead, heading=None)
+    if isinstance(psi, BrakeTurn):
+        return brake_turn(xy, heading, speed, psi, strike, clearance, bounds, limits)
     if psi is not None:
         return _lead(xy, heading if flying else None, radius, psi, strike, clearance, bounds)
     headings: List[float] = list(np.linspace(-math.pi, math.pi, DIRECTIONS, endpoint=False))
@@ -164,3 +192,33 @@ def way_out(xy: np.ndarray, heading: Optional[float], speed: float, strike: np.n
                                  < (best.entered_m, best.inside_m, best.length_m)):
             best = lead
     return best
+
+
+def brake_turn(xy: np.ndarray, heading: Optional[float], speed: float, turn: BrakeTurn,
+               strike: np.ndarray, clearance: float, bounds: Optional[Bounds],
+               limits: Limits) -> Optional[Lead]:
+    """
+    Return the lead-in that brakes to ``turn.speed_share`` of ``speed`` [m/s], then turns.
+
+    The drone flies straight on while it brakes with ``max_accel_mps2`` from
+    ``v`` to ``k v`` (``BRAKE_FACTOR (v^2 - k^2 v^2) / (2 a_max)`` [m]), then
+    turns onto ``turn.psi`` [rad] on a corner of the least radius at ``k v``
+    (the speed profile slows it to that speed in time). ``None`` for a drone
+    at rest, a turn over :data:`MAX_BRAKE_TURN_RAD`, or a lead-in that
+    leaves the area.
+    """
+    if not is_flying(heading, speed) or heading is None:
+        return None
+    delta = abs(math.remainder(turn.psi - heading, 2.0 * math.pi))
+    if delta > MAX_BRAKE_TURN_RAD:
+        return None
+    k = min(max(turn.speed_share, 0.0), 1.0)
+    radius = max(START_RADIUS_FACTOR * limits.turn_radius_m(k * speed), MIN_RADIUS_M)
+    brake = BRAKE_FACTOR * (1.0 - k * k) * speed * speed / (2.0 * limits.max_accel_mps2)
+    reach = radius * math.tan(0.5 * delta)
+    # the node path lends at most half of a segment to a corner: both keep twice the reach
+    ahead = max(brake + reach, 2.0 * reach) + 1e-3
+    corner = xy + ahead * np.array([math.cos(heading), math.sin(heading)])
+    return _lead(corner, None, 0.0, turn.psi, strike, clearance, bounds,
+                 max(2.0 * reach, reach + MIN_STRAIGHT_M, reach + TURN_STRAIGHT_FACTOR * radius),
+                 start=xy, corner_radius=radius)

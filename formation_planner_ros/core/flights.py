@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import List, Mapping, Optional, Sequence, Tuple
 
 from formation_planner_ros.core.curves import Curve
+from formation_planner_ros.core.line_arc import MIN_RADIUS_M
 from formation_planner_ros.core.model import RELAX_ARRIVAL, RELAX_TIMING, Scenario
 from formation_planner_ros.core.result import (
     DronePlan, FAIL_HORIZON, FAIL_PATH_LENGTH, FAIL_SEPARATION, FAIL_TRAJECTORY)
@@ -55,7 +56,13 @@ class FlightFailure(Exception):
 
 @dataclass
 class FlightStart:
-    """Where and how a drone flies off: position [m], heading [rad], speed [m/s]."""
+    """
+    Where and how a drone flies off: position [m], heading [rad], speed [m/s].
+
+    ``first_radius_m`` [m] is the radius of its first corner when a lead-in
+    fixes it (a braked turn); ``stop_first`` turns that corner on the spot
+    after a stop.
+    """
 
     xy: np.ndarray
     heading: Optional[float]
@@ -63,6 +70,7 @@ class FlightStart:
     escape_from: Tuple[int, ...] = ()
     stop_first: bool = False
     lead: bool = False
+    first_radius_m: Optional[float] = None
 
 
 @dataclass
@@ -88,7 +96,7 @@ def _speed_plan(scenario: Scenario, name: str, waypoints: np.ndarray, start: Fli
     polyline = float(np.hypot(seg[:, 0], seg[:, 1]).sum()) if len(seg) else 0.0
     cruise = min(max(polyline / horizon, MIN_CRUISE_MPS), limits.max_speed_mps)
     flying = is_flying(start.heading, start.speed)
-    start_radius = START_RADIUS_FACTOR * limits.turn_radius_m(start.speed) if flying else 0.0
+    start_radius = START_RADIUS_FACTOR * limits.start_turn_radius_m(start.speed) if flying else 0.0
     clearance = TRAJECTORY_CLEARANCE_FACTOR * scenario.planner.safety_margin_m
     if start.lead:
         # a lead-in flies exact lines and arcs close to a zone it could not avoid
@@ -100,7 +108,8 @@ def _speed_plan(scenario: Scenario, name: str, waypoints: np.ndarray, start: Fli
             clearance = START_CLEARANCE_SHARE * here
     built = build_path(waypoints, start.heading if flying else None, start_radius,
                        limits.turn_radius_m(cruise), strike, scenario.bounds, max_length_m,
-                       clearance, start.escape_from, start.stop_first)
+                       clearance, start.escape_from,
+                       MIN_RADIUS_M if start.stop_first else start.first_radius_m)
     if built.path is None:
         code = FAIL_PATH_LENGTH if 'L_max' in built.reason else FAIL_TRAJECTORY
         raise FlightFailure(code, f'{name}: no safe path: {built.reason}')

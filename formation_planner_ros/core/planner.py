@@ -70,7 +70,8 @@ class _Start:
 
     A drone that starts inside strike zones (``escape_from`` their indices)
     first flies straight out: the node planner starts at ``node_xy`` with
-    ``node_heading``, ``escape_m`` [m] further on.
+    ``node_heading``, ``escape_m`` [m] further on. A braked turn passes its
+    ``corner`` [m] on the least radius ``corner_radius_m`` [m] on the way.
     """
 
     xy: np.ndarray
@@ -83,6 +84,8 @@ class _Start:
     escape_m: float = 0.0
     caught: Tuple[int, ...] = ()
     stop_first: bool = False
+    corner: Optional[np.ndarray] = None
+    corner_radius_m: float = 0.0
 
 
 def plan(scenario: Scenario, seed: int = 0,
@@ -210,6 +213,7 @@ def _escapes(scenario: Scenario, starts: Sequence[_Start],
         s.escape_from = lead.crosses
         s.caught = tuple(int(k) for k in inside)
         s.stop_first = lead.heading is None and s.speed > 0.0
+        s.corner, s.corner_radius_m = lead.corner, lead.corner_radius_m
         if s.speed <= 0.0:
             s.heading = s.node_heading
         crossed = ', '.join(scenario.strike_zones[k].id for k in lead.crosses)
@@ -321,14 +325,16 @@ def _plan_once(scenario: Scenario, starts: Sequence[_Start], horizon: float, see
             assert failed is not None  # a drone without a path has its failure
             code, reason = failed
             raise PlanningFailure(code, reason)
-    paths = [b[1] if s.escape_m <= 0.0 else np.vstack([s.xy, b[1]])
+    paths = [b[1] if s.escape_m <= 0.0 else
+             np.vstack([s.xy] + ([s.corner] if s.corner is not None else []) + [b[1]])
              for b, s in zip(cast(List[Tuple[float, np.ndarray, float]], best), starts)]
     on_time('trajectory')
     names = [d.id for d in scenario.drones]
     t_fly = perf_counter()
     try:
         flights = fly(scenario, names, paths, [
-            FlightStart(s.xy, s.heading, s.speed, s.escape_from, s.stop_first, s.escape_m > 0.0)
+            FlightStart(s.xy, s.heading, s.speed, s.escape_from, s.stop_first, s.escape_m > 0.0,
+                        s.corner_radius_m if s.corner is not None else None)
             for s in starts],
             horizon, strike, fixed)
     except FlightFailure as exc:

@@ -20,7 +20,10 @@ first, and says which step gave the plan (``Replan.step``):
 3. ``priority``: the touched drones one at a time, each against the kept
    drones and those already replanned.
 4. ``evasive``: a touched drone that still has no plan first turns hard
-   (onto headings away from the zone, tightest first), then is planned.
+   (onto headings away from the zone, tightest first), brakes to a stop, or
+   brakes and turns on the tighter circle of a lower speed
+   (:class:`~.escape.BrakeTurn`), then is planned; the lead-ins that keep
+   out of every zone are tried first.
 5. What ``PlannerConfig.relax`` allows to give up, in its order: the
    arrival by ``T`` and the formation's common arrival (already inside each
    step), then ``path_length`` (``L_max``) and ``bounds``, each retried from
@@ -40,19 +43,25 @@ import math
 from time import perf_counter
 from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
+from formation_planner_ros.core import geometry
 from formation_planner_ros.core.curves import Curve, Shifted, Spliced, Straight, tail
-from formation_planner_ros.core.escape import STOP
+from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import (
     Pose2D, RELAX_BOUNDS, RELAX_LENGTH, Scenario, STRIKE)
-from formation_planner_ros.core.planner import plan
+from formation_planner_ros.core.planner import ESCAPE_CLEARANCE_FACTOR, plan
 from formation_planner_ros.core.result import (
     DronePlan, FAIL_INPUT, FAIL_PATH_LENGTH, FAIL_TIMEOUT, Plan, STATUS_FAILED)
+from formation_planner_ros.core.speed_profile import Limits
 import numpy as np
 
 STEP_FULL, STEP_PARTIAL, STEP_PRIORITY = 'full', 'partial', 'priority'
 STEP_EVASIVE, STEP_UNAVOIDABLE = 'evasive', 'unavoidable'
 #: Evasive turns tried, relative to the heading away from the zone [rad].
 EVASIVE_TURNS = tuple(math.radians(a) for a in (0.0, 20.0, 40.0, 60.0, 90.0, 120.0))
+#: Speed shares a braked evasive turn slows to [-].
+BRAKE_SHARES = (0.5, 0.25, 0.1, 0.03)
+#: Evasive lead-ins that cross a zone tried for the least time inside, at most.
+CROSSING_TRIES = 4
 #: Sampling of a committed flight when checking it against a new threat set [s].
 CHECK_DT_S = 0.1
 #: Sampling of the check whether a new threat set touches a committed flight [s].
@@ -253,21 +262,50 @@ def _inside_m(world: Scenario, curve: Curve) -> float:
     return float(step[inside[1:] | inside[:-1]].sum())
 
 
+def _evasive_leads(world: Scenario, state: Pose2D) -> List[object]:
+    """
+    Return the evasive lead-ins of a flying drone, those that keep out of every zone first.
+
+    The candidates are the turns away from the zone (:func:`_away_headings`),
+    a stop, and braked turns onto the turned headings; the ones whose
+    lead-in enters no zone keep their order, the rest follow by the length
+    they enter, at most :data:`CROSSING_TRIES` of them.
+    """
+    turns = _away_headings(world, state)
+    candidates: List[object] = list(turns) + [STOP]
+    candidates += [BrakeTurn(psi, k) for k in BRAKE_SHARES for psi in turns[1:]]
+    strike = geometry.circles_array(world.strike_zones)
+    clearance = ESCAPE_CLEARANCE_FACTOR * world.planner.safety_margin_m
+    xy = np.array([state.x, state.y])
+    clean: List[object] = []
+    crossing: List[Tuple[float, int, object]] = []
+    for n, psi in enumerate(candidates):
+        lead = way_out(xy, state.heading_rad, state.speed_mps or 0.0, strike, clearance,
+                       world.bounds, Limits.of(world), psi)
+        if lead is None:
+            continue
+        if lead.entered_m <= 0.0:
+            clean.append(psi)
+        else:
+            crossing.append((lead.entered_m, n, psi))
+    return clean + [psi for _, _, psi in sorted(crossing)[:CROSSING_TRIES]]
+
+
 def _turn_away(world: Scenario, drone: str, state: Optional[Pose2D], fixed, attempt,
                allow_unavoidable: bool) -> Tuple[Optional[Plan], str]:
     """
     Return a plan of one drone that first turns away, and how (``evasive``/``unavoidable``).
 
-    Every evasive heading is tried, tightest turn first; the first plan that
-    avoids every zone wins. Otherwise, when allowed, the plan that crosses
-    the zones it cannot avoid with the least length inside.
+    Every evasive lead-in is tried (:func:`_evasive_leads`); the first plan
+    that avoids every zone wins. Otherwise, when allowed, the plan that
+    crosses the zones it cannot avoid with the least length inside.
     """
     crossing: List[Tuple[float, int, Plan]] = []
     # one random try per turn: the turns themselves are the alternatives
     world = dataclasses.replace(world, planner=dataclasses.replace(world.planner, attempts=1))
     headings: List[object] = []
     if state is not None and state.heading_rad is not None and (state.speed_mps or 0.0) > 0.0:
-        headings = list(_away_headings(world, state)) + [STOP]
+        headings = _evasive_leads(world, state)
     for psi in headings + [None]:
         result = attempt(STEP_EVASIVE if psi is not None else STEP_UNAVOIDABLE, world,
                          [drone], fixed, {drone: psi})
@@ -319,7 +357,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
 
     def attempt(step: str, world: Scenario, which: Sequence[str],
                 fixed: Sequence[Tuple[str, Curve]],
-                leads: Optional[Mapping[str, float]] = None) -> Optional[Plan]:
+                leads: Optional[Mapping[str, object]] = None) -> Optional[Plan]:
         nonlocal failure
         if deadline is not None and perf_counter() > deadline:
             return None

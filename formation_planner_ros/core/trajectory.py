@@ -47,7 +47,8 @@ def corner_radii(waypoints: np.ndarray, wished_m: float) -> np.ndarray:
 def build_path(waypoints: np.ndarray, start_heading: Optional[float], start_radius_m: float,
                wished_radius_m: float, strike: np.ndarray, bounds: Optional[Bounds],
                max_length_m: Optional[float], min_clearance_m: float = 0.0,
-               escape_from: Sequence[int] = (), sharp_first_corner: bool = False) -> PathResult:
+               escape_from: Sequence[int] = (),
+               first_radius_m: Optional[float] = None) -> PathResult:
     """
     Round the corners of ``waypoints`` and repair the path until it passes the check.
 
@@ -57,13 +58,14 @@ def build_path(waypoints: np.ndarray, start_heading: Optional[float], start_radi
     cruise speed. ``strike`` holds the strike zones at their real radii
     ``(k, 3)`` [m]; the path keeps ``min_clearance_m`` [m] from them.
     ``escape_from`` names zones the drone starts inside (see
-    :func:`.self_check.check_path`). With ``sharp_first_corner`` the first
-    interior node is turned on the spot (a drone that braked to a stop
-    there). The result carries the passing path, or ``None`` and the reason.
+    :func:`.self_check.check_path`). ``first_radius_m`` [m] fixes the radius
+    of the first interior node (``MIN_RADIUS_M``: turned on the spot by a
+    drone that braked to a stop there; larger: a braked turn). The result
+    carries the passing path, or ``None`` and the reason.
     """
     radii = corner_radii(np.asarray(waypoints, dtype=float), wished_radius_m)
-    if sharp_first_corner and len(radii) > 2:
-        radii[1] = MIN_RADIUS_M
+    if first_radius_m is not None and len(radii) > 2:
+        radii[1] = first_radius_m
     check = None
     for repair in range(MAX_REPAIRS + 1):
         try:

@@ -12,18 +12,22 @@ replan fails). The drones fly their plans exactly.
 
 Judged on the flown tracks, not by the planner: a zone entered after it
 popped up, ``d_min`` between drones, every drone at its goal, and for each
-zone entered whether entering it was *proven* unavoidable: a drone at
-``p`` with velocity ``v`` at the handover and acceleration at most
-``a_max`` is, ``tau`` seconds later, somewhere in the disc of radius
-``a_max tau^2 / 2`` around ``p + v tau``; if that disc lies inside the zone
-for some ``tau``, no flight could have avoided it (nor could a drone that was
-inside it before the handover, when the replan takes effect).
+entry into a zone whether it was *proven* unavoidable. A drone at ``p``
+with velocity ``v`` and acceleration at most ``a_max`` is, ``tau`` seconds
+later, somewhere in the disc of radius ``a_max tau^2 / 2`` around
+``p + v tau`` (exactly the reachable set of a double integrator); if for
+some ``tau`` that disc lies inside the union of the strike zones known then,
+no flight could have kept out of all of them. The state is the one at the
+last handover before the entry (the replan whose plan flew into the zone),
+with the zones known at that replan: a zone avoided at its own pop-up may
+become unavoidable when a later one pops up beside it. A drone inside a
+zone before the handover of its pop-up could not react at all.
 """
 
 import dataclasses
 from dataclasses import dataclass, field
 import math
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 from formation_planner_ros.core.curves import Curve
 from formation_planner_ros.core.model import Scenario, STRIKE, Threat
@@ -91,13 +95,85 @@ class MissionResult:
                 and self.all_arrived)
 
 
-def proven_unavoidable(xy: np.ndarray, velocity: np.ndarray, zone: Threat,
-                       max_accel: float) -> bool:
-    """Return True when no flight from ``xy`` [m], ``velocity`` [m/s] can keep out of ``zone``."""
-    centre = xy[None, :] + PROOF_TAUS_S[:, None] * velocity[None, :]
-    reach = 0.5 * max_accel * PROOF_TAUS_S ** 2
-    dist = np.hypot(centre[:, 0] - zone.center[0], centre[:, 1] - zone.center[1])
-    return bool(np.any(dist + reach < zone.radius))
+def disc_covered(centre: np.ndarray, radius: float, circles: np.ndarray,
+                 tol: float = 1e-6) -> bool:
+    """
+    Return True when the disc ``centre`` [m], ``radius`` [m] lies inside the union of ``circles``.
+
+    ``circles`` are ``(k, 3)`` rows ``x, y, r`` [m] (open discs, each shrunk
+    by ``tol`` [m]). Exact by the perimeter-coverage theorem (Huang and Tseng,
+    2005): a region is covered if and only if its boundary is covered and
+    every circle's perimeter inside it is covered by the other circles.
+    """
+    circles = np.asarray(circles, dtype=float).reshape(-1, 3)
+    xy, r = circles[:, :2], circles[:, 2] - tol
+    gap = np.hypot(xy[:, 0] - centre[0], xy[:, 1] - centre[1])
+    if np.any(gap + radius < r):
+        return True
+    if radius <= tol:
+        return False
+    near = gap < radius + r
+    xy, r = xy[near], r[near]
+    if not len(r) or not _perimeter_covered(centre, radius, xy, r, ()):
+        return False
+    for i in range(len(r)):
+        others = np.arange(len(r)) != i
+        outside = _arc_inside(xy[i], r[i], centre, radius + tol)
+        rest = () if outside is None else ((outside[0] + math.pi, math.pi - outside[1]),)
+        if not _perimeter_covered(xy[i], r[i], xy[others], r[others], rest):
+            return False
+    return True
+
+
+def _arc_inside(o: np.ndarray, s: float, z: np.ndarray, r: float
+                ) -> Optional[Tuple[float, float]]:
+    """Return the arc ``(mid, half-width)`` [rad] of circle ``o, s`` inside disc ``z, r``."""
+    d = float(math.hypot(z[0] - o[0], z[1] - o[1]))
+    if d + s < r:
+        return 0.0, math.pi
+    if d >= s + r or d + r <= s:
+        return None
+    cos_alpha = (s * s + d * d - r * r) / (2.0 * s * d)
+    return math.atan2(z[1] - o[1], z[0] - o[0]), math.acos(min(max(cos_alpha, -1.0), 1.0))
+
+
+def _perimeter_covered(o: np.ndarray, s: float, xy: np.ndarray, r: np.ndarray,
+                       extra: Sequence[Tuple[float, float]]) -> bool:
+    """
+    Return True when the arcs of circle ``o, s`` inside the discs (and ``extra``) cover it.
+
+    Open arcs cover a circle if and only if there is one and every arc's end
+    points lie strictly inside another arc (an uncovered stretch begins at an
+    end point).
+    """
+    arcs = [a for a in (_arc_inside(o, s, z, rz) for z, rz in zip(xy, r)) if a is not None]
+    arcs += [a for a in extra if a[1] > 0.0]
+    if not arcs:
+        return False
+    mid, half = np.array(arcs).T
+    if np.any(half >= math.pi):
+        return True
+    ends = np.concatenate([mid - half, mid + half])
+    off = np.abs(np.remainder(ends[:, None] - mid[None, :] + math.pi, 2.0 * math.pi) - math.pi)
+    return bool(np.all(np.any(off < half[None, :] - 1e-9, axis=1)))
+
+
+def proven_unavoidable(xy: np.ndarray, velocity: np.ndarray,
+                       zones: Union[Threat, Sequence[Threat]], max_accel: float) -> bool:
+    """
+    Return True when no flight from ``xy`` [m], ``velocity`` [m/s] keeps out of every zone.
+
+    ``zones`` are the strike zones known (one or several); ``max_accel``
+    [m/s^2] bounds the drone's acceleration.
+    """
+    zones = [zones] if isinstance(zones, Threat) else list(zones)
+    circles = np.array([[z.center[0], z.center[1], z.radius] for z in zones], dtype=float)
+    if not len(circles):
+        return False
+    for tau in PROOF_TAUS_S:
+        if disc_covered(xy + tau * velocity, 0.5 * max_accel * tau * tau, circles):
+            return True
+    return False
 
 
 def _popup(rng: np.random.Generator, kind: str, committed: Committed, at_s: float,
@@ -198,6 +274,7 @@ def _judge(result: MissionResult, base: Scenario, committed: Committed,
            zones: Sequence[Threat], latency_s: float) -> None:
     """Judge the flown tracks: zones entered after popping up, d_min, arrivals, length."""
     end = max(c.arrival_s for c in committed.curves.values()) + committed.start_s
+    handovers = np.array([h.time_s for h in result.handovers])
     t = np.append(np.arange(0.0, end, FLY_DT_S), end)
     tracks = {d: committed.curves[d](t - committed.start_s) for d in committed.curves}
     for d in base.drones:
@@ -212,13 +289,14 @@ def _judge(result: MissionResult, base: Scenario, committed: Committed,
             depth = z.radius - np.hypot(xy[:, 0] - z.center[0], xy[:, 1] - z.center[1])
             if not np.any(after & (depth > 0.0)):
                 continue
-            handover = z.appear_s + latency_s
-            state_t = np.array([handover - committed.start_s])
+            inside = after & (depth > 0.0)
+            starts = np.nonzero(inside & ~np.r_[False, inside[:-1]])[0]
             curve = committed.curves[d.id]
-            # until the handover the drone cannot react: inside by then is unavoidable
-            reacting = (t >= z.appear_s) & (t <= handover)
-            proof = bool(np.any(reacting & (depth > 0.0))) or proven_unavoidable(
-                curve(state_t)[0], curve.velocity(state_t)[0], z, base.max_accel_mps2)
+            entered = [float(t[k]) if k == 0 or t[k - 1] < z.appear_s else
+                       _entry_s(curve, committed.start_s, z, float(t[k - 1]), float(t[k]))
+                       for k in starts]
+            proof = all(_entry_unavoidable(committed, d.id, e, z, zones, handovers, latency_s,
+                                           base.max_accel_mps2) for e in entered)
             result.entries.append(ZoneEntry(d.id, z.id, float(depth[after].max()), proof,
                                             z.id in result.failed_zones))
     names = list(tracks)
@@ -227,6 +305,41 @@ def _judge(result: MissionResult, base: Scenario, committed: Committed,
             gap = float(np.hypot(*(tracks[names[i]] - tracks[names[j]]).T).min())
             result.min_separation_m = min(result.min_separation_m, gap)
     result.d_min_kept = result.min_separation_m >= base.min_separation_m - 1e-6
+
+
+def _entry_s(curve: Curve, start_s: float, zone: Threat, lo: float, hi: float) -> float:
+    """Return when [s] the curve enters ``zone`` between ``lo`` (outside) and ``hi`` (inside)."""
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        xy = curve(np.array([mid - start_s]))[0]
+        if math.dist(xy, zone.center) < zone.radius:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def _entry_unavoidable(committed: Committed, drone: str, entered_s: float, zone: Threat,
+                       zones: Sequence[Threat], handovers: np.ndarray, latency_s: float,
+                       max_accel: float) -> bool:
+    """
+    Return True when the drone's entry into ``zone`` at ``entered_s`` [s] was proven unavoidable.
+
+    Before the handover of the zone's own pop-up the drone could not react;
+    later, the entry is proven at a replan between that handover and the
+    entry when from the drone's state there no flight keeps out of every zone
+    known then (see the module docstring).
+    """
+    if entered_s <= zone.appear_s + latency_s + 1e-9:
+        return True
+    own = zone.appear_s + latency_s - 1e-9
+    curve = committed.curves[drone]
+    for at in handovers[(handovers >= own) & (handovers <= entered_s)]:
+        known = [z for z in zones if z.kind == STRIKE and z.appear_s + latency_s <= at + 1e-9]
+        t = np.array([at - committed.start_s])
+        if proven_unavoidable(curve(t)[0], curve.velocity(t)[0], known, max_accel):
+            return True
+    return False
 
 
 def summarise(results: Sequence[MissionResult]) -> Dict[str, object]:

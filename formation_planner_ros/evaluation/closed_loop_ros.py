@@ -15,7 +15,8 @@ path it receives, and judges the mission on the flown tracks:
 - the reaction time from a pop-up to new paths of every drone [s, wall];
 - zones entered after they popped up (and whether entering was proven
   unavoidable from the state the drone was in when the new paths arrived,
-  see :func:`.closed_loop.proven_unavoidable`), ``d_min`` between drones, and
+  against the zones popped up by then, see
+  :func:`.closed_loop.proven_unavoidable`), ``d_min`` between drones, and
   every drone at its goal.
 """
 
@@ -186,8 +187,9 @@ def _judge(mission: RosMission, probe: Probe, scenario: Scenario) -> None:
             k = int(np.searchsorted(tr[:, 0], react))
             k = min(max(k, 1), len(tr) - 1)
             v = (tr[k, 1:] - tr[k - 1, 1:]) / max(tr[k, 0] - tr[k - 1, 0], 1e-6)
+            known = [z for z in mission.popups if z.appear_s <= react]
             proof = bool(np.any(before & (depth > 0.0))) or (received and proven_unavoidable(
-                tr[k, 1:], v, zone, scenario.max_accel_mps2))
+                tr[k, 1:], v, known, scenario.max_accel_mps2))
             mission.entered.append((d, zone.id, float(depth[after].max()), bool(proof)))
     names = list(tracks)
     for i in range(len(names)):

@@ -4,10 +4,11 @@ import dataclasses
 import math
 
 from formation_planner_ros.core import load_scenario, plan, Pose2D
-from formation_planner_ros.core.escape import STOP, way_out
+from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import Bounds
 from formation_planner_ros.core.result import FAIL_INPUT
-from formation_planner_ros.core.speed_profile import AT_REST_MPS, is_flying, Limits
+from formation_planner_ros.core.speed_profile import (
+    AT_REST_MPS, fastest, is_flying, Limits, max_speed_and_accel)
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
@@ -112,3 +113,24 @@ def test_a_drone_too_fast_to_turn_away_brakes_to_a_stop():
     lead = way_out(np.array([0.0, 0.0]), math.pi / 2, 15.0, zone, 2.0, None, LIMITS, psi=STOP)
     assert lead.heading is None and not lead.crosses
     assert lead.length_m == pytest.approx(1.02 * 15.0 ** 2 / 10.0 + 0.3, abs=1e-6)
+
+
+def test_a_braked_turn_turns_inside_a_zone_a_turn_at_speed_runs_into():
+    """Braking first, the drone turns on the tight circle of its low speed, within its limits."""
+    limits = Limits(25.0, 5.0)
+    strike = np.array([[330.0, 0.0, 300.0]])      # a wide zone, its edge 30 m ahead
+    xy = np.zeros(2)
+    at_speed = way_out(xy, 0.0, 15.0, strike, 4.0, None, limits, math.pi / 2)
+    assert at_speed.entered_m > 0.0               # the 47 m circle at 15 m/s reaches in
+    braked = way_out(xy, 0.0, 15.0, strike, 4.0, None, limits, BrakeTurn(math.pi / 2, 0.25))
+    assert braked.entered_m == 0.0 and braked.crosses == ()
+    assert braked.corner is not None and braked.corner_radius_m < 5.0
+    # flown at its fastest from 15 m/s, the braked turn keeps every limit
+    flown = fastest(braked.path, limits, 15.0).timed()
+    top_speed, top_accel = max_speed_and_accel(flown)
+    assert top_speed <= 15.0 + 1e-9 and top_accel <= 5.0 * (1.0 + 1e-6)
+    t, pts = flown.sample(0.01)
+    assert np.hypot(pts[:, 0] - 330.0, pts[:, 1]).min() > 300.0
+    # a drone at rest has no braked turn, nor does a turn beyond 150 degrees
+    assert way_out(xy, None, 0.0, strike, 4.0, None, limits, BrakeTurn(1.0, 0.5)) is None
+    assert way_out(xy, 0.0, 15.0, strike, 4.0, None, limits, BrakeTurn(3.0, 0.5)) is None

@@ -15,7 +15,11 @@ from formation_planner_ros.core.curves import Shifted
 from formation_planner_ros.core.model import STRIKE, Threat
 from formation_planner_ros.core.replan import (
     Committed, replan, STEP_EVASIVE, STEP_FULL, STEP_UNAVOIDABLE, touched)
-from formation_planner_ros.evaluation.closed_loop import proven_unavoidable, run_mission
+from formation_planner_ros.core.escape import BrakeTurn
+from formation_planner_ros.core.planner import plan
+from formation_planner_ros.evaluation.closed_loop import (
+    disc_covered, proven_unavoidable, run_mission)
+from hypothesis import given, settings, strategies as st
 from formation_planner_ros.safety import safety_gate
 import numpy as np
 import pytest
@@ -114,6 +118,71 @@ def test_a_zone_too_close_to_turn_away_from_is_stopped_for_or_crossed_by_the_sho
     out = replan(world, committed, 50.0, seed=4, horizon_s=100.0)
     judge(out, world, committed, 50.0)
     assert out.step == STEP_EVASIVE and not out.plan.drone('uav2').unavoidable
+
+
+def test_a_braked_turn_keeps_out_of_a_zone_a_turn_at_speed_crosses():
+    """The planner flies a braked evasive turn within every limit (the audit judges)."""
+    committed = first_plan()
+    state = committed.state('uav2', 50.0)
+    u = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
+    centre = np.array([state.x, state.y]) + 330.0 * u     # a wide zone, its edge 30 m ahead
+    zone = Threat('pop', STRIKE, tuple(centre), 300.0, 49.7)
+    world = dataclasses.replace(SCENARIO, threats=(zone,), drones=tuple(
+        d for d in SCENARIO.drones if d.id == 'uav2'))
+    left = state.heading_rad + math.pi / 2
+    at_speed = plan(world, seed=3, poses={'uav2': state}, horizon_s=100.0,
+                    leads={'uav2': left})
+    assert at_speed.ok and at_speed.drone('uav2').unavoidable == ('pop',)
+    braked = plan(world, seed=3, poses={'uav2': state}, horizon_s=100.0,
+                  leads={'uav2': BrakeTurn(left, 0.25)})
+    assert braked.ok, braked.failure
+    assert not braked.drone('uav2').unavoidable
+    violations, _ = safety_gate(braked, world, {'uav2': state}, 1e9)
+    assert violations == [], violations
+    curve = braked.drone('uav2').trajectory
+    _, xy = curve.sample(0.02)
+    assert np.hypot(xy[:, 0] - centre[0], xy[:, 1] - centre[1]).min() > 300.0
+    v0 = curve.velocity(np.array([0.0]))[0]
+    assert math.hypot(*(v0 - state.speed_mps * u)) < 1e-6   # it starts with the drone's velocity
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.floats(-40, 40), st.floats(-40, 40), st.floats(5, 60)),
+                min_size=1, max_size=5),
+       st.floats(-20, 20), st.floats(-20, 20), st.floats(0, 40))
+def test_a_disc_is_covered_only_when_every_point_of_it_is(circles, x, y, radius):
+    """The cover test behind the proof never claims a point of the disc that no zone holds."""
+    circles = np.array(circles)
+    if not disc_covered(np.array([x, y]), radius, circles):
+        return
+    rng = np.random.default_rng(0)
+    a = rng.uniform(0.0, 2.0 * math.pi, 4000)
+    r = radius * np.sqrt(rng.uniform(0.0, 1.0, 4000))
+    r[:1000] = radius                                   # the rim too
+    pts = np.column_stack([x + r * np.cos(a), y + r * np.sin(a)])
+    inside = np.hypot(pts[:, None, 0] - circles[None, :, 0],
+                      pts[:, None, 1] - circles[None, :, 1]) < circles[None, :, 2]
+    assert inside.any(axis=1).all()
+
+
+def test_two_zones_cover_a_disc_neither_covers_alone():
+    two = np.array([[-30.0, 0.0, 50.0], [30.0, 0.0, 50.0]])
+    assert disc_covered(np.zeros(2), 35.0, two)
+    assert not disc_covered(np.zeros(2), 35.0, two[:1])
+    assert not disc_covered(np.zeros(2), 35.0, two[1:])
+    apart = np.array([[-45.0, 0.0, 50.0], [45.0, 0.0, 50.0]])    # a gap along y = +-10 m
+    assert not disc_covered(np.zeros(2), 35.0, apart)
+
+
+def test_a_drone_flying_into_the_gap_of_two_zones_is_proven_unavoidable_only_by_both():
+    """Each zone alone it could turn away from; the pair it cannot leave in time."""
+    a = Threat('a', STRIKE, (40.0, 60.0), 80.0, 0.0)
+    b = Threat('b', STRIKE, (40.0, -60.0), 80.0, 0.0)
+    xy, v = np.array([-30.0, 0.0]), np.array([15.0, 0.0])
+    assert proven_unavoidable(xy, v, [a, b], 5.0)
+    assert not proven_unavoidable(xy, v, a, 5.0)
+    assert not proven_unavoidable(xy, v, b, 5.0)
+    assert not proven_unavoidable(xy, v, [a, b], 50.0)    # a drone that can brake hard can
 
 
 @pytest.mark.parametrize('kind', ['far', 'close'])
