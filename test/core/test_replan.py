@@ -12,15 +12,15 @@ import pathlib
 
 from formation_planner_ros.core import load_scenario
 from formation_planner_ros.core.curves import Shifted
+from formation_planner_ros.core.escape import BrakeTurn
 from formation_planner_ros.core.model import STRIKE, Threat
+from formation_planner_ros.core.planner import plan
 from formation_planner_ros.core.replan import (
     Committed, replan, STEP_EVASIVE, STEP_FULL, STEP_UNAVOIDABLE, touched)
-from formation_planner_ros.core.escape import BrakeTurn
-from formation_planner_ros.core.planner import plan
 from formation_planner_ros.evaluation.closed_loop import (
     disc_covered, proven_unavoidable, run_mission)
-from hypothesis import given, settings, strategies as st
 from formation_planner_ros.safety import safety_gate
+from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 
