@@ -388,6 +388,40 @@ class Straight(Curve):
         return np.zeros(np.asarray(t, dtype=float).shape + (2,))
 
 
+@dataclass(frozen=True, eq=False)
+class Accelerating(Straight):
+    """
+    Flight at the constant acceleration ``accel_mps2`` [m/s^2] for ``duration_s`` [s].
+
+    It starts at ``origin`` [m] with ``velocity_mps`` [m/s]: an evasive
+    manoeuvre that brakes and turns at once.
+    """
+
+    accel_mps2: np.ndarray = field(default_factory=lambda: np.zeros(2))
+
+    @property
+    def end_xy(self) -> np.ndarray:
+        """Return the last point [m]."""
+        return self(np.array([self.duration_s]))[0]
+
+    def __call__(self, t) -> np.ndarray:
+        """Return positions [m] at ``t`` [s], clamped to the flight."""
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration_s)[..., None]
+        return self.origin + t * self.velocity_mps + 0.5 * t * t * self.accel_mps2
+
+    def velocity(self, t) -> np.ndarray:
+        """Return the velocity [m/s] on the flight, zero outside it."""
+        t = np.asarray(t, dtype=float)
+        v = self.velocity_mps + t[..., None] * self.accel_mps2
+        return np.where(_outside(t, self.duration_s)[..., None], 0.0, v)
+
+    def acceleration(self, t) -> np.ndarray:
+        """Return the acceleration [m/s^2] on the flight, zero outside it."""
+        t = np.asarray(t, dtype=float)
+        a = np.broadcast_to(self.accel_mps2, t.shape + (2,))
+        return np.where(_outside(t, self.duration_s)[..., None], 0.0, a)
+
+
 def tail(curve: Curve, offset_s: float) -> Curve:
     """
     Return ``curve`` from ``offset_s`` [s] on, with that instant as time 0.

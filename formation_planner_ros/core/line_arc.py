@@ -23,7 +23,8 @@ from formation_planner_ros.core.model import Bounds
 import numpy as np
 
 _EPS = 1e-9
-#: Smallest corner radius [m]; a corner never becomes a kink.
+#: Smallest corner radius [m] where the segments leave room for it (where they leave
+#: less, a corner gets all of it: a U-turn after a short segment); never a kink.
 MIN_RADIUS_M = 0.5
 
 

@@ -23,7 +23,10 @@ first, and says which step gave the plan (``Replan.step``):
    (onto headings away from the zone, tightest first), brakes to a stop, or
    brakes and turns on the tighter circle of a lower speed
    (:class:`~.escape.BrakeTurn`), then is planned; the lead-ins that keep
-   out of every zone are tried first.
+   out of every zone are tried first. Last, it *swerves*: it brakes and
+   turns at once, with a constant acceleration of ``SWERVE_SHARE`` x
+   ``max_accel_mps2`` against its flight (:class:`~.curves.Accelerating`),
+   until it flies across its old direction, and is planned from there.
 5. What ``PlannerConfig.relax`` allows to give up, in its order: the
    arrival by ``T`` and the formation's common arrival (already inside each
    step), then ``path_length`` (``L_max``) and ``bounds``, each retried from
@@ -44,13 +47,14 @@ from time import perf_counter
 from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from formation_planner_ros.core import geometry
-from formation_planner_ros.core.curves import Curve, Shifted, Spliced, Straight, tail
+from formation_planner_ros.core.curves import (
+    Accelerating, Curve, Shifted, Spliced, Straight, tail)
 from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import (
     Pose2D, RELAX_BOUNDS, RELAX_LENGTH, Scenario, STRIKE)
 from formation_planner_ros.core.planner import ESCAPE_CLEARANCE_FACTOR, plan
 from formation_planner_ros.core.result import (
-    DronePlan, FAIL_INPUT, FAIL_PATH_LENGTH, FAIL_TIMEOUT, Plan, STATUS_FAILED)
+    DronePlan, FAIL_INPUT, FAIL_NO_ROUTE, FAIL_PATH_LENGTH, FAIL_TIMEOUT, Plan, STATUS_FAILED)
 from formation_planner_ros.core.speed_profile import Limits
 import numpy as np
 
@@ -62,6 +66,12 @@ EVASIVE_TURNS = tuple(math.radians(a) for a in (0.0, 20.0, 40.0, 60.0, 90.0, 120
 BRAKE_SHARES = (0.5, 0.25, 0.1, 0.03)
 #: Evasive lead-ins that cross a zone tried for the least time inside, at most.
 CROSSING_TRIES = 4
+#: Directions of a swerve's acceleration, relative to the heading [rad] (both sides).
+SWERVE_ANGLES = tuple(math.radians(a) for a in np.arange(90.0, 180.1, 2.5))
+SWERVE_SHARE = 0.99          # of max_accel_mps2 a swerve brakes and turns with [-]
+SWERVE_CLEARANCE_M = 0.2     # a swerve keeps this far out of every strike zone [m]
+SWERVE_TRIES = 4             # swerves planned from, most clearance first
+SWERVE_ON_S = 5.0            # ... with this long straight on after it kept clear too [s]
 #: Sampling of a committed flight when checking it against a new threat set [s].
 CHECK_DT_S = 0.1
 #: Sampling of the check whether a new threat set touches a committed flight [s].
@@ -291,6 +301,60 @@ def _evasive_leads(world: Scenario, state: Pose2D) -> List[object]:
     return clean + [psi for _, _, psi in sorted(crossing)[:CROSSING_TRIES]]
 
 
+def _swerves(world: Scenario, state: Pose2D) -> List[Accelerating]:
+    """
+    Return the swerves of a flying drone that keep out of every zone, most clearance first.
+
+    A swerve accelerates with ``SWERVE_SHARE`` x ``max_accel_mps2`` in a fixed
+    direction (:data:`SWERVE_ANGLES` off the heading, against the flight)
+    until its velocity is square to that direction: its slowest point. It
+    counts as clear when it and :data:`SWERVE_ON_S` of straight flight after
+    it keep :data:`SWERVE_CLEARANCE_M` from every zone, inside the area.
+    """
+    heading, speed = state.heading_rad or 0.0, state.speed_mps or 0.0
+    v = speed * np.array([math.cos(heading), math.sin(heading)])
+    accel = SWERVE_SHARE * world.max_accel_mps2
+    strike = geometry.circles_array(world.strike_zones)
+    found: List[Tuple[float, int, Accelerating]] = []
+    for angle in SWERVE_ANGLES:
+        for side in (1.0, -1.0):
+            u = np.array([math.cos(heading + side * angle), math.sin(heading + side * angle)])
+            duration = -float(v @ u) / accel
+            if duration <= 1e-3 or (side < 0.0 and angle >= math.pi - 1e-9):
+                continue
+            swerve = Accelerating(np.array([state.x, state.y]), v, duration, accel * u)
+            if float(np.hypot(*swerve.velocity(np.array([duration]))[0])) < \
+                    world.min_speed_mps:
+                continue
+            _, xy = swerve.sample(0.05)
+            # and the planner needs room to fly on from where it ends
+            end_v = swerve.velocity(np.array([duration]))[0]
+            xy = np.vstack([xy, xy[-1] + np.linspace(0.0, SWERVE_ON_S, 50)[:, None] * end_v])
+            gap = (float(geometry.points_clearance_each(xy, strike).min()) if len(strike)
+                   else math.inf)
+            inside = world.bounds is None or all(world.bounds.contains(q) for q in xy)
+            if gap > SWERVE_CLEARANCE_M and inside:
+                found.append((-gap, len(found), swerve))
+    return [c for _, _, c in sorted(found)[:SWERVE_TRIES]]
+
+
+def _after_swerve(swerve: Accelerating, result: Plan, fixed: Sequence[Tuple[str, Curve]],
+                  d_min: float) -> Optional[Plan]:
+    """Return ``result`` flown after ``swerve``, or None when the swerve comes within d_min."""
+    t, xy = swerve.sample(0.05)
+    for _, curve in fixed:
+        if np.hypot(*(curve(t) - xy).T).min() < d_min:
+            return None
+    dp = result.drones[0]
+    length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+    flown = dataclasses.replace(
+        dp, trajectory=Spliced(swerve, dp.trajectory, swerve.duration_s),
+        waypoints=np.vstack([xy[:1], dp.waypoints]), length_m=dp.length_m + length)
+    note = (f'{dp.id}: swerves for {swerve.duration_s:.1f} s (brakes and turns at once) '
+            'before its plan')
+    return dataclasses.replace(result, drones=(flown,), warnings=result.warnings + (note,))
+
+
 def _turn_away(world: Scenario, drone: str, state: Optional[Pose2D], fixed, attempt,
                allow_unavoidable: bool) -> Tuple[Optional[Plan], str]:
     """
@@ -315,6 +379,13 @@ def _turn_away(world: Scenario, drone: str, state: Optional[Pose2D], fixed, atte
             return result, STEP_EVASIVE
         crossing.append((_inside_m(world, result.drones[0].trajectory), len(crossing),
                          result))
+    for swerve in (_swerves(world, state) if headings and state is not None else []):
+        result = attempt(STEP_EVASIVE, world, [drone], fixed, None, swerve)
+        if result is not None and not result.drones[0].unavoidable \
+                and not result.drones[0].caught_in:
+            swerved = _after_swerve(swerve, result, fixed, world.min_separation_m)
+            if swerved is not None:
+                return swerved, STEP_EVASIVE
     if crossing and allow_unavoidable:
         return min(crossing)[2], STEP_UNAVOIDABLE
     return None, STEP_UNAVOIDABLE
@@ -357,15 +428,26 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
 
     def attempt(step: str, world: Scenario, which: Sequence[str],
                 fixed: Sequence[Tuple[str, Curve]],
-                leads: Optional[Mapping[str, object]] = None) -> Optional[Plan]:
+                leads: Optional[Mapping[str, object]] = None,
+                swerve: Optional[Accelerating] = None) -> Optional[Plan]:
+        """Plan ``which``; with a ``swerve`` (one drone) from where the swerve ends."""
         nonlocal failure
         if deadline is not None and perf_counter() > deadline:
             return None
         if step not in tried:
             tried.append(step)
-        result = plan_fn(_sub(world, which), seed=seed,
-                         poses={d: states[d] for d in which if d in states},
-                         horizon_s=horizon_s, time_budget_s=left(), fixed=fixed, leads=leads)
+        poses = {d: states[d] for d in which if d in states}
+        horizon = horizon_s
+        if swerve is not None:
+            end = swerve.end_xy
+            v = swerve.velocity(np.array([swerve.duration_s]))[0]
+            speed = float(math.hypot(v[0], v[1]))
+            poses = {which[0]: Pose2D(float(end[0]), float(end[1]),
+                                      math.atan2(v[1], v[0]) if speed > 0.0 else None, speed)}
+            fixed = [(n, Shifted(c, swerve.duration_s)) for n, c in fixed]
+            horizon = None if horizon_s is None else max(horizon_s - swerve.duration_s, 1.0)
+        result = plan_fn(_sub(world, which), seed=seed, poses=poses, horizon_s=horizon,
+                         time_budget_s=left(), fixed=fixed, leads=leads)
         if not isinstance(result, Plan):
             raise TypeError(f'the planner returned {type(result).__name__}, not a Plan')
         if result.ok:
@@ -412,8 +494,9 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
             return scenario.max_path_length_m is not None and any(
                 p.failure_code == FAIL_PATH_LENGTH or 'L_max' in (p.failure or '')
                 for p in seen)
+        # a route may exist outside the area when none exists inside it
         return item == RELAX_BOUNDS and scenario.bounds is not None and any(
-            'bounds' in (p.failure or '') for p in seen)
+            'bounds' in (p.failure or '') or p.failure_code == FAIL_NO_ROUTE for p in seen)
 
     worlds = [scenario]
     for world in worlds:
@@ -475,7 +558,7 @@ def _ladder(world: Scenario, committed: Optional[Committed], handover_s: float,
     for _ in range(3):
         result = _one_by_one(world, order, kept, others, states, attempt, allow_unavoidable)
         if not isinstance(result, str):
-            return result
+            return _unavoidable_first(world, order, kept, others, states, attempt, result)
         if result != order[0]:
             order = [result] + [d for d in order if d != result]   # the stuck drone first
         elif kept:
@@ -485,6 +568,34 @@ def _ladder(world: Scenario, committed: Optional[Committed], handover_s: float,
         else:
             break
     return None
+
+
+def _crossers(parts: Sequence[Plan]) -> List[str]:
+    """Return the drones of ``parts`` that cross a zone they could not avoid."""
+    return [d.id for p in parts for d in p.drones if d.unavoidable]
+
+
+def _unavoidable_first(world: Scenario, order: Sequence[str], kept: Mapping[str, Curve],
+                       others: Sequence[Tuple[str, Curve]], states: Mapping[str, Pose2D],
+                       attempt, result):
+    """
+    Return ``result``, or a plan with fewer drones crossing zones: the first crosser planned first.
+
+    A drone planned after others may find its evasive ways blocked by their
+    new flights (``d_min``); planned first, it may evade, and the others
+    make way.
+    """
+    if result is None or result[0] != STEP_UNAVOIDABLE:
+        return result
+    crossers = _crossers(result[1])
+    if not crossers or crossers[0] == order[0]:
+        return result
+    again = _one_by_one(world, [crossers[0]] + [d for d in order if d != crossers[0]], kept,
+                        others, states, attempt, True)
+    if isinstance(again, str) or again is None or \
+            len(_crossers(again[1])) >= len(crossers):
+        return result
+    return again
 
 
 def _one_by_one(world: Scenario, order: Sequence[str], kept: Mapping[str, Curve],

@@ -11,12 +11,13 @@ import math
 import pathlib
 
 from formation_planner_ros.core import load_scenario
-from formation_planner_ros.core.curves import Shifted
-from formation_planner_ros.core.escape import BrakeTurn
+from formation_planner_ros.core.curves import Accelerating, Shifted
+from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import STRIKE, Threat
 from formation_planner_ros.core.planner import plan
 from formation_planner_ros.core.replan import (
-    Committed, replan, STEP_EVASIVE, STEP_FULL, STEP_UNAVOIDABLE, touched)
+    BRAKE_SHARES, Committed, replan, STEP_EVASIVE, STEP_FULL, STEP_UNAVOIDABLE, touched)
+from formation_planner_ros.core.speed_profile import Limits
 from formation_planner_ros.evaluation.closed_loop import (
     disc_covered, proven_unavoidable, run_mission)
 from formation_planner_ros.safety import safety_gate
@@ -146,7 +147,50 @@ def test_a_braked_turn_keeps_out_of_a_zone_a_turn_at_speed_crosses():
     assert math.hypot(*(v0 - state.speed_mps * u)) < 1e-6   # it starts with the drone's velocity
 
 
-@settings(max_examples=200, deadline=None)
+def test_a_drone_no_lead_in_gets_out_of_the_way_swerves_braking_and_turning_at_once():
+    """Every turn, stop and braked turn enters the zone; a swerve at max_accel does not."""
+    committed = first_plan()
+    state = committed.state('uav2', 50.0)
+    xy = np.array([state.x, state.y])
+    u = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
+    n = np.array([-u[1], u[0]])
+    angle = math.radians(40.0)     # the edge 18 m ahead, the zone off to the right
+    centre = xy + (18.0 + 150.0 * math.cos(angle)) * u - 150.0 * math.sin(angle) * n
+    zone = Threat('pop', STRIKE, tuple(centre), 150.0, 49.7)
+    world = dataclasses.replace(SCENARIO, threats=(zone,))
+    strike = np.array([[centre[0], centre[1], 150.0]])
+    limits = Limits.of(world)
+    psis = [state.heading_rad + a for a in np.radians(np.arange(-150.0, 151.0, 10.0))]
+    leads = [way_out(xy, state.heading_rad, state.speed_mps, strike, 10.0, world.bounds, limits,
+                     lead)
+             for lead in psis + [STOP] + [BrakeTurn(p, k) for p in psis for k in BRAKE_SHARES]]
+    assert all(lead is None or lead.entered_m > 0.0 for lead in leads)
+    out = replan(world, committed, 50.0, seed=4, horizon_s=100.0)
+    judge(out, world, committed, 50.0)
+    assert out.step == STEP_EVASIVE and not out.plan.drone('uav2').unavoidable
+    assert any('uav2: swerves' in w for w in out.plan.warnings)
+    t = np.arange(49.7, out.flown['uav2'].arrival_s, 0.01)
+    flown = out.flown['uav2'](t - out.start_s)
+    assert np.hypot(flown[:, 0] - centre[0], flown[:, 1] - centre[1]).min() > 150.0
+    v = committed.curves['uav2'].velocity(np.array([50.0]))[0]
+    assert not proven_unavoidable(xy, v, zone, world.max_accel_mps2)
+
+
+def test_an_accelerating_flight_answers_as_its_formulas_say():
+    """The swerve's curve: position, velocity and acceleration, clamped outside its time."""
+    curve = Accelerating(np.array([1.0, 2.0]), np.array([10.0, 0.0]), 2.0,
+                         np.array([-4.0, 3.0]))
+    t = np.array([-1.0, 0.0, 1.0, 2.0, 3.0])
+    np.testing.assert_allclose(curve(t), [[1, 2], [1, 2], [9, 3.5], [13, 8], [13, 8]])
+    np.testing.assert_allclose(curve.velocity(t), [[0, 0], [10, 0], [6, 3], [2, 6], [0, 0]])
+    np.testing.assert_allclose(curve.acceleration(t)[1:4], [[-4, 3]] * 3)
+    np.testing.assert_allclose(curve.end_xy, [13.0, 8.0])
+    for got, want in zip(curve.kinematics(t), (curve(t), curve.velocity(t),
+                                               curve.acceleration(t))):
+        np.testing.assert_allclose(got, want)
+
+
+@settings(max_examples=200, deadline=None, derandomize=True, database=None)
 @given(st.lists(st.tuples(st.floats(-40, 40), st.floats(-40, 40), st.floats(5, 60)),
                 min_size=1, max_size=5),
        st.floats(-20, 20), st.floats(-20, 20), st.floats(0, 40))
