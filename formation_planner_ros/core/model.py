@@ -27,6 +27,9 @@ RELAX_TIMING = 'formation_timing'
 RELAX_LENGTH = 'path_length'
 RELAX_BOUNDS = 'bounds'
 RELAXATIONS = (RELAX_ARRIVAL, RELAX_TIMING, RELAX_LENGTH, RELAX_BOUNDS)
+#: The replanner's last resort in flight, never configured: the goal itself (the
+#: drones whose flight enters a known strike zone brake to a stop and hold).
+RELAX_GOAL = 'goal'
 
 #: Default dynamic limits, for drones like the paper's (about 15 m/s cruise).
 MAX_SPEED_MPS = 25.0

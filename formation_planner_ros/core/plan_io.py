@@ -4,7 +4,7 @@ Plan JSON: a planning result as strict JSON for other tools.
 The format (keys kept stable; NaN and infinity are written as ``null``)::
 
     {"scenario", "status": "ok"|"failed", "failure", "failure_code", "seed",
-     "method", "planning_time_s", "dt_s", "warnings", "relaxed",
+     "method", "planning_time_s", "dt_s", "warnings", "relaxed", "held",
      "diagnostics": {"nodes", "qp_solves", ..., "stage_times_s": {...}},
      "drones": [{"id", "waypoints": [[x, y], ...],
                  "trajectory": {"t": [...], "x": [...], "y": [...]},
@@ -93,6 +93,7 @@ def plan_to_dict(plan: Plan, dt: float = 0.1) -> Dict[str, Any]:
         'diagnostics': dataclasses.asdict(plan.diagnostics),
         'warnings': list(plan.warnings),
         'relaxed': list(plan.relaxed),
+        'held': list(plan.held),
         'drones': [drone_plan_to_dict(d, dt) for d in plan.drones],
     })
 

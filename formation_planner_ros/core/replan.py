@@ -35,6 +35,13 @@ first, and says which step gave the plan (``Replan.step``):
    on the lead-in that spends the least length inside; the plan names the
    zone (``DronePlan.unavoidable``) and says so in its warnings.
 
+7. ``hold``: a drone whose committed flight enters a known strike zone and
+   that still has no plan at all (no route to its goal outside the zones,
+   no feasible direction) brakes to a stop outside every zone (straight,
+   or after a swerve) and holds there, short of its goal (``RELAX_GOAL``,
+   ``Plan.held``), in the last step 2-6 pass; the others are planned as
+   before. A hovering drone is replanned again at the next change.
+
 Strike zones (but for step 6) and ``d_min`` are never given up. The result
 is never less safe than the committed plan: when every step fails, the
 replan fails with the reason and the caller keeps what it has.
@@ -51,15 +58,18 @@ from formation_planner_ros.core.curves import (
     Accelerating, Curve, Shifted, Spliced, Straight, tail)
 from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import (
-    Pose2D, RELAX_BOUNDS, RELAX_LENGTH, Scenario, STRIKE)
+    Pose2D, RELAX_BOUNDS, RELAX_GOAL, RELAX_LENGTH, Scenario, STRIKE)
 from formation_planner_ros.core.planner import ESCAPE_CLEARANCE_FACTOR, plan
 from formation_planner_ros.core.result import (
-    DronePlan, FAIL_INPUT, FAIL_NO_ROUTE, FAIL_PATH_LENGTH, FAIL_TIMEOUT, Plan, STATUS_FAILED)
-from formation_planner_ros.core.speed_profile import Limits
+    DronePlan, FAIL_INPUT, FAIL_NO_ROUTE, FAIL_PATH_LENGTH, FAIL_TIMEOUT, Plan, STATUS_FAILED,
+    STATUS_OK)
+from formation_planner_ros.core.speed_profile import fastest, Limits, ProfileError
 import numpy as np
 
 STEP_FULL, STEP_PARTIAL, STEP_PRIORITY = 'full', 'partial', 'priority'
 STEP_EVASIVE, STEP_UNAVOIDABLE = 'evasive', 'unavoidable'
+STEP_HOLD = 'hold'
+_GRAVITY = (STEP_PRIORITY, STEP_EVASIVE, STEP_UNAVOIDABLE, STEP_HOLD)
 #: Evasive turns tried, relative to the heading away from the zone [rad].
 EVASIVE_TURNS = tuple(math.radians(a) for a in (0.0, 20.0, 40.0, 60.0, 90.0, 120.0))
 #: Speed shares a braked evasive turn slows to [-].
@@ -230,8 +240,9 @@ def _merge(scenario: Scenario, parts: Sequence[Plan], kept: Mapping[str, Curve],
     first = parts[0]
     warnings = tuple(w for p in parts for w in p.warnings)
     relaxed = tuple(dict.fromkeys(r for p in parts for r in p.relaxed))
+    held = tuple(d for p in parts for d in p.held)
     return dataclasses.replace(first, drones=tuple(drones), warnings=warnings, relaxed=relaxed,
-                               planning_time_s=perf_counter() - started)
+                               held=held, planning_time_s=perf_counter() - started)
 
 
 def _away_headings(scenario: Scenario, state: Pose2D) -> List[float]:
@@ -528,6 +539,98 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                   states=states)
 
 
+def _stops(world: Scenario, state: Pose2D) -> List[Curve]:
+    """Return the ways of a flying drone to a stop: straight on, or after each swerve."""
+    speed = state.speed_mps or 0.0
+    here = np.array([state.x, state.y])
+    if world.min_speed_mps > 0.0:
+        return []               # it cannot hover
+    if state.heading_rad is None or speed <= 0.0:
+        return [Straight(here, np.zeros(2), 0.0)]
+    accel = SWERVE_SHARE * world.max_accel_mps2
+    out: List[Curve] = []
+    strike = geometry.circles_array(world.strike_zones)
+    if len(strike) and (geometry.points_clearance_each(here[None, :], strike) < 0.0).any():
+        # caught inside a zone: out by the soonest way out, then to a stop
+        lead = way_out(here, state.heading_rad, speed, strike,
+                       ESCAPE_CLEARANCE_FACTOR * world.planner.safety_margin_m, world.bounds,
+                       Limits.of(world))
+        try:
+            if lead is not None:
+                out.append(fastest(lead.path, Limits.of(world), speed, 0.0).timed())
+        except ProfileError:
+            pass
+    for swerve in [None] + list(_swerves(world, state)):
+        at = here if swerve is None else swerve.end_xy
+        v = (speed * np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
+             if swerve is None else swerve.velocity(np.array([swerve.duration_s]))[0])
+        brake = Accelerating(at, v, float(np.hypot(*v)) / accel,
+                             -accel * v / max(float(np.hypot(*v)), 1e-12))
+        out.append(brake if swerve is None else Spliced(swerve, brake, swerve.duration_s))
+    return out
+
+
+def _enters_zone(world: Scenario, curve: Curve) -> bool:
+    """Return True when ``curve`` comes inside a strike zone of ``world`` (sampled)."""
+    strike = geometry.circles_array(world.strike_zones)
+    if not len(strike):
+        return False
+    _, xy = curve.sample(CHECK_DT_S)
+    return bool((geometry.points_clearance_each(xy, strike) < 0.0).any())
+
+
+def _keep_one(world: Scenario, drone: str, flight: Curve) -> Plan:
+    """Return the plan of a drone that finds no plan and keeps its safe ``flight``."""
+    _, xy = flight.sample(CHECK_DT_S)
+    length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+    goal = next(d.goal for d in world.drones if d.id == drone)
+    short = math.dist(xy[-1], goal) > 1e-6
+    note = (f'{drone}: no safe plan reaches its goal; it keeps its flight'
+            + (f', which ends at ({xy[-1][0]:.1f}, {xy[-1][1]:.1f})' if short else ''))
+    return Plan(scenario=world.name, status=STATUS_OK, seed=0, planning_time_s=0.0,
+                drones=(DronePlan(drone, xy[[0, -1]], flight, length, 0.0, length),),
+                method=world.planner.method, warnings=(note,),
+                relaxed=(RELAX_GOAL,) if short else (), held=(drone,) if short else ())
+
+
+def _hold_one(world: Scenario, drone: str, state: Optional[Pose2D],
+              fixed: Sequence[Tuple[str, Curve]]) -> Optional[Plan]:
+    """
+    Return the plan of one drone that brakes to a stop outside every zone and holds, or None.
+
+    The first of :func:`_stops` that keeps out of every strike zone and
+    ``d_min`` from the ``fixed`` flights (while it holds, until they arrive).
+    """
+    if state is None:
+        return None
+    strike = geometry.circles_array(world.strike_zones)
+    caught = (geometry.points_clearance_each(np.array([[state.x, state.y]]), strike)[0] < 0.0
+              if len(strike) else np.zeros(0, dtype=bool))
+    for stop in _stops(world, state):
+        t, xy = stop.sample(0.05)
+        gap = geometry.points_clearance_each(xy, strike)
+        # out of every zone it is not in already, and out of all of them where it stops
+        if len(strike) and (gap[:, ~caught].min(initial=math.inf) <= 0.0
+                            or gap[-1].min() <= 0.0):
+            continue
+        end = max([t[-1]] + [c.arrival_s for _, c in fixed])
+        later = np.append(t, np.arange(t[-1], end + CHECK_DT_S, CHECK_DT_S))
+        here = stop(later)
+        if any(np.hypot(*(c(later) - here).T).min() < world.min_separation_m
+               for _, c in fixed):
+            continue
+        length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+        note = (f'{drone}: no safe plan reaches its goal; it brakes to a stop at '
+                f'({xy[-1][0]:.1f}, {xy[-1][1]:.1f}) outside every strike zone and holds there')
+        inside = tuple(world.strike_zones[k].id for k in np.nonzero(caught)[0])
+        return Plan(scenario=world.name, status=STATUS_OK, seed=0, planning_time_s=0.0,
+                    drones=(DronePlan(drone, xy[[0, -1]], stop, length, 0.0, length,
+                                      caught_in=inside),),
+                    method=world.planner.method, warnings=(note,), relaxed=(RELAX_GOAL,),
+                    held=(drone,))
+    return None
+
+
 def _given_up(scenario: Scenario, world: Scenario) -> Tuple[str, ...]:
     out = []
     if scenario.max_path_length_m is not None and world.max_path_length_m is None:
@@ -555,10 +658,19 @@ def _ladder(world: Scenario, committed: Optional[Committed], handover_s: float,
         if not moving:
             return None
     order = sorted(moving, key=lambda d: _zone_distance(world, states.get(d)))
+    # the last resort of a drone that flies into a known zone and finds no plan: stop, hold
+    holdable: Dict[str, Optional[Curve]] = {}
+    if committed is not None:
+        for d in moving:
+            rest = committed.rest(d, handover_s)
+            # None: it must stop; a flight: it may keep it (safe, but not to its goal)
+            holdable[d] = None if _enters_zone(world, rest) else rest
     for _ in range(3):
-        result = _one_by_one(world, order, kept, others, states, attempt, allow_unavoidable)
+        result = _one_by_one(world, order, kept, others, states, attempt, allow_unavoidable,
+                             holdable)
         if not isinstance(result, str):
-            return _unavoidable_first(world, order, kept, others, states, attempt, result)
+            return _unavoidable_first(world, order, kept, others, states, attempt, result,
+                                      holdable)
         if result != order[0]:
             order = [result] + [d for d in order if d != result]   # the stuck drone first
         elif kept:
@@ -577,7 +689,7 @@ def _crossers(parts: Sequence[Plan]) -> List[str]:
 
 def _unavoidable_first(world: Scenario, order: Sequence[str], kept: Mapping[str, Curve],
                        others: Sequence[Tuple[str, Curve]], states: Mapping[str, Pose2D],
-                       attempt, result):
+                       attempt, result, holdable: Mapping[str, Optional[Curve]] = {}):
     """
     Return ``result``, or a plan with fewer drones crossing zones: the first crosser planned first.
 
@@ -591,7 +703,7 @@ def _unavoidable_first(world: Scenario, order: Sequence[str], kept: Mapping[str,
     if not crossers or crossers[0] == order[0]:
         return result
     again = _one_by_one(world, [crossers[0]] + [d for d in order if d != crossers[0]], kept,
-                        others, states, attempt, True)
+                        others, states, attempt, True, holdable)
     if isinstance(again, str) or again is None or \
             len(_crossers(again[1])) >= len(crossers):
         return result
@@ -600,17 +712,30 @@ def _unavoidable_first(world: Scenario, order: Sequence[str], kept: Mapping[str,
 
 def _one_by_one(world: Scenario, order: Sequence[str], kept: Mapping[str, Curve],
                 others: Sequence[Tuple[str, Curve]], states: Mapping[str, Pose2D], attempt,
-                allow_unavoidable: bool):
-    """Plan ``order`` one drone at a time; return ``(step, plans, kept)`` or the stuck drone."""
+                allow_unavoidable: bool, holdable: Mapping[str, Optional[Curve]] = {}):
+    """
+    Plan ``order`` one drone at a time; return ``(step, plans, kept)`` or the stuck drone.
+
+    With ``allow_unavoidable``, a drone of ``holdable`` that finds no plan
+    at all stops and holds (:func:`_hold_one`) when its flight enters a
+    strike zone (``None``), and keeps its flight otherwise (a drone that
+    holds already, or one whose goal moved out of reach). ``step`` is the
+    gravest step taken (hold, unavoidable, evasive, priority).
+    """
     parts: List[Plan] = []
     fixed = list(kept.items()) + list(others)
     step = STEP_PRIORITY
     for drone in order:
+        how = STEP_PRIORITY
         one = attempt(STEP_PRIORITY, world, [drone], fixed)
         if one is None:
             one, how = _turn_away(world, drone, states.get(drone), fixed, attempt,
                                   allow_unavoidable)
-            step = how if how == STEP_UNAVOIDABLE or step != STEP_UNAVOIDABLE else step
+        if one is None and allow_unavoidable and drone in holdable:
+            flight = holdable[drone]
+            one, how = (_hold_one(world, drone, states.get(drone), fixed) if flight is None
+                        else _keep_one(world, drone, flight)), STEP_HOLD
+        step = max(step, how, key=_GRAVITY.index)
         if one is None:
             return drone
         parts.append(one)

@@ -88,7 +88,9 @@ class Plan:
     caller should know about (a drone that started inside a strike zone and
     leaves it first by the shortest way out, a late arrival); ``relaxed``
     names what it gave up (``RELAX_*`` of :mod:`.model`: ``'arrival'`` by
-    ``T``, ``'formation_timing'``, ``'path_length'``, ``'bounds'``).
+    ``T``, ``'formation_timing'``, ``'path_length'``, ``'bounds'``; in
+    flight, as a last resort, ``'goal'``: ``held`` names the drones that
+    brake to a stop outside every strike zone and hold there).
     """
 
     scenario: str
@@ -102,6 +104,7 @@ class Plan:
     diagnostics: Diagnostics = field(default_factory=Diagnostics)
     warnings: Tuple[str, ...] = ()
     relaxed: Tuple[str, ...] = ()
+    held: Tuple[str, ...] = ()
 
     @property
     def ok(self) -> bool:

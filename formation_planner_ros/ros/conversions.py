@@ -218,8 +218,9 @@ def plan_to_diagnostic_status(plan: Plan, name: str, hardware_id: str = '',
     Level OK for a plan that is safe to fly, WARN for a safe plan with
     warnings or that gave something up (``plan.relaxed``), ERROR for a plan
     in which a drone cannot avoid a strike zone that popped up too close
-    (it crosses it by the shortest way: act on it) and (message = failure
-    text) for a failed plan.
+    (it crosses it by the shortest way: act on it) or in which drones hold
+    short of their goals (``plan.held``: no safe plan reaches them), and
+    (message = failure text) for a failed plan.
     Values: status, failure, failure_code, warnings, planning_time_s, nodes,
     min_separation_m, min_strike_clearance_m, exposure_m/<drone>,
     length_m/<drone>, plus ``extra``.
@@ -231,7 +232,12 @@ def plan_to_diagnostic_status(plan: Plan, name: str, hardware_id: str = '',
     warnings = tuple(plan.warnings)
     crossing = [f'{dp.id} crosses {", ".join(dp.unavoidable)}' for dp in plan.drones
                 if getattr(dp, 'unavoidable', ())]
-    if plan.ok and crossing:
+    held = tuple(getattr(plan, 'held', ()))
+    if plan.ok and held:
+        status.level = DiagnosticStatus.ERROR
+        status.message = (f'published a plan in which {", ".join(held)} stop short of their '
+                          f'goals and hold: ' + '; '.join(warnings))
+    elif plan.ok and crossing:
         status.level = DiagnosticStatus.ERROR
         status.message = (f'published a plan in which a drone cannot avoid a strike zone: '
                           f'{"; ".join(crossing)}; ' + '; '.join(warnings))
@@ -258,6 +264,7 @@ def plan_to_diagnostic_status(plan: Plan, name: str, hardware_id: str = '',
         _kv('min_strike_clearance_m', float(d.min_strike_clearance_m)),
         _kv('warnings', '; '.join(warnings)),
         _kv('relaxed', ', '.join(plan.relaxed)),
+        _kv('held', ', '.join(held)),
     ]
     for dp in plan.drones:
         values.append(_kv(f'exposure_m/{dp.id}', float(dp.exposure_m)))

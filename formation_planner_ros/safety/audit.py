@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 from formation_planner_ros.core.model import (
-    Pose2D, RELAX_ARRIVAL, RELAX_BOUNDS, RELAX_LENGTH, Scenario, STRIKE)
+    Pose2D, RELAX_ARRIVAL, RELAX_BOUNDS, RELAX_GOAL, RELAX_LENGTH, Scenario, STRIKE)
 from formation_planner_ros.core.result import Plan
 from formation_planner_ros.safety.dynamics import check_dynamics, check_sampled_speed
 import numpy as np
@@ -74,8 +74,9 @@ def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
     starts) and ``horizon_s`` the time it had to reach the goals [s]
     (default: the scenario's ``T``). A plan that is not ``ok`` is itself a
     violation. What the plan says it gave up (``plan.relaxed``: the arrival
-    by ``T``, ``L_max``, the bounds) is not checked; strike zones, ``d_min``
-    and the dynamic limits always are.
+    by ``T``, ``L_max``, the bounds; the goal of the drones it names as
+    ``held``) is not checked; strike zones, ``d_min`` and the dynamic limits
+    always are.
     """
     horizon = scenario.horizon_s if horizon_s is None else float(horizon_s)
     relaxed = set(plan.relaxed if isinstance(plan, Plan) else plan.get('relaxed') or ())
@@ -84,6 +85,8 @@ def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
         return ['plan status is %r: %s' % (status, failure)]
     violations = _check_drone_set(paths, scenario)
     by_id = {p.drone_id: p for p in paths}
+    # a plan that gave up the goal names the drones that hold short of it
+    held_ids = set(plan.held if isinstance(plan, Plan) else plan.get('held') or ())
     starts = _start_points(scenario, poses)
     sound = []
     for drone in scenario.drones:
@@ -95,8 +98,10 @@ def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
         if problems:
             continue
         sound.append(path)
-        violations.extend(_check_ends(path, starts[drone.id], drone.goal, tol_m))
-        if RELAX_ARRIVAL not in relaxed:
+        held = RELAX_GOAL in relaxed and path.drone_id in held_ids
+        violations.extend(_check_ends(path, starts[drone.id], None if held else drone.goal,
+                                      tol_m))
+        if RELAX_ARRIVAL not in relaxed and not held:
             violations.extend(_check_arrival(path, horizon))
         violations.extend(_check_strike_zones(path, scenario))
         if RELAX_BOUNDS not in relaxed:
@@ -209,12 +214,11 @@ def _check_numbers_and_time(path: SampledPath, dt: float) -> List[str]:
 
 
 def _check_ends(path: SampledPath, start: np.ndarray, goal, tol_m: float) -> List[str]:
-    """Return violations of the start and goal positions (samples and callable)."""
+    """Return violations of the start and goal (``None``: held short) positions."""
     name = path.drone_id
-    goal = np.asarray(goal, dtype=float)
     out = []
     err0 = float(np.linalg.norm(path.xy[0] - start))
-    err1 = float(np.linalg.norm(path.xy[-1] - goal))
+    err1 = 0.0 if goal is None else float(np.linalg.norm(path.xy[-1] - np.asarray(goal)))
     if err0 > tol_m:
         out.append('%s: starts %.6g m from its start (%.3f, %.3f)'
                    % (name, err0, start[0], start[1]))

@@ -16,7 +16,8 @@ from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import STRIKE, Threat
 from formation_planner_ros.core.planner import plan
 from formation_planner_ros.core.replan import (
-    BRAKE_SHARES, Committed, replan, STEP_EVASIVE, STEP_FULL, STEP_UNAVOIDABLE, touched)
+    BRAKE_SHARES, Committed, replan, STEP_EVASIVE, STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE,
+    touched)
 from formation_planner_ros.core.speed_profile import Limits
 from formation_planner_ros.evaluation.closed_loop import (
     disc_covered, proven_unavoidable, run_mission)
@@ -174,6 +175,36 @@ def test_a_drone_no_lead_in_gets_out_of_the_way_swerves_braking_and_turning_at_o
     assert np.hypot(flown[:, 0] - centre[0], flown[:, 1] - centre[1]).min() > 150.0
     v = committed.curves['uav2'].velocity(np.array([50.0]))[0]
     assert not proven_unavoidable(xy, v, zone, world.max_accel_mps2)
+
+
+def test_a_drone_walled_in_by_pop_ups_stops_outside_them_and_holds():
+    """No route to the goal is left: the drone brakes to a stop outside every zone, holds."""
+    committed = first_plan()
+    state = committed.state('uav4', 40.0)
+    xy = np.array([state.x, state.y])
+    # a ring of zones 150 m round the drone, overlapping: no way to its goal
+    ring = tuple(Threat(f'ring{k}', STRIKE, tuple(xy + 230.0 * np.array(
+        [math.cos(a), math.sin(a)])), 90.0, 39.7)
+        for k, a in enumerate(np.linspace(0.0, 2.0 * math.pi, 10, endpoint=False)))
+    world = dataclasses.replace(SCENARIO, threats=ring)
+    out = replan(world, committed, 40.0, seed=4, horizon_s=100.0, time_budget_s=20.0)
+    assert out.ok, out.plan.failure
+    assert out.step == STEP_HOLD and 'uav4' in out.plan.held
+    assert 'goal' in out.plan.relaxed
+    assert any('uav4: no safe plan reaches its goal' in w for w in out.plan.warnings)
+    judge(out, world, committed, 40.0)        # the gate passes it: goal given up, nothing else
+    flown = out.flown['uav4']
+    t = np.arange(40.0, 200.0, 0.05)
+    track = flown(t - out.start_s)
+    for zone in ring:
+        assert np.hypot(*(track - np.asarray(zone.center)).T).min() > zone.radius
+    speed = np.hypot(*flown.velocity(np.array([150.0 - out.start_s]))[0])
+    assert speed == 0.0 and math.dist(track[-1], xy) < 60.0    # it stopped near, and holds
+    # a plan without the held drone named is no pass for the gate
+    unnamed = dataclasses.replace(out.plan, held=())
+    states = {d.id: committed.state(d.id, 40.0) for d in world.drones}
+    violations, _ = safety_gate(unnamed, world, states, 1e9)
+    assert any('uav4: ends' in v and 'from its goal' in v for v in violations)
 
 
 def test_an_accelerating_flight_answers_as_its_formulas_say():

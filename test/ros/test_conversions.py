@@ -297,6 +297,18 @@ def test_diagnostics_of_a_safe_plan_with_warnings_is_warn():
     assert 'uav1 started inside' in diagnostic_values(status)['warnings']
 
 
+def test_diagnostics_of_a_plan_that_holds_short_of_a_goal_is_error():
+    dp = _straight_plan()
+    held = Plan('s', STATUS_OK, 0, 0.2, drones=(dp,), method='guided', relaxed=('goal',),
+                held=(dp.id,), warnings=(f'{dp.id}: no safe plan reaches its goal; it brakes '
+                                         'to a stop at (1.0, 2.0) outside every strike zone '
+                                         'and holds there',))
+    status = plan_to_diagnostic_status(held, 'replanner: plan')
+    assert status.level == DiagnosticStatus.ERROR
+    assert f'{dp.id} stop short of their goals' in status.message
+    assert diagnostic_values(status)['held'] == dp.id
+
+
 def test_an_array_with_a_rejected_marker_never_removes_threats():
     """The typo case: DELETEALL + one CYLINDER with ns 'threat' keeps the previous set."""
     old, _ = apply_marker_array({}, _array(_marker(marker_id=1), _marker(marker_id=2)), FRAME)
