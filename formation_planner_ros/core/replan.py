@@ -499,6 +499,11 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
         return Replan(failure, handover_s, handover_s, {}, STEP_FULL, tuple(tried),
                       states=states)
 
+    def out_of_time() -> bool:
+        """Return True past the deadline, or when every attempt so far ran out of time."""
+        return (deadline is not None and perf_counter() > deadline) or (
+            failure is not None and failure.failure_code == FAIL_TIMEOUT)
+
     def worth(item: str) -> bool:
         """Return True when giving ``item`` up could help: a failure named it."""
         if item == RELAX_LENGTH:
@@ -520,7 +525,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                                   else dataclasses.replace(world, bounds=None))
                     break
         result = _ladder(world, committed, handover_s, names, attempt, others, states,
-                         allow_unavoidable=world is worlds[-1])
+                         allow_unavoidable=world is worlds[-1], out_of_time=out_of_time)
         if result is not None:
             step, parts, kept = result
             merged = _merge(scenario, parts, kept, started)
@@ -642,8 +647,14 @@ def _given_up(scenario: Scenario, world: Scenario) -> Tuple[str, ...]:
 
 def _ladder(world: Scenario, committed: Optional[Committed], handover_s: float,
             names: Sequence[str], attempt, others: Sequence[Tuple[str, Curve]],
-            states: Mapping[str, Pose2D], allow_unavoidable: bool):
-    """Return ``(step, plans, kept curves)`` of the first ladder step that plans, or None."""
+            states: Mapping[str, Pose2D], allow_unavoidable: bool,
+            out_of_time: Callable[[], bool] = lambda: False):
+    """
+    Return ``(step, plans, kept curves)`` of the first ladder step that plans, or None.
+
+    ``out_of_time`` says when the planning time is spent: a drone holds
+    because no plan exists, never because the planner had no time.
+    """
     kept: Dict[str, Curve] = {}
     moving = list(names)
     if committed is not None:
@@ -667,10 +678,10 @@ def _ladder(world: Scenario, committed: Optional[Committed], handover_s: float,
             holdable[d] = None if _enters_zone(world, rest) else rest
     for _ in range(3):
         result = _one_by_one(world, order, kept, others, states, attempt, allow_unavoidable,
-                             holdable)
+                             holdable, out_of_time)
         if not isinstance(result, str):
             return _unavoidable_first(world, order, kept, others, states, attempt, result,
-                                      holdable)
+                                      holdable, out_of_time)
         if result != order[0]:
             order = [result] + [d for d in order if d != result]   # the stuck drone first
         elif kept:
@@ -689,7 +700,8 @@ def _crossers(parts: Sequence[Plan]) -> List[str]:
 
 def _unavoidable_first(world: Scenario, order: Sequence[str], kept: Mapping[str, Curve],
                        others: Sequence[Tuple[str, Curve]], states: Mapping[str, Pose2D],
-                       attempt, result, holdable: Mapping[str, Optional[Curve]] = {}):
+                       attempt, result, holdable: Optional[Mapping[str, Optional[Curve]]] = None,
+                       out_of_time: Callable[[], bool] = lambda: False):
     """
     Return ``result``, or a plan with fewer drones crossing zones: the first crosser planned first.
 
@@ -703,7 +715,7 @@ def _unavoidable_first(world: Scenario, order: Sequence[str], kept: Mapping[str,
     if not crossers or crossers[0] == order[0]:
         return result
     again = _one_by_one(world, [crossers[0]] + [d for d in order if d != crossers[0]], kept,
-                        others, states, attempt, True, holdable)
+                        others, states, attempt, True, holdable, out_of_time)
     if isinstance(again, str) or again is None or \
             len(_crossers(again[1])) >= len(crossers):
         return result
@@ -712,18 +724,22 @@ def _unavoidable_first(world: Scenario, order: Sequence[str], kept: Mapping[str,
 
 def _one_by_one(world: Scenario, order: Sequence[str], kept: Mapping[str, Curve],
                 others: Sequence[Tuple[str, Curve]], states: Mapping[str, Pose2D], attempt,
-                allow_unavoidable: bool, holdable: Mapping[str, Optional[Curve]] = {}):
+                allow_unavoidable: bool,
+                holdable: Optional[Mapping[str, Optional[Curve]]] = None,
+                out_of_time: Callable[[], bool] = lambda: False):
     """
     Plan ``order`` one drone at a time; return ``(step, plans, kept)`` or the stuck drone.
 
     With ``allow_unavoidable``, a drone of ``holdable`` that finds no plan
-    at all stops and holds (:func:`_hold_one`) when its flight enters a
-    strike zone (``None``), and keeps its flight otherwise (a drone that
-    holds already, or one whose goal moved out of reach). ``step`` is the
-    gravest step taken (hold, unavoidable, evasive, priority).
+    at all (not for want of time: ``out_of_time``) stops and holds
+    (:func:`_hold_one`) when its flight enters a strike zone (``None``), and
+    keeps its flight otherwise (a drone that holds already, or one whose
+    goal moved out of reach). ``step`` is the gravest step taken (hold,
+    unavoidable, evasive, priority).
     """
     parts: List[Plan] = []
     fixed = list(kept.items()) + list(others)
+    holdable = holdable or {}
     step = STEP_PRIORITY
     for drone in order:
         how = STEP_PRIORITY
@@ -731,7 +747,7 @@ def _one_by_one(world: Scenario, order: Sequence[str], kept: Mapping[str, Curve]
         if one is None:
             one, how = _turn_away(world, drone, states.get(drone), fixed, attempt,
                                   allow_unavoidable)
-        if one is None and allow_unavoidable and drone in holdable:
+        if one is None and allow_unavoidable and drone in holdable and not out_of_time():
             flight = holdable[drone]
             one, how = (_hold_one(world, drone, states.get(drone), fixed) if flight is None
                         else _keep_one(world, drone, flight)), STEP_HOLD

@@ -156,13 +156,20 @@ def test_a_restarted_replanner_recovers_threats_and_goals_and_replans(ros_contex
         rig.replanner.destroy_node()   # the replanner goes down ...
         second = Replanner(context=ros_context, cli_args=params_file_args())
         rig.executor.add_node(second)   # ... and a new one comes up
-        assert spin_until(rig.executor, lambda: rig.publications() > count, TIMEOUT_S)
+
+        def recovered_goal_planned() -> bool:
+            last = rig.paths['uav2'].last
+            if rig.publications() <= count or last is None:
+                return False
+            end = last.poses[-1].pose.position
+            return (end.x, end.y) == (1700.0, 1600.0)
+
+        # the latched threats and goal arrive in any order: the plan with both follows
+        assert spin_until(rig.executor, recovered_goal_planned, TIMEOUT_S)
         assert second.threats == {ON_PATH.id: ON_PATH, FAR.id: FAR}
         assert second.goals == {'uav2': (1700.0, 1600.0)}
         paths = {d: c.last for d, c in rig.paths.items()}
         assert min_distance(paths['uav1'], ON_PATH.center) >= ON_PATH.radius
-        end = paths['uav2'].poses[-1].pose.position
-        assert (end.x, end.y) == (1700.0, 1600.0)
     finally:
         rig.replanner = second if second is not None else rig.replanner
         rig.destroy()
