@@ -71,11 +71,6 @@ class Limits:
         """Return the acceleration available for turning [m/s^2]."""
         return LATERAL_SHARE * self.max_accel_mps2
 
-    @property
-    def tangential_mps2(self) -> float:
-        """Return the acceleration available along the path [m/s^2]."""
-        return math.sqrt(1.0 - LATERAL_SHARE ** 2) * self.max_accel_mps2
-
     def turn_radius_m(self, speed_mps: float) -> float:
         """Return the least turn radius [m] at ``speed_mps`` [m/s]."""
         return speed_mps * speed_mps / self.lateral_mps2
