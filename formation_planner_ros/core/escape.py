@@ -166,7 +166,7 @@ def way_out(xy: np.ndarray, heading: Optional[float], speed: float, strike: np.n
     the area.
     """
     flying = is_flying(heading, speed)
-    radius = START_RADIUS_FACTOR * limits.start_turn_radius_m(speed) if flying else 0.0
+    radius = START_RADIUS_FACTOR * limits.turn_radius_m(speed) if flying else 0.0
     brake = BRAKE_FACTOR * speed * speed / (2.0 * limits.max_accel_mps2)
     if psi == STOP:
         if not flying or heading is None:

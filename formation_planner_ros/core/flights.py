@@ -96,7 +96,7 @@ def _speed_plan(scenario: Scenario, name: str, waypoints: np.ndarray, start: Fli
     polyline = float(np.hypot(seg[:, 0], seg[:, 1]).sum()) if len(seg) else 0.0
     cruise = min(max(polyline / horizon, MIN_CRUISE_MPS), limits.max_speed_mps)
     flying = is_flying(start.heading, start.speed)
-    start_radius = START_RADIUS_FACTOR * limits.start_turn_radius_m(start.speed) if flying else 0.0
+    start_radius = START_RADIUS_FACTOR * limits.turn_radius_m(start.speed) if flying else 0.0
     clearance = TRAJECTORY_CLEARANCE_FACTOR * scenario.planner.safety_margin_m
     if start.lead:
         # a lead-in flies exact lines and arcs close to a zone it could not avoid

@@ -78,8 +78,8 @@ BRAKE_SHARES = (0.5, 0.25, 0.1, 0.03)
 CROSSING_TRIES = 4
 #: Directions of a swerve's acceleration, relative to the heading [rad] (both sides).
 SWERVE_ANGLES = tuple(math.radians(a) for a in np.arange(90.0, 180.1, 2.5))
-SWERVE_SHARE = 0.99          # of max_accel_mps2 a swerve brakes and turns with [-]
-SWERVE_CLEARANCE_M = 0.2     # a swerve keeps this far out of every strike zone [m]
+SWERVE_SHARE = 0.999        # of max_accel_mps2 a swerve brakes and turns with [-]
+SWERVE_CLEARANCE_M = 0.1     # a swerve keeps this far out of every strike zone [m]
 SWERVE_TRIES = 4             # swerves planned from, most clearance first
 SWERVE_ON_S = 5.0            # ... with this long straight on after it kept clear too [s]
 #: Sampling of a committed flight when checking it against a new threat set [s].

@@ -8,9 +8,7 @@ share ``LATERAL_SHARE`` of ``max_accel_mps2`` for turning and the rest for
 speeding up and braking on arcs (``a_lat^2 + a_tan^2 = max_accel^2``), and
 all of it for speeding up and braking on lines, a profile that keeps
 ``v <= max_speed``, ``v^2 <= a_lat R`` on every arc and ``|p''| <= a_tan``
-on arcs (``max_accel`` on lines) keeps ``|a| <= max_accel`` exactly. The
-first turn of a drone already flying (an evasive turn at the speed it has)
-turns harder, with ``START_TURN_SHARE``, and brakes less on it.
+on arcs (``max_accel`` on lines) keeps ``|a| <= max_accel`` exactly.
 
 The profile is tabulated as ``u = v^2`` on a grid of ``p`` (piece boundaries
 and at most ``GRID_SPACING_M`` apart), linear in ``p`` between grid points
@@ -35,7 +33,6 @@ from formation_planner_ros.core.model import Scenario
 import numpy as np
 
 LATERAL_SHARE = 0.8          # of max_accel_mps2 available for turning [-]
-START_TURN_SHARE = 0.97      # ... on the first turn of a drone already flying [-]
 GRID_SPACING_M = 10.0        # largest distance between profile grid points [m]
 MAX_GRID_POINTS = 2000       # grid points of a very long path, besides piece boundaries
 _U_TOL = 1e-6                # tolerance on v^2 [m^2/s^2]
@@ -71,13 +68,14 @@ class Limits:
         """Return the acceleration available for turning [m/s^2]."""
         return LATERAL_SHARE * self.max_accel_mps2
 
+    @property
+    def tangential_mps2(self) -> float:
+        """Return the acceleration available along the path [m/s^2]."""
+        return math.sqrt(1.0 - LATERAL_SHARE ** 2) * self.max_accel_mps2
+
     def turn_radius_m(self, speed_mps: float) -> float:
         """Return the least turn radius [m] at ``speed_mps`` [m/s]."""
         return speed_mps * speed_mps / self.lateral_mps2
-
-    def start_turn_radius_m(self, speed_mps: float) -> float:
-        """Return the least radius [m] of the first turn of a drone flying at ``speed_mps``."""
-        return speed_mps * speed_mps / (START_TURN_SHARE * self.max_accel_mps2)
 
     @staticmethod
     def of(scenario: Scenario) -> 'Limits':
@@ -239,16 +237,10 @@ def profile_grid(path: LineArcPath, spacing_m: float = GRID_SPACING_M) -> np.nda
     return grid
 
 
-def _lateral_shares(path: LineArcPath) -> np.ndarray:
-    """Return each piece's share of ``max_accel_mps2`` for turning [-] (see the module doc)."""
-    return np.where(path.corner == 0, START_TURN_SHARE, LATERAL_SHARE)
-
-
 def speed_limits(path: LineArcPath, p: np.ndarray, limits: Limits) -> np.ndarray:
     """Return the largest ``v^2`` [m^2/s^2] at every grid point (speed and turn limits)."""
     kappa = np.abs(path.curvature)
-    lateral = _lateral_shares(path) * limits.max_accel_mps2
-    piece_u = np.where(kappa > 1e-12, lateral / np.maximum(kappa, 1e-12), np.inf)
+    piece_u = np.where(kappa > 1e-12, limits.lateral_mps2 / np.maximum(kappa, 1e-12), np.inf)
     piece_u = np.minimum(piece_u, limits.max_speed_mps ** 2)
     mid = 0.5 * (p[:-1] + p[1:])
     k = np.clip(np.searchsorted(path.p0, mid, side='right') - 1, 0, len(path.p0) - 1)
@@ -263,10 +255,8 @@ def speed_limits(path: LineArcPath, p: np.ndarray, limits: Limits) -> np.ndarray
 def speed_reach(path: LineArcPath, p: np.ndarray, limits: Limits) -> np.ndarray:
     """Return the reach [m^2/s^2] on the grid: the integral of ``2 p''_max`` from the start."""
     mid = 0.5 * (p[:-1] + p[1:])
-    k = np.clip(np.searchsorted(path.p0, mid, side='right') - 1, 0, len(path.p0) - 1)
-    turning = np.abs(path.curvature[k]) > 1e-12
-    tangential = np.sqrt(1.0 - _lateral_shares(path)[k] ** 2) * limits.max_accel_mps2
-    along = np.where(turning, tangential, limits.max_accel_mps2)
+    turning = np.abs(path.curvature_at(mid)) > 1e-12
+    along = np.where(turning, limits.tangential_mps2, limits.max_accel_mps2)
     return np.concatenate([[0.0], np.cumsum(2.0 * along * np.diff(p))])
 
 
