@@ -121,7 +121,7 @@ def test_a_braked_turn_turns_inside_a_zone_a_turn_at_speed_runs_into():
     strike = np.array([[330.0, 0.0, 300.0]])      # a wide zone, its edge 30 m ahead
     xy = np.zeros(2)
     at_speed = way_out(xy, 0.0, 15.0, strike, 4.0, None, limits, math.pi / 2)
-    assert at_speed.entered_m > 0.0               # the 47 m circle at 15 m/s reaches in
+    assert at_speed.entered_m > 0.0               # the 57 m circle at 15 m/s reaches in
     braked = way_out(xy, 0.0, 15.0, strike, 4.0, None, limits, BrakeTurn(math.pi / 2, 0.25))
     assert braked.entered_m == 0.0 and braked.crosses == ()
     assert braked.corner is not None and braked.corner_radius_m < 5.0
