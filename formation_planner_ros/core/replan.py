@@ -557,12 +557,13 @@ def _stops(world: Scenario, state: Pose2D) -> List[Curve]:
     strike = geometry.circles_array(world.strike_zones)
     if len(strike) and (geometry.points_clearance_each(here[None, :], strike) < 0.0).any():
         # caught inside a zone: out by the soonest way out, then to a stop
+        limits = Limits.of(world)
         lead = way_out(here, state.heading_rad, speed, strike,
                        ESCAPE_CLEARANCE_FACTOR * world.planner.safety_margin_m, world.bounds,
-                       Limits.of(world))
+                       limits)
         try:
             if lead is not None:
-                out.append(fastest(lead.path, Limits.of(world), speed, 0.0).timed())
+                out.append(fastest(lead.path, limits, speed, 0.0).timed())
         except ProfileError:
             pass
     for swerve in [None] + list(_swerves(world, state)):

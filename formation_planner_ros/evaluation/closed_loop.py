@@ -170,10 +170,13 @@ def proven_unavoidable(xy: np.ndarray, velocity: np.ndarray,
     circles = np.array([[z.center[0], z.center[1], z.radius] for z in zones], dtype=float)
     if not len(circles):
         return False
-    for tau in PROOF_TAUS_S:
-        if disc_covered(xy + tau * velocity, 0.5 * max_accel * tau * tau, circles):
-            return True
-    return False
+    centres = xy[None, :] + PROOF_TAUS_S[:, None] * velocity[None, :]
+    reach = 0.5 * max_accel * PROOF_TAUS_S ** 2
+    gap = np.hypot(centres[:, None, 0] - circles[None, :, 0],
+                   centres[:, None, 1] - circles[None, :, 1])
+    if np.any(gap + reach[:, None] < circles[None, :, 2] - 1e-6):
+        return True             # one zone holds the whole disc (all taus at once)
+    return any(disc_covered(c, r, circles) for c, r in zip(centres, reach))
 
 
 def _popup(rng: np.random.Generator, kind: str, committed: Committed, at_s: float,
