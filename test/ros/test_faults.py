@@ -15,7 +15,7 @@ from formation_planner_ros.evaluation.rig import (
     CAUGHT, DRONES, FAR, FaultyPlanner, min_distance, ON_PATH, Rig, stamp, STARTS, TIMEOUT_S)
 from formation_planner_ros.evaluation.ros_harness import (
     Collector, params_file_args, spin_for, spin_until)
-from formation_planner_ros.ros.conversions import diagnostic_values, path_to_arrays
+from formation_planner_ros.ros.conversions import diagnostic_values, path_to_arrays, time_to_ns
 from formation_planner_ros.ros.params import PARAMETERS, settings_from_values
 from formation_planner_ros.ros.replanner import DIAG_PLAN, DIAG_POSES, Replanner
 from formation_planner_ros.ros.replanner_state import ReplannerState
@@ -155,11 +155,14 @@ def test_a_restarted_replanner_recovers_threats_and_goals_and_replans(ros_contex
         rig.executor.remove_node(rig.replanner)
         rig.replanner.destroy_node()   # the replanner goes down ...
         second = Replanner(context=ros_context, cli_args=params_file_args())
+        born_ns = second.get_clock().now().nanoseconds
         rig.executor.add_node(second)   # ... and a new one comes up
 
         def recovered_goal_planned() -> bool:
             last = rig.paths['uav2'].last
-            if rig.publications() <= count or last is None:
+            # a path of the new replanner (the old one may have published one more on its way out)
+            if rig.publications() <= count or last is None or \
+                    time_to_ns(last.header.stamp) < born_ns:
                 return False
             end = last.poses[-1].pose.position
             return (end.x, end.y) == (1700.0, 1600.0)
