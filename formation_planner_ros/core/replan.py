@@ -42,6 +42,11 @@ first, and says which step gave the plan (``Replan.step``):
    ``Plan.held``), in the last step 2-6 pass; the others are planned as
    before. A hovering drone is replanned again at the next change.
 
+Steps 2-7 cost more time than the full replan. When the caller says how
+late they may hand over (``ladder_handover``), they plan from that later
+instant, so that a drone still flies the committed curve when the plan
+arrives and no jump is left for it to see.
+
 Strike zones (but for step 6) and ``d_min`` are never given up. The result
 is never less safe than the committed plan: when every step fails, the
 replan fails with the reason and the caller keeps what it has.
@@ -129,7 +134,9 @@ class Replan:
     drone, what it flies from ``start_s`` [s] on: the committed prefix to the
     handover spliced to the new plan (kept drones: their committed curve).
     ``step`` names the ladder step that gave the plan, ``tried`` every step
-    tried, ``kept`` the drones that keep their committed flight.
+    tried, ``kept`` the drones that keep their committed flight;
+    ``states`` are the drones' states at the handover and ``horizon_s`` [s]
+    the time to the goals the plan had from there.
     """
 
     plan: Plan
@@ -141,6 +148,7 @@ class Replan:
     kept: Tuple[str, ...] = ()
     replanned: Tuple[str, ...] = ()
     states: Mapping[str, Pose2D] = dataclasses.field(default_factory=dict)
+    horizon_s: Optional[float] = None
 
     @property
     def ok(self) -> bool:
@@ -406,7 +414,8 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
            poses: Optional[Mapping[str, Pose2D]] = None, seed: int = 0,
            horizon_s: Optional[float] = None, time_budget_s: Optional[float] = None,
            others: Sequence[Tuple[str, Curve]] = (), plan_fn: Callable[..., Plan] = plan,
-           measured_s: Optional[float] = None) -> Replan:
+           measured_s: Optional[float] = None,
+           ladder_handover: Optional[Callable[[], float]] = None) -> Replan:
     """
     Replan the formation from the handover instant ``handover_s`` [s]; see the module docstring.
 
@@ -419,8 +428,12 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     (they are given at the handover, flown straight on since): a drone
     planned from its pose flies that straight line up to the handover.
     ``plan_fn`` plans one step (default
-    :func:`~formation_planner_ros.core.planner.plan`). Never raises, except
-    when ``plan_fn`` raises or returns something that is not a plan.
+    :func:`~formation_planner_ros.core.planner.plan`). ``ladder_handover``,
+    called once when the full replan failed, returns the handover instant
+    [s] for the steps after it; when it is later than ``handover_s``,
+    those plan from there (``others`` and ``horizon_s`` moved with it,
+    a drone planned from its pose flown straight on to it). Never raises,
+    except when ``plan_fn`` raises or returns something that is not a plan.
     """
     started = perf_counter()
     deadline = None if time_budget_s is None else started + time_budget_s
@@ -490,14 +503,28 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                 flown[d.id] = Spliced(committed.curves[d.id], d.trajectory,
                                       handover_s - committed.start_s)
         return Replan(result, handover_s, start, flown, step, tuple(tried),
-                      tuple(sorted(kept)), tuple(d for d in names if d not in kept), states)
+                      tuple(sorted(kept)), tuple(d for d in names if d not in kept), states,
+                      horizon_s)
 
     full = attempt(STEP_FULL, scenario, names, others)
     if full is not None:
         return finish(STEP_FULL, full, {})
     if failure is not None and failure.failure_code == FAIL_INPUT:
         return Replan(failure, handover_s, handover_s, {}, STEP_FULL, tuple(tried),
-                      states=states)
+                      states=states, horizon_s=horizon_s)
+    later = handover_s if ladder_handover is None else float(ladder_handover())
+    if later > handover_s:
+        # the ladder takes longer: hand over later, from where the drones will be then
+        delay = later - handover_s
+        for d in names:
+            if d in (poses or {}):
+                states[d] = ahead(states[d], delay)
+            elif committed is not None and d in committed.curves:
+                states[d] = committed.state(d, later)
+        others = [(n, Shifted(c, delay)) for n, c in others]
+        if horizon_s is not None:
+            horizon_s = max(horizon_s - delay, 1.0)
+        handover_s = later
 
     def out_of_time() -> bool:
         """Return True past the deadline, or when every attempt so far ran out of time."""
@@ -541,7 +568,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
         failure_code=FAIL_TIMEOUT, method=scenario.planner.method)
     return Replan(dataclasses.replace(final, planning_time_s=perf_counter() - started),
                   handover_s, handover_s, {}, tried[-1] if tried else STEP_FULL, tuple(tried),
-                  states=states)
+                  states=states, horizon_s=horizon_s)
 
 
 def _stops(world: Scenario, state: Pose2D) -> List[Curve]:

@@ -112,13 +112,19 @@ def table_lines(tables: Dict[str, Dict]) -> List[str]:
             else '%.1f' % s['extra_length_pct']))
     if 'ros' in tables:
         r = tables['ros']
-        lines.append('ros: %d missions, %d safe or proven unavoidable, position jump at a '
-                     'handover p95 %.2f m max %.2f m, velocity jump p95 %.2f m/s, reaction '
-                     'p50 %.2f s wall' % (r['missions'], r['safe_or_unavoidable'],
-                                          r['position_jump_m']['p95'],
-                                          r['position_jump_m']['max'],
-                                          r['velocity_jump_mps']['p95'],
-                                          r['reaction_wall_s']['p50']))
+        lines.append('ros: %d missions, %d safe or proven unavoidable, reaction p50 %.2f s wall'
+                     % (r['missions'], r['safe_or_unavoidable'], r['reaction_wall_s']['p50']))
+        lines.append('ros handover: position jump p95 %.2f m max %.2f m; velocity jump of the '
+                     'sampled curves p95 %.2f m/s max %.2f m/s (linear interpolation of the '
+                     'poses: p95 %.2f max %.2f)' % (
+                         r['position_jump_m']['p95'], r['position_jump_m']['max'],
+                         r['velocity_jump_mps']['p95'], r['velocity_jump_mps']['max'],
+                         r['linear_velocity_jump_mps']['p95'],
+                         r['linear_velocity_jump_mps']['max']))
+        if 'path_accel_mps2_max' in r:
+            lines.append('ros paths: largest acceleration any received path asks for %.2f '
+                         'm/s^2 (max_accel_mps2 %.2f)'
+                         % (r['path_accel_mps2_max'], r['max_accel_mps2']))
     return lines
 
 

@@ -10,8 +10,16 @@ threat publisher does), records the poses the mock formation flies and every
 path it receives, and judges the mission on the flown tracks:
 
 - the *handover*: when a new path arrives, how far its position and velocity
-  at that instant are from the path the drone was flying (a drone that flies
-  the stamps sees exactly this jump);
+  at that instant are from the path the drone was flying. The velocity is
+  that of the curve the poses sample (a cubic spline through them), so that
+  two paths sampled from the same curve at different instants agree; what a
+  follower that interpolates the poses *linearly* sees is reported too (in a
+  turn it differs between two samplings by up to about the curve's
+  acceleration times ``path_dt``, handover or not);
+- how hard every received path asks the drone to accelerate: the largest
+  second divided difference of its poses, a weighted mean of the curve's
+  acceleration, so it is at most the curve's largest acceleration; a jump
+  in velocity anywhere in the path (its splice included) shows up in it;
 - the reaction time from a pop-up to new paths of every drone [s, wall];
 - zones entered after they popped up (and whether entering was proven
   unavoidable from the state the drone was in when the new paths arrived,
@@ -45,19 +53,32 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from scipy.interpolate import CubicSpline
 import yaml
 
 ARRIVAL_M = 2.0
+#: Poses every 0.1 s (the default is 0.5 s): fine enough that the poses resolve the
+#: velocity of the curve they sample to about 0.1 m/s in a turn at the limit [s].
+PATH_DT_S = 0.1
 
 
 @dataclass
 class PathSwitch:
-    """A new path arriving while a drone flies another: the jump it sees [m], [m/s]."""
+    """
+    A new path arriving while a drone flies another: the jump it sees [m], [m/s].
+
+    ``velocity_jump_mps`` compares the curves the two paths sample,
+    ``linear_velocity_jump_mps`` the mean velocities over the next 0.25 s of
+    their linear interpolations; ``path_accel_mps2`` is the largest
+    acceleration [m/s^2] the new path's poses ask for (:meth:`_Timed.max_accel_mps2`).
+    """
 
     drone: str
     sim_s: float
     position_jump_m: float
     velocity_jump_mps: float
+    linear_velocity_jump_mps: float
+    path_accel_mps2: float
 
 
 @dataclass
@@ -73,6 +94,7 @@ class RosMission:
     min_separation_m: float = math.inf
     arrived: bool = False
     wall_s: float = 0.0
+    max_accel_mps2: float = math.inf
 
     @property
     def safe_or_unavoidable(self) -> bool:
@@ -84,17 +106,45 @@ class RosMission:
 class _Timed:
     """A received path as absolute stamps [s] and positions [m]."""
 
-    def __init__(self, msg: Path) -> None:
+    def __init__(self, t: np.ndarray, xy: np.ndarray) -> None:
+        """Keep stamps ``t`` [s] (increasing) and positions ``xy`` [m]."""
+        self.t = np.asarray(t, dtype=float)
+        self.xy = np.asarray(xy, dtype=float)
+        self._spline = CubicSpline(self.t, self.xy) if len(self.t) >= 4 else None
+
+    @classmethod
+    def from_msg(cls, msg: Path) -> '_Timed':
+        """Return the path of a ``nav_msgs/Path``."""
         t, xy, _ = path_to_arrays(msg)
-        self.t = path_start_ns(msg) * 1e-9 + t
-        self.xy = xy
+        return cls(path_start_ns(msg) * 1e-9 + t, xy)
 
     def at(self, t: float) -> np.ndarray:
+        """Return the linearly interpolated position [m] at ``t`` [s]."""
         return np.array([np.interp(t, self.t, self.xy[:, 0]), np.interp(t, self.t, self.xy[:, 1])])
 
-    def velocity(self, t: float, h: float = 0.25) -> np.ndarray:
-        """Return the mean velocity [m/s] over the next ``h`` [s] (a new path starts now)."""
+    def linear_velocity(self, t: float, h: float = 0.25) -> np.ndarray:
+        """Return the mean velocity [m/s] of the linear interpolation over the next ``h`` [s]."""
         return (self.at(t + h) - self.at(t)) / h
+
+    def velocity(self, t: float) -> np.ndarray:
+        """Return the velocity [m/s] at ``t`` [s] of the cubic spline through the poses."""
+        if self._spline is None:
+            return self.linear_velocity(t)
+        return np.asarray(self._spline(min(max(t, self.t[0]), self.t[-1]), 1))
+
+    def max_accel_mps2(self) -> float:
+        """
+        Return the largest second divided difference of the poses [m/s^2].
+
+        ``2 [x_0, x_1, x_2]`` is a mean of the acceleration over ``t_0..t_2``
+        weighted by a positive kernel, so no curve through the poses
+        accelerates less at its hardest.
+        """
+        if len(self.t) < 3:
+            return 0.0
+        v = np.diff(self.xy, axis=0) / np.diff(self.t)[:, None]
+        a = 2.0 * np.diff(v, axis=0) / (self.t[2:] - self.t[:-2])[:, None]
+        return float(np.hypot(a[:, 0], a[:, 1]).max())
 
 
 class Probe(Node):
@@ -125,13 +175,15 @@ class Probe(Node):
                                   msg.pose.position.y))
 
     def _on_path(self, drone: str, msg: Path) -> None:
-        new = _Timed(msg)
+        new = _Timed.from_msg(msg)
         now = self.sim_s()
         if self.paths[drone] and now > 0.0:
             old = self.paths[drone][-1][1]
             self.switches.append(PathSwitch(
                 drone, now, float(np.hypot(*(new.at(now) - old.at(now)))),
-                float(np.hypot(*(new.velocity(now) - old.velocity(now))))))
+                float(np.hypot(*(new.velocity(now) - old.velocity(now)))),
+                float(np.hypot(*(new.linear_velocity(now) - old.linear_velocity(now)))),
+                new.max_accel_mps2()))
         self.paths[drone].append((time.monotonic(), new))
 
 
@@ -145,6 +197,7 @@ def _parameters(scenario: Scenario, time_scale: float, seed: int) -> Dict[str, d
         'min_separation_m': float(scenario.min_separation_m), 'seed': int(seed),
         'max_speed_mps': float(scenario.max_speed_mps),
         'max_accel_mps2': float(scenario.max_accel_mps2), 'mission_clock': 'first_plan',
+        'path_dt': PATH_DT_S,
     }
     if scenario.bounds is not None:
         b = scenario.bounds
@@ -218,7 +271,7 @@ def run_ros_mission(seed: int, kind: str, popups: int = 3, time_scale: float = 4
     params.write_text(yaml.safe_dump(_parameters(scenario, time_scale, seed)),
                       encoding='utf-8')
     use_ros_domain(domain)
-    mission = RosMission(seed, kind)
+    mission = RosMission(seed, kind, max_accel_mps2=float(scenario.max_accel_mps2))
     context = Context()
     rclpy.init(context=context)
     processes = ChildProcesses(out, ros_environment(domain), merge_stderr=True)
@@ -276,10 +329,13 @@ def run_ros_mission(seed: int, kind: str, popups: int = 3, time_scale: float = 4
 
 def summarise_ros(missions: List[RosMission]) -> Dict[str, object]:
     """Return the table of ROS missions: safety, handover jumps, reaction times."""
-    jumps = np.array([s.position_jump_m for m in missions for s in m.switches]) \
-        if any(m.switches for m in missions) else np.zeros(1)
-    vjumps = np.array([s.velocity_jump_mps for m in missions for s in m.switches]) \
-        if any(m.switches for m in missions) else np.zeros(1)
+    switches = [s for m in missions for s in m.switches]
+
+    def spread(values: List[float]) -> Dict[str, float]:
+        a = np.array(values) if values else np.zeros(1)
+        return {'p50': float(np.median(a)), 'p95': float(np.percentile(a, 95)),
+                'max': float(a.max())}
+
     react = np.array([r for m in missions for r in m.reaction_s]) \
         if any(m.reaction_s for m in missions) else np.zeros(1)
     return {
@@ -288,11 +344,11 @@ def summarise_ros(missions: List[RosMission]) -> Dict[str, object]:
         'popups': sum(len(m.popups) for m in missions),
         'zones_entered': sum(len(m.entered) for m in missions),
         'entered_unavoidable': sum(e[3] for m in missions for e in m.entered),
-        'position_jump_m': {'p50': float(np.median(jumps)), 'p95': float(np.percentile(jumps, 95)),
-                            'max': float(jumps.max())},
-        'velocity_jump_mps': {'p50': float(np.median(vjumps)),
-                              'p95': float(np.percentile(vjumps, 95)),
-                              'max': float(vjumps.max())},
+        'position_jump_m': spread([s.position_jump_m for s in switches]),
+        'velocity_jump_mps': spread([s.velocity_jump_mps for s in switches]),
+        'linear_velocity_jump_mps': spread([s.linear_velocity_jump_mps for s in switches]),
+        'path_accel_mps2_max': max((s.path_accel_mps2 for s in switches), default=0.0),
+        'max_accel_mps2': min((m.max_accel_mps2 for m in missions), default=math.inf),
         'reaction_wall_s': {'p50': float(np.median(react)), 'max': float(react.max())},
         'min_separation_m': min(m.min_separation_m for m in missions),
     }

@@ -15,7 +15,7 @@ Nothing is published unless the lifecycle node is active. It holds no
 planning logic of its own.
 """
 
-from typing import Dict, Optional, Tuple
+from typing import Dict, List, Optional, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from formation_planner_ros.core.model import Pose2D
@@ -71,6 +71,7 @@ class PlanningMixin:
             return None, text
         started_ns = self.get_clock().now().nanoseconds
         steady_ns = self._steady.now().nanoseconds
+        self._state.mark_clocks(started_ns, steady_ns)
         now_s = started_ns * 1e-9
         handover_s = now_s + inputs.latency_s
         horizon = settings.horizon_s
@@ -84,6 +85,13 @@ class PlanningMixin:
                  'horizon_s': horizon, 'handover_in_s': inputs.latency_s,
                  'generation': inputs.generation, 'stale_poses': ', '.join(inputs.stale),
                  'other_drones': len(others)}
+        ladder_steady_ns: List[int] = []
+
+        def ladder_handover() -> float:
+            """Return the handover [s] of the ladder: its expected latency from now."""
+            ladder_steady_ns.append(self._steady.now().nanoseconds)
+            return self.get_clock().now().nanoseconds * 1e-9 + inputs.ladder_latency_s
+
         try:
             scenario = scenario_from_settings(settings, inputs.starts, inputs.goals,
                                               inputs.threats)
@@ -92,9 +100,15 @@ class PlanningMixin:
                 poses=measured_states(inputs.committed, inputs.poses, now_s,
                                       inputs.latency_s, settings.tracking_tolerance_m),
                 seed=settings.seed, horizon_s=horizon, time_budget_s=settings.plan_timeout_s,
-                others=others, plan_fn=self._planner, measured_s=now_s)
+                others=others, plan_fn=self._planner, measured_s=now_s,
+                ladder_handover=ladder_handover)
             result = out.plan
-            violations, audit = (safety_gate(result, scenario, out.states, horizon,
+            delay = out.handover_s - handover_s          # the ladder handed over later
+            if delay > 0.0:
+                extra['handover_in_s'] = out.handover_s - now_s
+                other_samples = {n: (t - delay, xy) for n, (t, xy) in other_samples.items()}
+            violations, audit = (safety_gate(result, scenario, out.states,
+                                             horizon if out.horizon_s is None else out.horizon_s,
                                              others=other_samples)
                                  if result.ok else ([], ''))
             # Path messages only for a plan that passed the gate.
@@ -115,13 +129,18 @@ class PlanningMixin:
         if paths is not None:
             published_ns = self.get_clock().now().nanoseconds
             wall_ns = self._steady.now().nanoseconds - steady_ns
-            rate = (published_ns - started_ns) / wall_ns if wall_ns > 1_000_000 else 1.0
+            self._state.mark_clocks(published_ns, self._steady.now().nanoseconds)
             committed = Committed(out.flown, out.start_s).rebase(now_s)
-            late_s = published_ns * 1e-9 - handover_s
+            late_s = published_ns * 1e-9 - out.handover_s
             if late_s > 0.0:
                 extra['handover_late_s'] = late_s    # the drones passed the handover already
+                self.get_logger().warn(
+                    f'paths published {late_s:.3f} s after their handover ({out.step}): '
+                    f'a drone that flies the stamps jumps by what the new plan flew meanwhile')
+            ladder_s = (None if not ladder_steady_ns else
+                        (self._steady.now().nanoseconds - ladder_steady_ns[0]) * 1e-9)
             if not self._publish_paths(paths, result, token, published_ns, committed,
-                                       wall_ns * 1e-9, out.states, max(rate, 1e-3)):
+                                       wall_ns * 1e-9, out.states, ladder_s):
                 return None, 'abandoned by the watchdog or deactivated: result discarded'
             extra['paths_stamp_ns'] = started_ns
             text = (f'published paths of {len(result.drones)} drones ({out.step}), '
@@ -154,7 +173,8 @@ class PlanningMixin:
 
     def _publish_paths(self, paths: Dict[str, bytes], result: Plan, token: Optional[int],
                        now_ns: int, committed: Committed, latency_s: float,
-                       states: Dict[str, Pose2D], clock_rate: float) -> bool:
+                       states: Dict[str, Pose2D],
+                       ladder_latency_s: Optional[float] = None) -> bool:
         """Publish the paths unless the worker ``token`` was abandoned; return True if so."""
         with self._state.lock:
             # Published under the lock: neither the watchdog nor a deactivation
@@ -163,7 +183,8 @@ class PlanningMixin:
                 return False
             for drone, path in paths.items():
                 self._path_pubs[drone].publish(path)
-            self._state.published(result, now_ns, committed, latency_s, states, clock_rate)
+            self._state.published(result, now_ns, committed, latency_s, states,
+                                  ladder_latency_s)
             self._worker.cancel_retry()   # a fresh safe plan: no retry of an old fault
         return True
 

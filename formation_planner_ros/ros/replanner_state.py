@@ -36,6 +36,14 @@ MOTION_THRESHOLD_M = 2.0
 LATENCY_FACTOR = 1.5
 #: Recent replan latencies remembered.
 LATENCY_SAMPLES = 20
+#: The node clock's rate is measured against the steady clock over at least this long [s]
+#: (simulated time ticks in steps: over one replan it may not move at all).
+RATE_BASELINE_S = 2.0
+#: ... and over at most this long, so that a change of the rate shows [s].
+RATE_WINDOW_S = 30.0
+#: Wall time [s] the replan ladder (after a failed full replan) is expected to take
+#: before one was measured (bench closed-loop: p95 0.35 s, at most about 2 s).
+FIRST_LADDER_LATENCY_S = 0.6
 #: A pose's speed is estimated from the previous pose when it is at most this old [s].
 SPEED_WINDOW_S = 2.0
 
@@ -54,6 +62,7 @@ class ReplanInputs:
     stale: Tuple[str, ...]               # drones whose pose is stale
     committed: Optional[Committed]       # what the drones fly now (node clock [s])
     latency_s: float                     # expected time from now to the handover [s]
+    ladder_latency_s: float = 0.0        # ... from a failed full replan on [s]
 
 
 @dataclass(frozen=True)
@@ -103,7 +112,8 @@ class ReplannerState:
         self._last_stamp_ns: Dict[str, int] = {}     # node time of each drone's last pose
         self.committed: Optional[Committed] = None
         self._latencies: Deque[float] = collections.deque(maxlen=LATENCY_SAMPLES)
-        self._clock_rate = 1.0
+        self._ladder_latencies: Deque[float] = collections.deque(maxlen=LATENCY_SAMPLES)
+        self._clock_marks: Deque[Tuple[int, int]] = collections.deque(maxlen=256)
         self._stats = {'threat_msgs': 0, 'pose_msgs': 0, 'goal_msgs': 0, 'rejected': 0,
                        'replans': 0, 'published': 0, 'faults': 0}
         self._rejections = ReportThrottle(REPORT_PERIOD_NS, MAX_THROTTLE_KEYS)
@@ -223,21 +233,24 @@ class ReplannerState:
                 self._generation += 1
 
     def published(self, plan: Plan, now_ns: int, committed: Committed, latency_s: float,
-                  states: Optional[Dict[str, Pose2D]] = None, clock_rate: float = 1.0) -> None:
+                  states: Optional[Dict[str, Pose2D]] = None,
+                  ladder_latency_s: Optional[float] = None) -> None:
         """
         Note a published plan (node time ``now_ns`` [ns]) and what the drones now fly.
 
         ``latency_s`` [s] is how long (wall time) it took from the start of
-        the replan to the publication, ``clock_rate`` how fast the node clock
-        ran meanwhile (simulated time: faster than the wall clock). With
+        the replan to the publication, ``ladder_latency_s`` [s] from the
+        failed full replan to it (``None``: the full replan planned). With
         ``mission_clock: first_plan`` the first plan starts the mission clock.
         """
         with self.lock:
             self.last_plan = plan
             self.last_states = dict(states or {})
             self.committed = committed
-            self._latencies.append(latency_s)
-            self._clock_rate = clock_rate
+            if ladder_latency_s is None:
+                self._latencies.append(latency_s)
+            else:
+                self._ladder_latencies.append(ladder_latency_s)
             self._stats['published'] += 1
             if self._mission_start_ns is None and \
                     self.settings.mission_clock == MISSION_FIRST_PLAN:
@@ -247,7 +260,43 @@ class ReplannerState:
         """Return the expected time [s] of the node clock from a replan's start to its handover."""
         with self.lock:
             measured = LATENCY_FACTOR * max(self._latencies, default=0.0)
-            return max(self.settings.handover_latency_s, measured) * self._clock_rate
+            return max(self.settings.handover_latency_s, measured) * self.clock_rate()
+
+    def ladder_latency_s(self) -> float:
+        """Return the expected time [s] of the node clock from a failed full replan to handover."""
+        with self.lock:
+            measured = (LATENCY_FACTOR * max(self._ladder_latencies) if self._ladder_latencies
+                        else FIRST_LADDER_LATENCY_S)
+            return max(self.latency_s(), measured * self.clock_rate())
+
+    def mark_clocks(self, node_ns: int, steady_ns: int) -> None:
+        """Note the node clock [ns] and the steady clock [ns] at one instant."""
+        with self.lock:
+            if self._clock_marks and node_ns < self._clock_marks[-1][0]:
+                self._clock_marks.clear()         # the node clock jumped back: measure anew
+            if self._clock_marks and steady_ns <= self._clock_marks[-1][1]:
+                return
+            self._clock_marks.append((node_ns, steady_ns))
+            while self._clock_marks[-1][1] - self._clock_marks[0][1] > RATE_WINDOW_S * 1e9 \
+                    and len(self._clock_marks) > 2:
+                self._clock_marks.popleft()
+
+    def clock_rate(self) -> float:
+        """
+        Return how fast the node clock runs against the steady clock [-].
+
+        Simulated time runs faster (``/clock`` at a time scale). Measured
+        between the newest and the oldest of the marks of the last
+        :data:`RATE_WINDOW_S`, once they are :data:`RATE_BASELINE_S` apart;
+        1 before.
+        """
+        with self.lock:
+            if len(self._clock_marks) < 2:
+                return 1.0
+            (node0, steady0), (node1, steady1) = self._clock_marks[0], self._clock_marks[-1]
+            if steady1 - steady0 < RATE_BASELINE_S * 1e9:
+                return 1.0
+            return max((node1 - node0) / (steady1 - steady0), 1e-3)
 
     # ------------------------------------------------------------------ reports
 
@@ -347,4 +396,5 @@ class ReplannerState:
                         for d in settings.drones},
                 goals={d: self._goals.get(d) or settings.goal_of(d) for d in settings.drones},
                 mission_start_ns=self._mission_start_ns, stale=tuple(sorted(self._stale)),
-                committed=self.committed, latency_s=self.latency_s())
+                committed=self.committed, latency_s=self.latency_s(),
+                ladder_latency_s=self.ladder_latency_s())

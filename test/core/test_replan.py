@@ -122,6 +122,32 @@ def test_a_zone_too_close_to_turn_away_from_is_stopped_for_or_crossed_by_the_sho
     assert out.step == STEP_EVASIVE and not out.plan.drone('uav2').unavoidable
 
 
+def test_the_ladder_hands_over_later_when_the_caller_says_it_takes_longer():
+    """A replan past the full step plans from the later handover; the full step never asks."""
+    committed = first_plan()
+    calls = []
+
+    def later() -> float:
+        calls.append(1)
+        return 50.4
+
+    state = committed.state('uav2', 50.0)
+    heading = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
+    centre = np.array([state.x, state.y]) + (35.0 + 150.0) * heading
+    world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(centre),
+                                                          150.0, 49.7),))
+    out = replan(world, committed, 50.0, seed=4, horizon_s=100.0, ladder_handover=later)
+    assert calls == [1] and out.step != STEP_FULL
+    assert out.handover_s == 50.4 and out.horizon_s == pytest.approx(99.6)
+    states = judge(out, world, committed, 50.4)    # continuous at the later handover
+    assert out.states['uav2'] == states['uav2']
+    far = ahead(committed, 'uav1', 30.0, 400.0)
+    world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(far), 90.0,
+                                                          30.0),))
+    out = replan(world, committed, 30.3, seed=2, horizon_s=100.0, ladder_handover=later)
+    assert out.step == STEP_FULL and out.handover_s == 30.3 and calls == [1]
+
+
 def test_a_braked_turn_keeps_out_of_a_zone_a_turn_at_speed_crosses():
     """The planner flies a braked evasive turn within every limit (the audit judges)."""
     committed = first_plan()

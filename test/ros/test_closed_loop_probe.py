@@ -1,0 +1,52 @@
+"""The closed-loop probe's handover measures on received paths (no ROS graph needed)."""
+
+import math
+
+from formation_planner_ros.evaluation.closed_loop_ros import _Timed
+import numpy as np
+import pytest
+
+SPEED_MPS = 15.0
+RADIUS_M = 57.0          # the least turn radius at 15 m/s in paper scenario 1
+PATH_DT_S = 0.5
+
+
+def arc(t0: float) -> _Timed:
+    """Return poses every PATH_DT_S [s] from ``t0`` of a circle at SPEED_MPS."""
+    t = t0 + PATH_DT_S * np.arange(40)
+    w = SPEED_MPS / RADIUS_M
+    return _Timed(t, RADIUS_M * np.column_stack([np.sin(w * t), 1.0 - np.cos(w * t)]))
+
+
+def straight(jump_at_s: float, jump_mps: float) -> _Timed:
+    """Return poses every PATH_DT_S [s] of a line at SPEED_MPS, ``jump_mps`` faster after."""
+    t = PATH_DT_S * np.arange(40)
+    xy = np.column_stack([SPEED_MPS * t, np.zeros_like(t)])
+    after = np.maximum(t - jump_at_s, 0.0)
+    xy[:, 0] += jump_mps * after
+    return _Timed(t, xy)
+
+
+def test_two_samplings_of_one_curve_agree_on_the_velocity_where_linear_ones_do_not():
+    """A new path sampled at other instants than the old one is no jump at the handover."""
+    old, new = arc(0.0), arc(0.25)
+    now = 6.3
+    spline = float(np.hypot(*(new.velocity(now) - old.velocity(now))))
+    linear = float(np.hypot(*(new.linear_velocity(now) - old.linear_velocity(now))))
+    assert spline < 0.05
+    assert linear > 0.5       # the chord effect: about the acceleration x half a path_dt
+    true = SPEED_MPS * np.array([math.cos(now * SPEED_MPS / RADIUS_M),
+                                 math.sin(now * SPEED_MPS / RADIUS_M)])
+    assert np.hypot(*(old.velocity(now) - true)) < 0.05
+
+
+def test_the_acceleration_a_path_asks_for_bounds_the_curve_and_shows_a_velocity_jump():
+    """Second divided differences never exceed the curve's acceleration; a kink exceeds it."""
+    centripetal = SPEED_MPS ** 2 / RADIUS_M
+    smooth = arc(0.0).max_accel_mps2()
+    assert smooth <= centripetal + 1e-9
+    assert smooth == pytest.approx(centripetal, rel=0.01)
+    assert straight(math.inf, 0.0).max_accel_mps2() == pytest.approx(0.0, abs=1e-9)
+    for at_s in (5.0, 5.1, 5.25, 5.4):
+        # a jump dv between two poses asks for at least dv / (2 path_dt)
+        assert straight(at_s, 1.0).max_accel_mps2() >= 1.0 / (2.0 * PATH_DT_S) - 1e-9
