@@ -42,7 +42,7 @@ from formation_planner_ros.evaluation.demo import heading_to_goal, node_command
 from formation_planner_ros.evaluation.package_files import scenario_file
 from formation_planner_ros.evaluation.ros_harness import (
     ChildProcesses, ros_domain_id, ros_environment, spin_until, use_ros_domain)
-from formation_planner_ros.ros.conversions import path_start_ns, path_to_arrays, time_to_ns
+from formation_planner_ros.ros.conversions import path_bytes_to_arrays, time_to_ns
 from formation_planner_ros.ros.qos import PATH_QOS, POSE_QOS, THREATS_QOS
 from formation_planner_ros.ros.threat_markers import threats_to_marker_array
 from geometry_msgs.msg import PoseStamped
@@ -113,10 +113,10 @@ class _Timed:
         self._spline = CubicSpline(self.t, self.xy) if len(self.t) >= 4 else None
 
     @classmethod
-    def from_msg(cls, msg: Path) -> '_Timed':
-        """Return the path of a ``nav_msgs/Path``."""
-        t, xy, _ = path_to_arrays(msg)
-        return cls(path_start_ns(msg) * 1e-9 + t, xy)
+    def from_cdr(cls, data: bytes) -> '_Timed':
+        """Return the path of a ``nav_msgs/Path`` from its CDR bytes."""
+        _, start_ns, t, xy, _ = path_bytes_to_arrays(data)
+        return cls(start_ns * 1e-9 + t, xy)
 
     def at(self, t: float) -> np.ndarray:
         """Return the linearly interpolated position [m] at ``t`` [s]."""
@@ -164,7 +164,7 @@ class Probe(Node):
             self.create_subscription(PoseStamped, f'{d}/pose',
                                      lambda m, d=d: self._on_pose(d, m), POSE_QOS)
             self.create_subscription(Path, f'{d}/planned_path',
-                                     lambda m, d=d: self._on_path(d, m), PATH_QOS)
+                                     lambda m, d=d: self._on_path(d, m), PATH_QOS, raw=True)
 
     def sim_s(self) -> float:
         """Return the simulated time [s]."""
@@ -174,8 +174,8 @@ class Probe(Node):
         self.poses[drone].append((time_to_ns(msg.header.stamp) * 1e-9, msg.pose.position.x,
                                   msg.pose.position.y))
 
-    def _on_path(self, drone: str, msg: Path) -> None:
-        new = _Timed.from_msg(msg)
+    def _on_path(self, drone: str, data: bytes) -> None:
+        new = _Timed.from_cdr(data)
         now = self.sim_s()
         if self.paths[drone] and now > 0.0:
             old = self.paths[drone][-1][1]

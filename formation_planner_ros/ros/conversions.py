@@ -17,6 +17,7 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from formation_planner_ros.core.curves import travel_headings
 from formation_planner_ros.core.model import COORDINATE_LIMIT_M, Pose2D
 from formation_planner_ros.core.result import DronePlan, Plan
+from formation_planner_ros.ros.path_wire import decode_path
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 import numpy as np
@@ -164,10 +165,14 @@ def plan_to_paths(plan: Plan, frame_id: str, stamp: Time, path_dt: float) -> Dic
     return {d.id: drone_plan_to_path(d, frame_id, stamp, path_dt) for d in plan.drones}
 
 
+#: What :class:`MessageError` says of a path without poses.
+NO_POSES = 'path has no poses'
+
+
 def path_start_ns(msg: Path) -> int:
     """Return the stamp of a path's first pose [ns] (``t = 0`` of the trajectory)."""
     if not msg.poses:
-        raise MessageError('path has no poses')
+        raise MessageError(NO_POSES)
     return time_to_ns(msg.poses[0].header.stamp)
 
 
@@ -197,6 +202,48 @@ def path_to_arrays(msg: Path) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     if n > 1 and np.any(np.diff(t) < 0.0):
         raise MessageError('pose stamps go back in time')
     return t, xy, yaw
+
+
+def path_bytes_to_arrays(data) -> Tuple[str, int, np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return ``(frame_id, first pose stamp [ns], t [s], xy [m] (n, 2), yaw [rad])`` of a Path.
+
+    ``data`` is the CDR of a ``nav_msgs/Path`` (a raw subscription's
+    message): :func:`path_start_ns` and :func:`path_to_arrays` of it, read
+    without a Python object per pose and with the same checks. Raises
+    :class:`MessageError` for bytes that are not a Path, and as
+    :func:`path_to_arrays` does.
+    """
+    try:
+        arrays = decode_path(data)
+    except ValueError as err:
+        raise MessageError(str(err)) from None
+    if len(arrays.pose_stamp_ns) == 0:
+        raise MessageError(NO_POSES)
+    xy = np.ascontiguousarray(arrays.xyz[:, :2])
+    q = arrays.quat_xyzw
+    with np.errstate(over='ignore', under='ignore', invalid='ignore'):
+        norm = np.sqrt(np.einsum('ij,ij->i', q, q))
+    bad_xy = ~np.isfinite(xy).all(axis=1)
+    bad_q = ~np.isfinite(q).all(axis=1)
+    zero_q = ~bad_q & (norm < 1e-9)
+    bad = bad_xy | bad_q | zero_q
+    if bad.any():           # the first bad pose, as path_to_arrays reads them
+        i = int(np.argmax(bad))
+        if bad_xy[i]:
+            raise MessageError(f'pose {i}: position ({xy[i, 0]}, {xy[i, 1]}) is not finite')
+        if bad_q[i]:
+            raise MessageError(f'pose {i}: orientation ({", ".join(str(v) for v in q[i])}) '
+                               'is not finite')
+        raise MessageError(f'pose {i}: orientation is a zero quaternion')
+    with np.errstate(under='ignore'):
+        x, y, z, w = (q / norm[:, None]).T
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    start = int(arrays.pose_stamp_ns[0])
+    t = (arrays.pose_stamp_ns - start) / _NS_PER_S
+    if len(t) > 1 and np.any(np.diff(t) < 0.0):
+        raise MessageError('pose stamps go back in time')
+    return arrays.frame_id, start, t, xy, yaw
 
 
 # -------------------------------------------------------------------- diagnostics

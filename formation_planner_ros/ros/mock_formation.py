@@ -31,7 +31,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from formation_planner_ros.core.geometry import wrap_angle
 from formation_planner_ros.core.model import COORDINATE_LIMIT_M, Pose2D
 from formation_planner_ros.ros.conversions import (
-    MessageError, ns_to_time, path_start_ns, path_to_arrays, pose2d_to_pose_stamped,
+    MessageError, NO_POSES, ns_to_time, path_bytes_to_arrays, pose2d_to_pose_stamped,
     time_to_ns)
 from formation_planner_ros.ros.node_support import (
     docstring_summary, Endpoint, NodeHelp, NodeInputError, optional_list, PUBLISHES, run_node,
@@ -175,14 +175,18 @@ def step_unicycle(state: UnicycleState, path: Optional[TimedPath], hold: np.ndar
     return UnicycleState(float(new[0]), float(new[1]), heading, advance / dt)
 
 
-def timed_path_from_msg(msg: Path) -> Optional[TimedPath]:
-    """Return the path's absolute stamps [s] and positions [m]; ``None`` if it is unusable."""
+def timed_path_from_cdr(data) -> Tuple[Optional[TimedPath], str]:
+    """
+    Return a path's absolute stamps [s] and positions [m] from its CDR bytes.
+
+    ``(None, reason)`` for a path that cannot be flown; ``(None, '')`` for
+    an empty one (a hover command).
+    """
     try:
-        t, xy, _ = path_to_arrays(msg)
-        start_s = path_start_ns(msg) * 1e-9
-    except MessageError:
-        return None
-    return TimedPath(start_s + t, xy)
+        _, start_ns, t, xy, _ = path_bytes_to_arrays(data)
+    except MessageError as err:
+        return None, ('' if str(err) == NO_POSES else str(err))
+    return TimedPath(start_ns * 1e-9 + t, xy), ''
 
 
 def time_msg(seconds: float) -> TimeMsg:
@@ -229,9 +233,9 @@ class MockFormation(Node):
         self._pose_pubs = {name: self.create_publisher(PoseStamped, f'{name}/pose', POSE_QOS)
                            for name in self._drones}
         for name in self._drones:
-            self.create_subscription(
+            self.create_subscription(   # raw: read without a Python object per pose
                 Path, f'{name}/planned_path',
-                lambda msg, drone=name: self._on_path(drone, msg), PATH_QOS)
+                lambda data, drone=name: self._on_path(drone, data), PATH_QOS, raw=True)
         self._clock_pub = (self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
                            if self._owns_time else None)
         if self._follows_clock:
@@ -316,11 +320,11 @@ class MockFormation(Node):
         """Return the current state of ``drone``."""
         return self._states[drone]
 
-    def _on_path(self, drone: str, msg: Path) -> None:
-        """Store the drone's latest path; an empty or disordered path means hover."""
-        path = timed_path_from_msg(msg)
-        if path is None and msg.poses:
-            self.get_logger().warn(f'{drone}: unusable path ignored, hovering')
+    def _on_path(self, drone: str, data: bytes) -> None:
+        """Store the drone's latest path (CDR bytes); an empty or unusable path means hover."""
+        path, reason = timed_path_from_cdr(data)
+        if path is None and reason:
+            self.get_logger().warn(f'{drone}: unusable path ignored ({reason}), hovering')
         state = self._states[drone]
         self._holds[drone] = np.array([state.x, state.y])
         self._paths[drone] = path

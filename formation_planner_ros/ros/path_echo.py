@@ -22,10 +22,11 @@ from dataclasses import dataclass
 import math
 import sys
 import time
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 from formation_planner_ros.core.model import STRIKE, Threat
-from formation_planner_ros.ros.conversions import MessageError, path_start_ns, path_to_arrays
+from formation_planner_ros.ros.conversions import (
+    MessageError, path_bytes_to_arrays, path_start_ns, path_to_arrays)
 from formation_planner_ros.ros.node_support import (
     answer_help, docstring_summary, Endpoint, EXIT_BAD_INPUT, EXIT_OK, NodeHelp, NodeInputError,
     Option, optional_list, run_node, SUBSCRIBES)
@@ -37,6 +38,7 @@ from nav_msgs.msg import Path
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rclpy.utilities import remove_ros_args
 from visualization_msgs.msg import MarkerArray
 
@@ -133,14 +135,18 @@ def closest_threat(xy: np.ndarray, threats: Sequence[Threat]) -> Optional[Cleara
     return best
 
 
-def summarize_path(drone: str, msg: Path, threats: Sequence[Threat]) -> PathSummary:
-    """Return the summary of ``msg``; raises MessageError for an unusable path."""
-    t, xy, _ = path_to_arrays(msg)
+def summarize_path(drone: str, msg: Union[Path, bytes], threats: Sequence[Threat]
+                   ) -> PathSummary:
+    """Return the summary of ``msg`` (a Path or its CDR); raises MessageError if unusable."""
+    if isinstance(msg, Path):
+        start_ns, (t, xy, _) = path_start_ns(msg), path_to_arrays(msg)
+    else:
+        _, start_ns, t, xy, _ = path_bytes_to_arrays(msg)
     length = float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(xy) > 1 else 0.0
     return PathSummary(
         drone=drone, poses=len(xy), length_m=length, duration_s=float(t[-1] - t[0]),
         start=(float(xy[0, 0]), float(xy[0, 1])), end=(float(xy[-1, 0]), float(xy[-1, 1])),
-        plan_stamp_s=path_start_ns(msg) * 1e-9,
+        plan_stamp_s=start_ns * 1e-9,
         strike=closest_threat(xy, [th for th in threats if th.kind == STRIKE]),
         detection=closest_threat(xy, [th for th in threats if th.kind != STRIKE]))
 
@@ -210,7 +216,7 @@ class PathEcho(Node):
         self._threats_seen = False
         self._threats_wait_s = threats_wait_s
         self._complete_since: Optional[float] = None
-        self._paths: Dict[str, Path] = {}
+        self._paths: Dict[str, bytes] = {}      # CDR bytes: no Python object per pose
         self._subscriptions_by_drone = {}
         self._last_new_topic = time.monotonic()
         self.summaries: List[PathSummary] = []
@@ -252,7 +258,7 @@ class PathEcho(Node):
         """Subscribe to the planned path of ``drone``."""
         self._subscriptions_by_drone[drone] = self.create_subscription(
             Path, f'{drone}{PATH_TOPIC_SUFFIX}',
-            lambda msg, name=drone: self._on_path(name, msg), PATH_QOS)
+            lambda data, name=drone: self._on_path(name, data), PATH_QOS, raw=True)
         self._last_new_topic = time.monotonic()
 
     def _on_threats(self, msg: MarkerArray) -> None:
@@ -264,21 +270,21 @@ class PathEcho(Node):
         if self._raw:
             self._print(f'{self._threats_topic}:\n' + message_to_text(msg, '  '))
 
-    def _on_path(self, drone: str, msg: Path) -> None:
+    def _on_path(self, drone: str, data: bytes) -> None:
         """Print a path's summary (or, with --once, keep it for the complete set)."""
         if self.finished:
             return
-        self._paths[drone] = msg
+        self._paths[drone] = data
         if not self._once:
-            self._report(drone, msg)
+            self._report(drone, data)
 
-    def _report(self, drone: str, msg: Path) -> None:
-        """Print one path (summary, or in full with --raw)."""
+    def _report(self, drone: str, data: bytes) -> None:
+        """Print one path (CDR bytes): its summary, or in full with --raw."""
         if self._raw:
             topic = self.resolve_topic_name(f'{drone}{PATH_TOPIC_SUFFIX}')
-            self._print(f'{topic}:\n' + message_to_text(msg, '  '))
+            self._print(f'{topic}:\n' + message_to_text(deserialize_message(data, Path), '  '))
         try:
-            summary = summarize_path(drone, msg, list(self._threats.values()))
+            summary = summarize_path(drone, data, list(self._threats.values()))
         except MessageError as error:
             self._print(f'{drone}: unusable path: {error}')
             return

@@ -17,6 +17,8 @@ import time
 from typing import Callable, List, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Time
+from formation_planner_ros.ros.conversions import (
+    MessageError, path_bytes_to_arrays, path_start_ns, path_to_arrays)
 from formation_planner_ros.ros.path_wire import (
     _encode, CDR_LE_HEADER, decode_path, encode_path, MAX_STAMP_NS, NS_PER_S, PathArrays,
     yaw_quaternions)
@@ -551,3 +553,49 @@ def test_bytes_over_dds_reach_normal_and_raw_subscribers(context):
         executor.shutdown()
         talker.destroy_node()
         listener.destroy_node()
+
+
+# ------------------------------------------------------- reading a raw subscription
+
+
+def _arrays_or_error(read: Callable) -> Tuple[str, object]:
+    try:
+        return 'ok', read()
+    except MessageError as err:
+        return 'error', str(err)
+
+
+@SETTINGS
+@given(n=st.one_of(st.integers(0, 5), st.integers(6, 300)), seed=st.integers(0, 2 ** 32 - 1),
+       sorted_stamps=st.booleans(), nan=st.booleans())
+def test_path_bytes_to_arrays_reads_what_path_to_arrays_reads(n, seed, sorted_stamps, nan):
+    """The raw reader of mock_formation, path_echo and the probe: same arrays, same errors."""
+    pose_stamp_ns, xyz, quat = random_poses(seed, n, nan=nan)
+    if sorted_stamps:
+        pose_stamp_ns = np.sort(pose_stamp_ns)
+    rng = np.random.default_rng(seed)
+    if n and rng.random() < 0.5:           # mostly well-formed: finite, unit quaternions
+        xyz = rng.uniform(-1e4, 1e4, (n, 3))
+        yaw = rng.uniform(-math.pi, math.pi, n)
+        quat = np.column_stack([np.zeros(n), np.zeros(n), np.sin(yaw / 2), np.cos(yaw / 2)])
+    msg = slow_path('map', 5, pose_stamp_ns, xyz, quat)
+    kind, slow = _arrays_or_error(lambda: (path_start_ns(msg),) + path_to_arrays(msg))
+    got_kind, fast = _arrays_or_error(lambda: path_bytes_to_arrays(serialize_message(msg)))
+    assert got_kind == kind, (slow, fast)
+    if kind == 'error':
+        assert fast == slow
+        return
+    frame_id, start_ns, t, xy, yaw = fast
+    assert frame_id == 'map' and start_ns == slow[0]
+    np.testing.assert_allclose(t, slow[1], rtol=1e-15, atol=0)   # int / int rounds once
+    np.testing.assert_array_equal(xy, slow[2])
+    np.testing.assert_allclose(yaw, slow[3], rtol=0, atol=1e-12)
+
+
+def test_path_bytes_to_arrays_names_what_is_wrong():
+    """Garbage is a MessageError that says so, not a crash of the subscriber."""
+    with pytest.raises(MessageError, match='truncated'):
+        path_bytes_to_arrays(b'\x00\x01')
+    msg = slow_path('map', 0, [0, 2], [[0, 0, 0], [1, 1, 0]], [[0, 0, 0, 1], [0, 0, 0, 0]])
+    with pytest.raises(MessageError, match='pose 1: orientation is a zero quaternion'):
+        path_bytes_to_arrays(serialize_message(msg))
