@@ -15,7 +15,7 @@ from formation_planner_ros.evaluation.ros_harness import (
     call_service, Collector, spin_until, wait_for_discovery, wait_for_service)
 from formation_planner_ros.ros.conversions import time_to_ns, yaw_from_quaternion
 from formation_planner_ros.ros.mock_formation import (
-    MockFormation, step_unicycle, TimedPath, UnicycleState)
+    MockFormation, step_unicycle, timed_path_from_cdr, TimedPath, UnicycleState)
 from formation_planner_ros.ros.node_support import NodeInputError
 from formation_planner_ros.ros.path_echo import PathEcho, summarize_path
 from formation_planner_ros.ros.qos import PATH_QOS, THREATS_QOS
@@ -29,6 +29,7 @@ from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import Trigger
@@ -449,3 +450,18 @@ def test_path_echo_discovers_path_topics_and_prints_raw(ros_context):
         assert 'scout7: 2 poses, 2.0 m, 2.0 s' in text
     finally:
         _destroy(echo, probe)
+
+
+def test_mock_formation_reads_the_path_bytes_it_subscribes_raw():
+    """A path's CDR gives its absolute stamps and points; an unusable one says why."""
+    t = np.array([2.0, 2.5, 3.0])
+    xy = np.array([[0.0, 0.0], [5.0, 0.0], [10.0, 1.0]])
+    path, reason = timed_path_from_cdr(serialize_message(_path(t, xy)))
+    assert reason == ''
+    np.testing.assert_allclose(path.t, t, atol=1e-9)
+    np.testing.assert_array_equal(path.xy, xy)
+    assert timed_path_from_cdr(serialize_message(Path())) == (None, '')   # hover
+    back = _path(t[::-1], xy)
+    path, reason = timed_path_from_cdr(serialize_message(back))
+    assert path is None and reason == 'pose stamps go back in time'
+    assert timed_path_from_cdr(b'garbage')[1].startswith('Path CDR')
