@@ -552,7 +552,8 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                                   else dataclasses.replace(world, bounds=None))
                     break
         result = _ladder(world, committed, handover_s, names, attempt, others, states,
-                         allow_unavoidable=world is worlds[-1], out_of_time=out_of_time)
+                         allow_unavoidable=world is worlds[-1], out_of_time=out_of_time,
+                         off_plan=tuple(poses or {}))
         if result is not None:
             step, parts, kept = result
             merged = _merge(scenario, parts, kept, started)
@@ -676,17 +677,20 @@ def _given_up(scenario: Scenario, world: Scenario) -> Tuple[str, ...]:
 def _ladder(world: Scenario, committed: Optional[Committed], handover_s: float,
             names: Sequence[str], attempt, others: Sequence[Tuple[str, Curve]],
             states: Mapping[str, Pose2D], allow_unavoidable: bool,
-            out_of_time: Callable[[], bool] = lambda: False):
+            out_of_time: Callable[[], bool] = lambda: False, off_plan: Sequence[str] = ()):
     """
     Return ``(step, plans, kept curves)`` of the first ladder step that plans, or None.
 
     ``out_of_time`` says when the planning time is spent: a drone holds
     because no plan exists, never because the planner had no time.
+    ``off_plan`` drones (planned from their measured poses) do not fly their
+    committed curves: they are replanned, never kept.
     """
     kept: Dict[str, Curve] = {}
     moving = list(names)
     if committed is not None:
         hit = touched(world, committed, handover_s)
+        hit += [d for d in names if d in off_plan and d not in hit]
         kept = {d: committed.rest(d, handover_s) for d in names if d not in hit}
         moving = [d for d in names if d in hit]
         if moving and kept:
@@ -701,9 +705,10 @@ def _ladder(world: Scenario, committed: Optional[Committed], handover_s: float,
     holdable: Dict[str, Optional[Curve]] = {}
     if committed is not None:
         for d in moving:
-            rest = committed.rest(d, handover_s)
+            rest = committed.rest(d, handover_s) if d in committed.curves else None
             # None: it must stop; a flight: it may keep it (safe, but not to its goal)
-            holdable[d] = None if _enters_zone(world, rest) else rest
+            holdable[d] = None if (rest is None or d in off_plan
+                                   or _enters_zone(world, rest)) else rest
     for _ in range(3):
         result = _one_by_one(world, order, kept, others, states, attempt, allow_unavoidable,
                              holdable, out_of_time)

@@ -18,7 +18,8 @@ from formation_planner_ros.evaluation.ros_harness import (
 from formation_planner_ros.ros.conversions import diagnostic_values, path_to_arrays, time_to_ns
 from formation_planner_ros.ros.params import PARAMETERS, settings_from_values
 from formation_planner_ros.ros.replanner import DIAG_PLAN, DIAG_POSES, Replanner
-from formation_planner_ros.ros.replanner_state import ReplannerState
+from formation_planner_ros.ros.replanner_state import (
+    FIRST_LADDER_LATENCY_S, LATENCY_FACTOR, ReplannerState)
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Log
@@ -266,3 +267,23 @@ def test_pose_ages_tell_each_change_once_and_the_status_once_a_second():
     ages = state.pose_ages(3_500_000_000)
     assert [d for d, _ in ages.recovered] == ['uav1'] and ages.stale == [] and ages.status_due
     assert not state.pose_ages(5_000_000_000).status_due   # all fresh: nothing more
+
+
+def test_handover_latency_follows_the_clock_rate_and_the_ladder_its_own_latency():
+    """Simulated time at 4x: the handover is 4x the wall latency ahead; the ladder's is longer."""
+    values = {spec.name: spec.default for spec in PARAMETERS}
+    state = ReplannerState(settings_from_values(values), 0)
+    floor = values['handover_latency_s']
+    assert state.clock_rate() == 1.0 and state.latency_s() == pytest.approx(floor)
+    state.mark_clocks(0, 0)
+    state.mark_clocks(4 * NS_PER_S, NS_PER_S)        # one second apart: too short to tell
+    assert state.clock_rate() == 1.0
+    state.mark_clocks(12 * NS_PER_S, 3 * NS_PER_S)   # a tick-free 3 s: 4x
+    assert state.clock_rate() == pytest.approx(4.0)
+    assert state.latency_s() == pytest.approx(4.0 * floor)
+    assert state.ladder_latency_s() == pytest.approx(4.0 * FIRST_LADDER_LATENCY_S)
+    state.published(None, 12 * NS_PER_S, None, 0.05, ladder_latency_s=1.0)
+    assert state.latency_s() == pytest.approx(4.0 * floor)     # the ladder's not counted
+    assert state.ladder_latency_s() == pytest.approx(4.0 * LATENCY_FACTOR * 1.0)
+    state.mark_clocks(NS_PER_S, 4 * NS_PER_S)         # the clock went back (a bag loops)
+    assert state.clock_rate() == 1.0

@@ -16,12 +16,13 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from formation_planner_ros.core.model import Pose2D
+from formation_planner_ros.core.model import Pose2D, STRIKE, Threat
 from formation_planner_ros.core.replan import ahead
 from formation_planner_ros.evaluation.rig import DRONES, Rig, STARTS, TIMEOUT_S
 from formation_planner_ros.evaluation.ros_harness import spin_until
 from formation_planner_ros.ros.conversions import diagnostic_values, path_to_arrays, time_to_ns
 from formation_planner_ros.ros.replanner import DIAG_INPUT, DIAG_PLAN
+from formation_planner_ros.ros.replanner_state import FIRST_LADDER_LATENCY_S
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
@@ -35,6 +36,11 @@ HEADING = 0.88
 MOVE_M = 3.0
 #: Forward speed of the drones in the Odometry tests [m/s].
 SPEED_MPS = 12.0
+#: A zone popping up across uav1's way: its edge this far ahead [m] of the drone flying
+#: at this speed [m/s] (a turn at speed crosses it, braking does not), and its radius [m].
+CLOSE_EDGE_M, CLOSE_SPEED_MPS, CLOSE_RADIUS_M = 45.0, 15.0, 50.0
+#: The ladder steps after a failed full replan (core.replan).
+LADDER_STEPS = ('partial', 'priority', 'evasive', 'unavoidable', 'hold')
 
 
 def _horizon_rig(ros_context, mission_clock: str) -> Rig:
@@ -138,11 +144,11 @@ def _odometry_rig(ros_context) -> Rig:
     return Rig(ros_context, overrides=[Parameter('pose_input', value='odometry')])
 
 
-def _fly_off_the_plan(rig: Rig) -> dict:
-    """Publish every drone 100 m off its path, flying at SPEED_MPS; return the positions."""
-    positions = {d: (x + 100.0, y + 100.0) for d, (x, y) in STARTS.items()}
+def _fly_off_the_plan(rig: Rig, speed_mps: float = SPEED_MPS, off_m: float = 100.0) -> dict:
+    """Publish every drone ``off_m`` [m] off its path at ``speed_mps``; return the positions."""
+    positions = {d: (x + off_m, y + off_m) for d, (x, y) in STARTS.items()}
     for drone, (x, y) in positions.items():
-        rig.publish_odometry(drone, x, y, HEADING, forward_mps=SPEED_MPS)
+        rig.publish_odometry(drone, x, y, HEADING, forward_mps=speed_mps)
 
     def taken():
         poses = rig.replanner.poses
@@ -212,3 +218,35 @@ def test_a_bad_odometry_is_rejected_with_a_warn_naming_its_topic(ros_context):
         rig.spin(0.3)
         assert rig.replanner.poses['uav2'] == before
         assert rig.publications() == count
+
+
+def test_a_zone_too_close_for_the_full_replan_gets_a_degraded_plan_handed_over_later(
+        ros_context):
+    """The full replan cannot turn away in time; a ladder step answers, from a later handover."""
+    with _odometry_rig(ros_context) as rig:
+        rig.wait_paths(1)
+        # measured just now: the node flies the poses on from when they were taken
+        positions = _fly_off_the_plan(rig, CLOSE_SPEED_MPS, off_m=101.0)
+        x, y = positions['uav1']
+        ahead_m = CLOSE_EDGE_M + CLOSE_RADIUS_M
+        centre = (x + ahead_m * math.cos(HEADING), y + ahead_m * math.sin(HEADING))
+        count, mark = rig.publications(), rig.mark()
+        rig.publish_threats([Threat('close', STRIKE, centre, CLOSE_RADIUS_M)])
+        paths = rig.wait_paths(count + 1)
+        status = rig.wait_status(DIAG_PLAN, mark, lambda s: 'step' in diagnostic_values(s))
+        values = diagnostic_values(status)
+        assert values['step'] in LADDER_STEPS, values
+        # it gives nothing up here: no relaxation, nothing unavoidable
+        assert status.level == DiagnosticStatus.OK and not values.get('unavoidable'), values
+        # the ladder hands over as late as it is expected to take (wall clock: rate 1)
+        latency = float(values['handover_in_s'])
+        assert latency >= FIRST_LADDER_LATENCY_S - 1e-6, values
+        state = rig.replanner.planned_from['uav1']
+        expected = ahead(Pose2D(x, y, HEADING, CLOSE_SPEED_MPS), latency)
+        assert (state.x, state.y) == (pytest.approx(expected.x), pytest.approx(expected.y))
+        t, xy, _ = path_to_arrays(paths['uav1'])
+        k = int(np.searchsorted(t, latency + 1e-6))
+        on = ahead(expected, t[k] - latency)
+        assert math.dist(xy[k], (on.x, on.y)) < 0.5, (xy[k], on)    # on with its velocity
+        gap = np.hypot(xy[:, 0] - centre[0], xy[:, 1] - centre[1]).min()
+        assert gap > CLOSE_RADIUS_M, gap                           # it keeps out
