@@ -19,7 +19,11 @@ Pairs are checked on common sample times ``dt`` [s], each interval by its
 exact closest approach when both drones move linearly over it; a drone
 deviates from that line by at most ``a_max dt^2 / 8`` [m], added to
 ``d_min``, so a pair that passes here keeps ``d_min`` on the continuous
-curves.
+curves. A broad phase keeps that work to the pairs that come close: the
+samples are cut into windows of ``BOX_SAMPLES`` intervals, and two drones
+whose boxes (the bounding boxes of their samples in a window) are farther
+apart than the required distance in every window cannot come that close;
+the gap of their boxes stands for their closest approach (a lower bound).
 """
 
 from dataclasses import dataclass
@@ -36,6 +40,7 @@ FAST_FACTORS = (1.05, 1.12, 1.25, 1.45)           # faster cruise [-]
 START_DELAYS_S = (1.0, 2.0, 4.0, 8.0)             # later starts of a drone at rest [s]
 DRONES_PER_ROUND = 2
 MAX_PAIR_SAMPLES = 20000                          # sample times of the pair table, at most
+BOX_SAMPLES = 4                                   # sample intervals per broad-phase box
 
 
 @dataclass
@@ -91,7 +96,9 @@ class PairTable:
     Closest approach of every pair of curves on common sample times, per drone row.
 
     Rows ``0..n-1`` are the curves being timed; further rows are fixed
-    moving obstacles (their pairs among themselves are not checked).
+    moving obstacles (their pairs among themselves are not checked). A pair
+    whose broad-phase boxes never come within the required distance holds
+    the gap of the boxes instead of its closest approach: a lower bound.
     """
 
     def __init__(self, curves: Sequence[Curve], n_moving: int, d_min: float, dt: float,
@@ -104,25 +111,46 @@ class PairTable:
         self.required = d_min + 0.25 * accel_mps2 * dt * dt + 1e-6
         self.t = sample_times(end_s, dt)
         self.xy = np.stack([c(self.t) for c in curves])
+        last = len(self.t) - 1
+        self._box_from = np.arange(0, max(last, 1), BOX_SAMPLES)
+        self._box_to = np.minimum(self._box_from + BOX_SAMPLES, last)
+        self.lo, self.hi = self._boxes(self.xy)
         n = len(curves)
         self.pair_min = np.full((n, n), np.inf)
         self.pair_t = np.zeros((n, n))
         for k in range(min(n_moving, n)):
             self._update_row(k)
 
+    def _boxes(self, xy: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Return the low and high corners [m] of the windows' boxes of samples ``xy``."""
+        lo = np.minimum(np.minimum.reduceat(xy, self._box_from, axis=-2),
+                        xy[..., self._box_to, :])
+        hi = np.maximum(np.maximum.reduceat(xy, self._box_from, axis=-2),
+                        xy[..., self._box_to, :])
+        return lo, hi
+
     def _row(self, k: int, xy_k: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Return the closest approach [m] of positions ``xy_k`` to every row and its time [s]."""
-        r = self.xy - xy_k[None]
-        dr = np.diff(r, axis=1)
-        r0 = r[:, :-1]
-        denom = np.einsum('ijk,ijk->ij', dr, dr)
-        s = np.clip(-np.einsum('ijk,ijk->ij', r0, dr) / np.maximum(denom, 1e-300), 0.0, 1.0)
-        closest = r0 + s[..., None] * dr
-        dist = np.sqrt(np.einsum('ijk,ijk->ij', closest, closest))
-        dist[k] = np.inf
-        arg = np.argmin(dist, axis=1)
-        rows = np.arange(len(dist))
-        return dist[rows, arg], self.t[arg] + s[rows, arg] * self.dt
+        lo_k, hi_k = self._boxes(xy_k)
+        apart = np.maximum(np.maximum(self.lo - hi_k, lo_k - self.hi), 0.0)
+        bound = np.sqrt(np.einsum('ijk,ijk->ij', apart, apart)).min(axis=1)
+        bound[k] = np.inf
+        best, when = bound, np.zeros(len(bound))
+        near = np.nonzero(bound <= self.required)[0]
+        if len(near):
+            r = self.xy[near] - xy_k[None]
+            dr = np.diff(r, axis=1)
+            r0 = r[:, :-1]
+            denom = np.einsum('ijk,ijk->ij', dr, dr)
+            s = np.clip(-np.einsum('ijk,ijk->ij', r0, dr) / np.maximum(denom, 1e-300),
+                        0.0, 1.0)
+            closest = r0 + s[..., None] * dr
+            dist = np.sqrt(np.einsum('ijk,ijk->ij', closest, closest))
+            arg = np.argmin(dist, axis=1)
+            rows = np.arange(len(near))
+            best[near] = dist[rows, arg]
+            when[near] = self.t[arg] + s[rows, arg] * self.dt
+        return best, when
 
     def _update_row(self, k: int) -> None:
         best, when = self._row(k, self.xy[k])
@@ -161,6 +189,7 @@ class PairTable:
     def replace(self, k: int, curve: Curve) -> None:
         """Let row ``k`` fly ``curve`` from now on."""
         self.xy[k] = curve(self.t)
+        self.lo[k], self.hi[k] = self._boxes(self.xy[k])
         self._update_row(k)
 
     def worst_pairs(self) -> List[Tuple[int, int, float]]:
@@ -176,7 +205,7 @@ class PairTable:
         return out
 
     def min_separation(self) -> float:
-        """Return the closest approach [m] of any checked pair."""
+        """Return the closest approach [m] of any checked pair (or a lower bound of it)."""
         m = self.pair_min[:self.n_moving]
         return float(m.min()) if m.size and len(self.pair_min) > 1 else float('inf')
 
