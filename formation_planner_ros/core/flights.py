@@ -212,8 +212,10 @@ def drone_plans(scenario: Scenario, names: Sequence[str], flights: Flights,
     """Return the per-drone plans with length, exposure and cost."""
     out = []
     for i, (name, curve, path) in enumerate(zip(names, flights.curves, waypoints)):
-        _, xy = curve.sample(max(scenario.planner.check_dt_s, curve.arrival_s / 50000.0))
-        exposure = exposure_length(xy, detection)
+        exposure = 0.0
+        if len(detection):
+            _, xy = curve.sample(max(scenario.planner.check_dt_s, curve.arrival_s / 50000.0))
+            exposure = exposure_length(xy, detection)
         length = flights.paths_m[i]
         cost = scenario.eta * length + (1.0 - scenario.eta) * exposure
         out.append(DronePlan(id=name, waypoints=path, trajectory=curve, length_m=length,
