@@ -415,7 +415,8 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
            horizon_s: Optional[float] = None, time_budget_s: Optional[float] = None,
            others: Sequence[Tuple[str, Curve]] = (), plan_fn: Callable[..., Plan] = plan,
            measured_s: Optional[float] = None,
-           ladder_handover: Optional[Callable[[], float]] = None) -> Replan:
+           ladder_handover: Optional[Callable[[], Tuple[float, Optional[float]]]] = None
+           ) -> Replan:
     """
     Replan the formation from the handover instant ``handover_s`` [s]; see the module docstring.
 
@@ -430,9 +431,11 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     ``plan_fn`` plans one step (default
     :func:`~formation_planner_ros.core.planner.plan`). ``ladder_handover``,
     called once when the full replan failed, returns the handover instant
-    [s] for the steps after it; when it is later than ``handover_s``,
-    those plan from there (``others`` and ``horizon_s`` moved with it,
-    a drone planned from its pose flown straight on to it). Never raises,
+    [s] for the steps after it and the time to the goals [s] from there
+    (the caller knows how its mission clock counts); when that instant is
+    later than ``handover_s``, those steps plan from there (``others``
+    moved with it, a drone planned from its pose flown straight on to it).
+    Never raises,
     except when ``plan_fn`` raises or returns something that is not a plan.
     """
     started = perf_counter()
@@ -512,7 +515,8 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     if failure is not None and failure.failure_code == FAIL_INPUT:
         return Replan(failure, handover_s, handover_s, {}, STEP_FULL, tuple(tried),
                       states=states, horizon_s=horizon_s)
-    later = handover_s if ladder_handover is None else float(ladder_handover())
+    later, later_horizon = ((handover_s, horizon_s) if ladder_handover is None
+                            else ladder_handover())
     if later > handover_s:
         # the ladder takes longer: hand over later, from where the drones will be then
         delay = later - handover_s
@@ -522,9 +526,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
             elif committed is not None and d in committed.curves:
                 states[d] = committed.state(d, later)
         others = [(n, Shifted(c, delay)) for n, c in others]
-        if horizon_s is not None:
-            horizon_s = max(horizon_s - delay, 1.0)
-        handover_s = later
+        horizon_s, handover_s = later_horizon, float(later)
 
     def out_of_time() -> bool:
         """Return True past the deadline, or when every attempt so far ran out of time."""

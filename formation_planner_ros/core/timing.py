@@ -23,7 +23,8 @@ curves. A broad phase keeps that work to the pairs that come close: the
 samples are cut into windows of ``BOX_SAMPLES`` intervals, and two drones
 whose boxes (the bounding boxes of their samples in a window) are farther
 apart than the required distance in every window cannot come that close;
-the gap of their boxes stands for their closest approach (a lower bound).
+the gap of their boxes stands for their closest approach (a lower bound)
+until the closest approach of all pairs is reported.
 """
 
 from dataclasses import dataclass
@@ -98,7 +99,8 @@ class PairTable:
     Rows ``0..n-1`` are the curves being timed; further rows are fixed
     moving obstacles (their pairs among themselves are not checked). A pair
     whose broad-phase boxes never come within the required distance holds
-    the gap of the boxes instead of its closest approach: a lower bound.
+    the gap of the boxes instead of its closest approach (a lower bound;
+    ``exact`` is False for it).
     """
 
     def __init__(self, curves: Sequence[Curve], n_moving: int, d_min: float, dt: float,
@@ -118,6 +120,7 @@ class PairTable:
         n = len(curves)
         self.pair_min = np.full((n, n), np.inf)
         self.pair_t = np.zeros((n, n))
+        self.exact = np.zeros((n, n), dtype=bool)
         for k in range(min(n_moving, n)):
             self._update_row(k)
 
@@ -129,31 +132,40 @@ class PairTable:
                         xy[..., self._box_to, :])
         return lo, hi
 
-    def _row(self, k: int, xy_k: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """Return the closest approach [m] of positions ``xy_k`` to every row and its time [s]."""
+    def _closest(self, rows: np.ndarray, xy_k: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Return the exact closest approach [m] of ``xy_k`` to ``rows`` and its time [s]."""
+        r = self.xy[rows] - xy_k[None]
+        dr = np.diff(r, axis=1)
+        r0 = r[:, :-1]
+        denom = np.einsum('ijk,ijk->ij', dr, dr)
+        s = np.clip(-np.einsum('ijk,ijk->ij', r0, dr) / np.maximum(denom, 1e-300), 0.0, 1.0)
+        closest = r0 + s[..., None] * dr
+        dist = np.sqrt(np.einsum('ijk,ijk->ij', closest, closest))
+        arg = np.argmin(dist, axis=1)
+        at = np.arange(len(rows))
+        return dist[at, arg], self.t[arg] + s[at, arg] * self.dt
+
+    def _row(self, k: int, xy_k: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """
+        Return the closest approach [m] of positions ``xy_k`` to every row, its time [s].
+
+        And which of them are exact: the others are the gap of the boxes.
+        """
         lo_k, hi_k = self._boxes(xy_k)
         apart = np.maximum(np.maximum(self.lo - hi_k, lo_k - self.hi), 0.0)
-        bound = np.sqrt(np.einsum('ijk,ijk->ij', apart, apart)).min(axis=1)
-        bound[k] = np.inf
-        best, when = bound, np.zeros(len(bound))
-        near = np.nonzero(bound <= self.required)[0]
-        if len(near):
-            r = self.xy[near] - xy_k[None]
-            dr = np.diff(r, axis=1)
-            r0 = r[:, :-1]
-            denom = np.einsum('ijk,ijk->ij', dr, dr)
-            s = np.clip(-np.einsum('ijk,ijk->ij', r0, dr) / np.maximum(denom, 1e-300),
-                        0.0, 1.0)
-            closest = r0 + s[..., None] * dr
-            dist = np.sqrt(np.einsum('ijk,ijk->ij', closest, closest))
-            arg = np.argmin(dist, axis=1)
-            rows = np.arange(len(near))
-            best[near] = dist[rows, arg]
-            when[near] = self.t[arg] + s[rows, arg] * self.dt
-        return best, when
+        best = np.sqrt(np.einsum('ijk,ijk->ij', apart, apart)).min(axis=1)
+        best[k] = np.inf
+        when = np.zeros(len(best))
+        near = best <= self.required
+        if near.any():
+            rows = np.nonzero(near)[0]
+            best[rows], when[rows] = self._closest(rows, xy_k)
+        return best, when, near
 
     def _update_row(self, k: int) -> None:
-        best, when = self._row(k, self.xy[k])
+        best, when, exact = self._row(k, self.xy[k])
+        self.exact[k, :] = exact
+        self.exact[:, k] = exact
         self.pair_min[k, :] = best
         self.pair_min[:, k] = best
         self.pair_t[k, :] = when
@@ -179,7 +191,7 @@ class PairTable:
 
         :attr:`last_row` keeps that row's closest approaches [m] to every row.
         """
-        best, _ = self._row(k, curve(self.t))
+        best, _, _ = self._row(k, curve(self.t))
         self.last_row = best
         pair_min = self.pair_min.copy()
         pair_min[k, :] = best
@@ -205,9 +217,27 @@ class PairTable:
         return out
 
     def min_separation(self) -> float:
-        """Return the closest approach [m] of any checked pair (or a lower bound of it)."""
-        m = self.pair_min[:self.n_moving]
-        return float(m.min()) if m.size and len(self.pair_min) > 1 else float('inf')
+        """
+        Return the closest approach [m] of any checked pair.
+
+        Pairs known by their boxes' gap only are measured exactly, nearest
+        box first, while that gap is below the closest approach found.
+        """
+        n = len(self.pair_min)
+        if n < 2 or self.n_moving == 0:
+            return float('inf')
+        checked = np.triu(np.ones((n, n), dtype=bool), 1)
+        checked[self.n_moving:, self.n_moving:] = False
+        exact = checked & self.exact
+        best = float(self.pair_min[exact].min()) if exact.any() else float('inf')
+        bounds = checked & ~self.exact
+        for flat in np.argsort(np.where(bounds, self.pair_min, np.inf), axis=None):
+            i, j = np.unravel_index(int(flat), bounds.shape)
+            if not bounds[i, j] or self.pair_min[i, j] >= best:
+                break
+            dist, _ = self._closest(np.array([j]), self.xy[i])
+            best = min(best, float(dist[0]))
+        return best
 
 
 def _in_time(option: Timing, latest_s: float) -> Timing:

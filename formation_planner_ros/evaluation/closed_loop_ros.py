@@ -69,8 +69,7 @@ class PathSwitch:
 
     ``velocity_jump_mps`` compares the curves the two paths sample,
     ``linear_velocity_jump_mps`` the mean velocities over the next 0.25 s of
-    their linear interpolations; ``path_accel_mps2`` is the largest
-    acceleration [m/s^2] the new path's poses ask for (:meth:`_Timed.max_accel_mps2`).
+    their linear interpolations.
     """
 
     drone: str
@@ -78,7 +77,6 @@ class PathSwitch:
     position_jump_m: float
     velocity_jump_mps: float
     linear_velocity_jump_mps: float
-    path_accel_mps2: float
 
 
 @dataclass
@@ -95,6 +93,7 @@ class RosMission:
     arrived: bool = False
     wall_s: float = 0.0
     max_accel_mps2: float = math.inf
+    path_accel_mps2: float = 0.0         # the most any received path asks for [m/s^2]
 
     @property
     def safe_or_unavoidable(self) -> bool:
@@ -107,9 +106,11 @@ class _Timed:
     """A received path as absolute stamps [s] and positions [m]."""
 
     def __init__(self, t: np.ndarray, xy: np.ndarray) -> None:
-        """Keep stamps ``t`` [s] (increasing) and positions ``xy`` [m]."""
-        self.t = np.asarray(t, dtype=float)
-        self.xy = np.asarray(xy, dtype=float)
+        """Keep stamps ``t`` [s] (non-decreasing; of equal ones the last) and positions [m]."""
+        t = np.asarray(t, dtype=float)
+        keep = np.append(np.diff(t) > 0.0, True)
+        self.t = t[keep]
+        self.xy = np.asarray(xy, dtype=float)[keep]
         self._spline = CubicSpline(self.t, self.xy) if len(self.t) >= 4 else None
 
     @classmethod
@@ -158,6 +159,7 @@ class Probe(Node):
         self.poses: Dict[str, List[Tuple[float, float, float]]] = {d: [] for d in drones}
         self.paths: Dict[str, List[Tuple[float, _Timed]]] = {d: [] for d in drones}
         self.switches: List[PathSwitch] = []
+        self.path_accel_mps2 = 0.0
         self.threat_pub = self.create_publisher(type(threats_to_marker_array([], 'map')),
                                                 'threats', THREATS_QOS)
         for d in drones:
@@ -177,13 +179,13 @@ class Probe(Node):
     def _on_path(self, drone: str, data: bytes) -> None:
         new = _Timed.from_cdr(data)
         now = self.sim_s()
+        self.path_accel_mps2 = max(self.path_accel_mps2, new.max_accel_mps2())
         if self.paths[drone] and now > 0.0:
             old = self.paths[drone][-1][1]
             self.switches.append(PathSwitch(
                 drone, now, float(np.hypot(*(new.at(now) - old.at(now)))),
                 float(np.hypot(*(new.velocity(now) - old.velocity(now)))),
-                float(np.hypot(*(new.linear_velocity(now) - old.linear_velocity(now)))),
-                new.max_accel_mps2()))
+                float(np.hypot(*(new.linear_velocity(now) - old.linear_velocity(now))))))
         self.paths[drone].append((time.monotonic(), new))
 
 
@@ -315,6 +317,7 @@ def run_ros_mission(seed: int, kind: str, popups: int = 3, time_scale: float = 4
                     for d, goal in ((d.id, d.goal) for d in scenario.drones)):
                 break
         mission.switches = list(probe.switches)
+        mission.path_accel_mps2 = probe.path_accel_mps2
         _judge(mission, probe, scenario)
         if until_s is not None:
             mission.arrived = True      # a truncated mission is judged on what it flew
@@ -347,7 +350,7 @@ def summarise_ros(missions: List[RosMission]) -> Dict[str, object]:
         'position_jump_m': spread([s.position_jump_m for s in switches]),
         'velocity_jump_mps': spread([s.velocity_jump_mps for s in switches]),
         'linear_velocity_jump_mps': spread([s.linear_velocity_jump_mps for s in switches]),
-        'path_accel_mps2_max': max((s.path_accel_mps2 for s in switches), default=0.0),
+        'path_accel_mps2_max': max((m.path_accel_mps2 for m in missions), default=0.0),
         'max_accel_mps2': min((m.max_accel_mps2 for m in missions), default=math.inf),
         'reaction_wall_s': {'p50': float(np.median(react)), 'max': float(react.max())},
         'min_separation_m': min(m.min_separation_m for m in missions),

@@ -29,6 +29,10 @@ class MessageError(ValueError):
     """A message that cannot be used; ``str(err)`` says what is wrong with it."""
 
 
+class EmptyPathError(MessageError):
+    """A path without poses (for a follower: hover)."""
+
+
 def all_finite(*values: float) -> bool:
     """Return True when every value is finite (not NaN, not infinite)."""
     return all(math.isfinite(v) for v in values)
@@ -165,14 +169,10 @@ def plan_to_paths(plan: Plan, frame_id: str, stamp: Time, path_dt: float) -> Dic
     return {d.id: drone_plan_to_path(d, frame_id, stamp, path_dt) for d in plan.drones}
 
 
-#: What :class:`MessageError` says of a path without poses.
-NO_POSES = 'path has no poses'
-
-
 def path_start_ns(msg: Path) -> int:
     """Return the stamp of a path's first pose [ns] (``t = 0`` of the trajectory)."""
     if not msg.poses:
-        raise MessageError(NO_POSES)
+        raise EmptyPathError('path has no poses')
     return time_to_ns(msg.poses[0].header.stamp)
 
 
@@ -210,16 +210,17 @@ def path_bytes_to_arrays(data) -> Tuple[str, int, np.ndarray, np.ndarray, np.nda
 
     ``data`` is the CDR of a ``nav_msgs/Path`` (a raw subscription's
     message): :func:`path_start_ns` and :func:`path_to_arrays` of it, read
-    without a Python object per pose and with the same checks. Raises
-    :class:`MessageError` for bytes that are not a Path, and as
-    :func:`path_to_arrays` does.
+    without a Python object per pose, with their checks and the wire
+    reader's (:func:`~formation_planner_ros.ros.path_wire.decode_path`:
+    complete bytes, stamps in range). Raises :class:`EmptyPathError` for a
+    path without poses, :class:`MessageError` for anything else wrong.
     """
     try:
         arrays = decode_path(data)
     except ValueError as err:
         raise MessageError(str(err)) from None
     if len(arrays.pose_stamp_ns) == 0:
-        raise MessageError(NO_POSES)
+        raise EmptyPathError('path has no poses')
     xy = np.ascontiguousarray(arrays.xyz[:, :2])
     q = arrays.quat_xyzw
     with np.errstate(over='ignore', under='ignore', invalid='ignore'):

@@ -31,7 +31,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from formation_planner_ros.core.geometry import wrap_angle
 from formation_planner_ros.core.model import COORDINATE_LIMIT_M, Pose2D
 from formation_planner_ros.ros.conversions import (
-    MessageError, NO_POSES, ns_to_time, path_bytes_to_arrays, pose2d_to_pose_stamped,
+    EmptyPathError, MessageError, ns_to_time, path_bytes_to_arrays, pose2d_to_pose_stamped,
     time_to_ns)
 from formation_planner_ros.ros.node_support import (
     docstring_summary, Endpoint, NodeHelp, NodeInputError, optional_list, PUBLISHES, run_node,
@@ -184,8 +184,10 @@ def timed_path_from_cdr(data) -> Tuple[Optional[TimedPath], str]:
     """
     try:
         _, start_ns, t, xy, _ = path_bytes_to_arrays(data)
+    except EmptyPathError:
+        return None, ''
     except MessageError as err:
-        return None, ('' if str(err) == NO_POSES else str(err))
+        return None, str(err)
     return TimedPath(start_ns * 1e-9 + t, xy), ''
 
 

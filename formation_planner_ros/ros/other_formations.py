@@ -33,7 +33,9 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from formation_planner_ros.core.curves import Curve, Shifted
 from formation_planner_ros.core.stamped_polyline import StampedPolyline
-from formation_planner_ros.ros.path_wire import decode_path, NS_PER_S
+from formation_planner_ros.ros.conversions import (
+    EmptyPathError, MessageError, path_bytes_to_arrays)
+from formation_planner_ros.ros.path_wire import NS_PER_S
 from formation_planner_ros.ros.qos import PATH_QOS, PRIORITY_QOS
 from nav_msgs.msg import Path
 import numpy as np
@@ -190,16 +192,15 @@ class OtherFormations:
 
     def _on_path(self, topic: str, data: bytes) -> None:
         try:
-            arrays = decode_path(data)
-            if len(arrays) and arrays.frame_id != self._frame_id:
-                raise ValueError(f'frame {arrays.frame_id!r} is not the planning frame '
-                                 f'{self._frame_id!r}')
-            path = None
-            if len(arrays):
-                t_s = arrays.pose_stamp_ns.astype(np.float64) / NS_PER_S
-                xy = np.ascontiguousarray(arrays.xyz[:, :2])
-                start_s, curve = StampedPolyline.from_stamps(t_s, xy)
-                path = OtherPath(formation_of(topic), t_s, xy, start_s, curve)
+            frame_id, start_ns, t, xy, _ = path_bytes_to_arrays(data)
+            if frame_id != self._frame_id:
+                raise MessageError(f'frame {frame_id!r} is not the planning frame '
+                                   f'{self._frame_id!r}')
+            t_s = start_ns / NS_PER_S + t
+            start_s, curve = StampedPolyline.from_stamps(t_s, xy)
+            path: Optional[OtherPath] = OtherPath(formation_of(topic), t_s, xy, start_s, curve)
+        except EmptyPathError:
+            path = None                   # the other drone has no plan (any more)
         except ValueError as err:
             self._on_reject([f'{topic}: {err}'])
             return

@@ -191,6 +191,14 @@ def _is_sequence(value) -> bool:
     return hasattr(value, '__len__') and not isinstance(value, (str, bytes))
 
 
+def _deserialized(data: bytes) -> Path:
+    """Return the Path of CDR ``data``; raise MessageError when rclpy cannot read it."""
+    try:
+        return deserialize_message(data, Path)
+    except Exception as err:  # noqa: B902 - whatever rclpy raises for unreadable bytes
+        raise MessageError(f'cannot deserialize the path: {err}') from None
+
+
 class PathEcho(Node):
     """Subscribes to the planned paths and ``threats`` and prints path summaries."""
 
@@ -280,10 +288,10 @@ class PathEcho(Node):
 
     def _report(self, drone: str, data: bytes) -> None:
         """Print one path (CDR bytes): its summary, or in full with --raw."""
-        if self._raw:
-            topic = self.resolve_topic_name(f'{drone}{PATH_TOPIC_SUFFIX}')
-            self._print(f'{topic}:\n' + message_to_text(deserialize_message(data, Path), '  '))
         try:
+            if self._raw:
+                topic = self.resolve_topic_name(f'{drone}{PATH_TOPIC_SUFFIX}')
+                self._print(f'{topic}:\n' + message_to_text(_deserialized(data), '  '))
             summary = summarize_path(drone, data, list(self._threats.values()))
         except MessageError as error:
             self._print(f'{drone}: unusable path: {error}')

@@ -74,10 +74,15 @@ class PlanningMixin:
         self._state.mark_clocks(started_ns, steady_ns)
         now_s = started_ns * 1e-9
         handover_s = now_s + inputs.latency_s
-        horizon = settings.horizon_s
-        if inputs.mission_start_ns is not None:
-            elapsed = handover_s - inputs.mission_start_ns * 1e-9
-            horizon = max(settings.min_horizon_s, settings.horizon_s - elapsed)
+
+        def horizon_at(at_s: float) -> float:
+            """Return the time [s] to the goals from ``at_s`` [s] on the node clock."""
+            if inputs.mission_start_ns is None:       # the mission clock does not run yet
+                return settings.horizon_s
+            elapsed = at_s - inputs.mission_start_ns * 1e-9
+            return max(settings.min_horizon_s, settings.horizon_s - elapsed)
+
+        horizon = horizon_at(handover_s)
         others, other_samples = (self._others.obstacles(handover_s) if self._others is not None
                                  else ([], {}))
         extra = {'trigger': trigger, 'replan': self._state.count('replans'),
@@ -87,10 +92,11 @@ class PlanningMixin:
                  'other_drones': len(others)}
         ladder_steady_ns: List[int] = []
 
-        def ladder_handover() -> float:
-            """Return the handover [s] of the ladder: its expected latency from now."""
+        def ladder_handover() -> Tuple[float, float]:
+            """Return the ladder's handover [s] (its expected latency from now) and horizon."""
             ladder_steady_ns.append(self._steady.now().nanoseconds)
-            return self.get_clock().now().nanoseconds * 1e-9 + inputs.ladder_latency_s
+            later = self.get_clock().now().nanoseconds * 1e-9 + inputs.ladder_latency_s
+            return later, horizon_at(later)
 
         try:
             scenario = scenario_from_settings(settings, inputs.starts, inputs.goals,
@@ -105,7 +111,8 @@ class PlanningMixin:
             result = out.plan
             delay = out.handover_s - handover_s          # the ladder handed over later
             if delay > 0.0:
-                extra['handover_in_s'] = out.handover_s - now_s
+                extra.update(handover_in_s=out.handover_s - now_s, handover_delayed_s=delay,
+                             horizon_s=out.horizon_s)
                 other_samples = {n: (t - delay, xy) for n, (t, xy) in other_samples.items()}
             violations, audit = (safety_gate(result, scenario, out.states,
                                              horizon if out.horizon_s is None else out.horizon_s,
@@ -128,8 +135,9 @@ class PlanningMixin:
                 f'{shown}', extra, token)
         if paths is not None:
             published_ns = self.get_clock().now().nanoseconds
-            wall_ns = self._steady.now().nanoseconds - steady_ns
-            self._state.mark_clocks(published_ns, self._steady.now().nanoseconds)
+            published_steady_ns = self._steady.now().nanoseconds
+            wall_ns = published_steady_ns - steady_ns
+            self._state.mark_clocks(published_ns, published_steady_ns)
             committed = Committed(out.flown, out.start_s).rebase(now_s)
             late_s = published_ns * 1e-9 - out.handover_s
             if late_s > 0.0:
@@ -138,7 +146,7 @@ class PlanningMixin:
                     f'paths published {late_s:.3f} s after their handover ({out.step}): '
                     f'a drone that flies the stamps jumps by what the new plan flew meanwhile')
             ladder_s = (None if not ladder_steady_ns else
-                        (self._steady.now().nanoseconds - ladder_steady_ns[0]) * 1e-9)
+                        (published_steady_ns - ladder_steady_ns[0]) * 1e-9)
             if not self._publish_paths(paths, result, token, published_ns, committed,
                                        wall_ns * 1e-9, out.states, ladder_s):
                 return None, 'abandoned by the watchdog or deactivated: result discarded'

@@ -39,8 +39,11 @@ LATENCY_SAMPLES = 20
 #: The node clock's rate is measured against the steady clock over at least this long [s]
 #: (simulated time ticks in steps: over one replan it may not move at all).
 RATE_BASELINE_S = 2.0
-#: ... and over at most this long, so that a change of the rate shows [s].
+#: ... from marks of at most this long ago [s].
 RATE_WINDOW_S = 30.0
+#: The node clock runs at most this much faster than the steady clock; a faster jump
+#: of it is a reset [-].
+MAX_CLOCK_RATE = 100.0
 #: Wall time [s] the replan ladder (after a failed full replan) is expected to take
 #: before one was measured (bench closed-loop: p95 0.35 s, at most about 2 s).
 FIRST_LADDER_LATENCY_S = 0.6
@@ -270,12 +273,20 @@ class ReplannerState:
             return max(self.latency_s(), measured * self.clock_rate())
 
     def mark_clocks(self, node_ns: int, steady_ns: int) -> None:
-        """Note the node clock [ns] and the steady clock [ns] at one instant."""
+        """
+        Note the node clock [ns] and the steady clock [ns] at one instant.
+
+        A node clock that jumped (back, or forward faster than
+        :data:`MAX_CLOCK_RATE`: a bag looped, a simulator reset) starts the
+        measurement anew.
+        """
         with self.lock:
-            if self._clock_marks and node_ns < self._clock_marks[-1][0]:
-                self._clock_marks.clear()         # the node clock jumped back: measure anew
-            if self._clock_marks and steady_ns <= self._clock_marks[-1][1]:
-                return
+            if self._clock_marks:
+                node0, steady0 = self._clock_marks[-1]
+                if steady_ns <= steady0:
+                    return
+                if not 0 <= node_ns - node0 <= MAX_CLOCK_RATE * (steady_ns - steady0):
+                    self._clock_marks.clear()
             self._clock_marks.append((node_ns, steady_ns))
             while self._clock_marks[-1][1] - self._clock_marks[0][1] > RATE_WINDOW_S * 1e9 \
                     and len(self._clock_marks) > 2:
@@ -286,17 +297,19 @@ class ReplannerState:
         Return how fast the node clock runs against the steady clock [-].
 
         Simulated time runs faster (``/clock`` at a time scale). Measured
-        between the newest and the oldest of the marks of the last
-        :data:`RATE_WINDOW_S`, once they are :data:`RATE_BASELINE_S` apart;
-        1 before.
+        from the newest mark back to the newest one at least
+        :data:`RATE_BASELINE_S` older (within :data:`RATE_WINDOW_S`), so
+        that a change of the rate shows within seconds; 1 before that.
         """
         with self.lock:
             if len(self._clock_marks) < 2:
                 return 1.0
-            (node0, steady0), (node1, steady1) = self._clock_marks[0], self._clock_marks[-1]
-            if steady1 - steady0 < RATE_BASELINE_S * 1e9:
-                return 1.0
-            return max((node1 - node0) / (steady1 - steady0), 1e-3)
+            node1, steady1 = self._clock_marks[-1]
+            for node0, steady0 in reversed(self._clock_marks):
+                if steady1 - steady0 >= RATE_BASELINE_S * 1e9:
+                    return min(max((node1 - node0) / (steady1 - steady0), 1e-3),
+                               MAX_CLOCK_RATE)
+            return 1.0
 
     # ------------------------------------------------------------------ reports
 

@@ -11,10 +11,11 @@ import math
 import pathlib
 
 from formation_planner_ros.core import load_scenario
-from formation_planner_ros.core.curves import Accelerating, Shifted
+from formation_planner_ros.core.curves import Accelerating, Shifted, Straight
 from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import STRIKE, Threat
 from formation_planner_ros.core.planner import plan
+from formation_planner_ros.core.replan import ahead as ahead_of
 from formation_planner_ros.core.replan import (
     BRAKE_SHARES, Committed, replan, STEP_EVASIVE, STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE,
     touched)
@@ -127,9 +128,9 @@ def test_the_ladder_hands_over_later_when_the_caller_says_it_takes_longer():
     committed = first_plan()
     calls = []
 
-    def later() -> float:
+    def later():
         calls.append(1)
-        return 50.4
+        return 50.4, 99.5
 
     state = committed.state('uav2', 50.0)
     heading = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
@@ -138,7 +139,7 @@ def test_the_ladder_hands_over_later_when_the_caller_says_it_takes_longer():
                                                           150.0, 49.7),))
     out = replan(world, committed, 50.0, seed=4, horizon_s=100.0, ladder_handover=later)
     assert calls == [1] and out.step != STEP_FULL
-    assert out.handover_s == 50.4 and out.horizon_s == pytest.approx(99.6)
+    assert out.handover_s == 50.4 and out.horizon_s == 99.5     # the caller's horizon
     states = judge(out, world, committed, 50.4)    # continuous at the later handover
     assert out.states['uav2'] == states['uav2']
     far = ahead(committed, 'uav1', 30.0, 400.0)
@@ -146,6 +147,37 @@ def test_the_ladder_hands_over_later_when_the_caller_says_it_takes_longer():
                                                           30.0),))
     out = replan(world, committed, 30.3, seed=2, horizon_s=100.0, ladder_handover=later)
     assert out.step == STEP_FULL and out.handover_s == 30.3 and calls == [1]
+
+
+def test_at_a_later_handover_measured_drones_fly_on_and_others_move_with_the_clock():
+    """A drone off its plan is flown straight on to the later handover and never kept."""
+    committed = first_plan()
+    state = committed.state('uav2', 50.0)
+    heading = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
+    centre = np.array([state.x, state.y]) + (35.0 + 150.0) * heading
+    world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(centre),
+                                                          150.0, 49.7),))
+    off = committed.state('uav4', 50.0)
+    measured = dataclasses.replace(off, x=off.x - 30.0)       # 30 m off its plan
+    # another formation's drone: far away, on the handover's clock
+    other = Straight(np.array([3000.0, 0.0]), np.array([0.0, 10.0]), 100.0)
+    seen = []
+
+    def plan_fn(scenario, **kwargs):
+        seen.append(kwargs['fixed'])
+        return plan(scenario, **kwargs)
+
+    out = replan(world, committed, 50.0, poses={'uav4': measured}, seed=4, horizon_s=100.0,
+                 others=[('b/uav9', other)], plan_fn=plan_fn,
+                 ladder_handover=lambda: (50.4, 99.6))
+    assert out.ok and out.step != STEP_FULL and 'uav4' not in out.kept
+    moved = out.states['uav4']
+    assert (moved.x, moved.y) == pytest.approx((ahead_of(measured, 0.4).x,
+                                                ahead_of(measured, 0.4).y))
+    first_step = dict(seen[1])['b/uav9']       # the first attempt after the full one
+    np.testing.assert_allclose(first_step(np.array([0.0]))[0], other(np.array([0.4]))[0])
+    violations, _ = safety_gate(out.plan, world, out.states, out.horizon_s)
+    assert violations == [], violations
 
 
 def test_a_braked_turn_keeps_out_of_a_zone_a_turn_at_speed_crosses():

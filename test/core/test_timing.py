@@ -9,9 +9,11 @@ every 0.01 s against ``d_min``. An impossible case (goals closer than
 
 import math
 
+from formation_planner_ros.core.curves import Straight
 from formation_planner_ros.core.line_arc import line_arc_path
 from formation_planner_ros.core.speed_profile import fastest, Limits
 from formation_planner_ros.core.timing import coordinate, cruising, PairTable
+from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 
@@ -108,3 +110,36 @@ def test_the_pair_table_is_the_exact_closest_approach_of_its_samples():
     assert table.violation() > 0.0
     (i, j, when), = table.worst_pairs()
     assert (i, j) == (0, 1) and when == pytest.approx(HORIZON / 2.0, abs=1.0)
+
+
+def _brute_closest(a: np.ndarray, b: np.ndarray) -> float:
+    """Return the least distance [m] of two drones moving linearly between common samples."""
+    best = math.inf
+    for k in range(len(a) - 1):
+        r0, r1 = a[k] - b[k], a[k + 1] - b[k + 1]
+        for s in np.linspace(0.0, 1.0, 201):
+            best = min(best, math.hypot(*(r0 + s * (r1 - r0))))
+        d = r1 - r0
+        if d @ d > 0.0:
+            s = min(max(-(r0 @ d) / (d @ d), 0.0), 1.0)
+            best = min(best, math.hypot(*(r0 + s * d)))
+    return best
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, database=None)
+@given(st.integers(2, 6), st.integers(0, 2 ** 31), st.floats(0.2, 12.0))
+def test_the_broad_phase_skips_only_pairs_that_cannot_come_close(n, seed, end_s):
+    """Pairs far apart by their boxes hold a lower bound; the others and the minimum are exact."""
+    rng = np.random.default_rng(seed)
+    curves = [Straight(rng.uniform(-40.0, 40.0, 2), rng.uniform(-8.0, 8.0, 2),
+                       float(rng.uniform(0.1, end_s))) for _ in range(n)]
+    table = PairTable(curves, n, 10.0, 0.5, 5.0, end_s)
+    exact = {}
+    for i in range(n):
+        for j in range(i + 1, n):
+            exact[i, j] = _brute_closest(table.xy[i], table.xy[j])
+            if table.exact[i, j]:
+                assert table.pair_min[i, j] == pytest.approx(exact[i, j], abs=1e-6)
+            else:
+                assert table.required < table.pair_min[i, j] <= exact[i, j] + 1e-9
+    assert table.min_separation() == pytest.approx(min(exact.values()), abs=1e-6)

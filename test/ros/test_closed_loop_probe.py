@@ -50,3 +50,13 @@ def test_the_acceleration_a_path_asks_for_bounds_the_curve_and_shows_a_velocity_
     for at_s in (5.0, 5.1, 5.25, 5.4):
         # a jump dv between two poses asks for at least dv / (2 path_dt)
         assert straight(at_s, 1.0).max_accel_mps2() >= 1.0 / (2.0 * PATH_DT_S) - 1e-9
+
+
+def test_a_path_with_a_repeated_stamp_is_read_with_its_last_pose():
+    """Two poses on one stamp (allowed in a Path) neither break the spline nor divide by 0."""
+    t = np.array([0.0, 0.5, 1.0, 1.0, 1.5, 2.0])
+    xy = np.column_stack([SPEED_MPS * t, np.zeros(6)])
+    path = _Timed(t, xy)
+    assert list(path.t) == [0.0, 0.5, 1.0, 1.5, 2.0]
+    assert path.max_accel_mps2() == pytest.approx(0.0, abs=1e-9)
+    np.testing.assert_allclose(path.velocity(0.7), [SPEED_MPS, 0.0], atol=1e-9)

@@ -270,7 +270,7 @@ def test_pose_ages_tell_each_change_once_and_the_status_once_a_second():
 
 
 def test_handover_latency_follows_the_clock_rate_and_the_ladder_its_own_latency():
-    """Simulated time at 4x: the handover is 4x the wall latency ahead; the ladder's is longer."""
+    """At 4x the handover is 4x the wall latency ahead, the ladder's further; jumps reset."""
     values = {spec.name: spec.default for spec in PARAMETERS}
     state = ReplannerState(settings_from_values(values), 0)
     floor = values['handover_latency_s']
@@ -286,4 +286,8 @@ def test_handover_latency_follows_the_clock_rate_and_the_ladder_its_own_latency(
     assert state.latency_s() == pytest.approx(4.0 * floor)     # the ladder's not counted
     assert state.ladder_latency_s() == pytest.approx(4.0 * LATENCY_FACTOR * 1.0)
     state.mark_clocks(NS_PER_S, 4 * NS_PER_S)         # the clock went back (a bag loops)
+    assert state.clock_rate() == 1.0
+    state.mark_clocks(5 * NS_PER_S, 6 * NS_PER_S)     # 2x from there
+    assert state.clock_rate() == pytest.approx(2.0)
+    state.mark_clocks(900 * NS_PER_S, 6 * NS_PER_S + NS_PER_S // 10)   # a jump ahead
     assert state.clock_rate() == 1.0

@@ -241,6 +241,7 @@ def test_a_zone_too_close_for_the_full_replan_gets_a_degraded_plan_handed_over_l
         # the ladder hands over as late as it is expected to take (wall clock: rate 1)
         latency = float(values['handover_in_s'])
         assert latency >= FIRST_LADDER_LATENCY_S - 1e-6, values
+        assert float(values['handover_delayed_s']) > 0.0, values    # later than the full one
         state = rig.replanner.planned_from['uav1']
         expected = ahead(Pose2D(x, y, HEADING, CLOSE_SPEED_MPS), latency)
         assert (state.x, state.y) == (pytest.approx(expected.x), pytest.approx(expected.y))
