@@ -25,7 +25,7 @@ from formation_planner_ros.evaluation.package_files import scenario_file
 
 NAME = 'closed-loop'
 MISSIONS, QUICK_MISSIONS = 100, 4
-ROS_MISSIONS, QUICK_ROS_UNTIL_S = 3, 50.0
+ROS_MISSIONS, QUICK_ROS_UNTIL_S = 6, 50.0
 
 
 def register(sub, common) -> None:
@@ -112,8 +112,11 @@ def table_lines(tables: Dict[str, Dict]) -> List[str]:
             else '%.1f' % s['extra_length_pct']))
     if 'ros' in tables:
         r = tables['ros']
-        lines.append('ros: %d missions, %d safe or proven unavoidable, reaction p50 %.2f s wall'
-                     % (r['missions'], r['safe_or_unavoidable'], r['reaction_wall_s']['p50']))
+        lines.append('ros: %d missions, %d safe or proven unavoidable (%d of %d zone entries '
+                     'proven unavoidable), reaction p50 %.2f s max %.2f s wall'
+                     % (r['missions'], r['safe_or_unavoidable'], r['entered_unavoidable'],
+                        r['zones_entered'], r['reaction_wall_s']['p50'],
+                        r['reaction_wall_s']['max']))
         lines.append('ros handover: position jump p95 %.2f m max %.2f m; velocity jump of the '
                      'sampled curves p95 %.2f m/s max %.2f m/s (linear interpolation of the '
                      'poses: p95 %.2f max %.2f)' % (

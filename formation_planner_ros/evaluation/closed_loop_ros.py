@@ -60,6 +60,9 @@ ARRIVAL_M = 2.0
 #: Poses every 0.1 s (the default is 0.5 s): fine enough that the poses resolve the
 #: velocity of the curve they sample to about 0.1 m/s in a turn at the limit [s].
 PATH_DT_S = 0.1
+#: The least time from a replan's start to its handover [s of mission time], as on the
+#: core API's missions (closed_loop.run_mission's latency_s).
+HANDOVER_LATENCY_S = 0.3
 
 
 @dataclass
@@ -200,6 +203,9 @@ def _parameters(scenario: Scenario, time_scale: float, seed: int) -> Dict[str, d
         'max_speed_mps': float(scenario.max_speed_mps),
         'max_accel_mps2': float(scenario.max_accel_mps2), 'mission_clock': 'first_plan',
         'path_dt': PATH_DT_S,
+        # the least handover latency is wall time: at time_scale x the drones would fly
+        # time_scale x as far before a new plan takes over as on the core API's missions
+        'handover_latency_s': HANDOVER_LATENCY_S / float(time_scale),
     }
     if scenario.bounds is not None:
         b = scenario.bounds

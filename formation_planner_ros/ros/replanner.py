@@ -392,8 +392,10 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
         return response
 
     def _on_health(self) -> None:
-        """Steady-time checks: the planner watchdog, fault retries, every drone's pose age."""
+        """Steady-time checks: the clock rate, the planner watchdog, retries, pose ages."""
         try:
+            self._state.mark_clocks(self.get_clock().now().nanoseconds,
+                                    self._steady.now().nanoseconds)   # the clock rate
             hung = self._worker.abandon_if_hung(self._state.settings.watchdog_timeout_s)
             if hung is not None:
                 self._report_fault(hung, {'hung': self._worker.hung})

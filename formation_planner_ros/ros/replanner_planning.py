@@ -55,6 +55,9 @@ class PlanningMixin:
         happened. With ``waits_for_inputs`` (the replan timer's jobs) a
         replan that lacks inputs stays pending instead of being reported.
         """
+        # the clocks first: this replan's latencies scale with the clock rate up to now
+        self._state.mark_clocks(self.get_clock().now().nanoseconds,
+                                self._steady.now().nanoseconds)
         with self._state.lock:
             if not self._active:
                 return None, NOT_ACTIVE
@@ -71,7 +74,6 @@ class PlanningMixin:
             return None, text
         started_ns = self.get_clock().now().nanoseconds
         steady_ns = self._steady.now().nanoseconds
-        self._state.mark_clocks(started_ns, steady_ns)
         now_s = started_ns * 1e-9
         handover_s = now_s + inputs.latency_s
 
@@ -92,10 +94,11 @@ class PlanningMixin:
                  'other_drones': len(others)}
         ladder_steady_ns: List[int] = []
 
-        def ladder_handover() -> Tuple[float, float]:
-            """Return the ladder's handover [s] (its expected latency from now) and horizon."""
+        def ladder_handover(latest_s: float) -> Tuple[float, float]:
+            """Return the ladder's handover [s] (its latency from now, at most ``latest_s``)."""
             ladder_steady_ns.append(self._steady.now().nanoseconds)
-            later = self.get_clock().now().nanoseconds * 1e-9 + inputs.ladder_latency_s
+            later = min(self.get_clock().now().nanoseconds * 1e-9 + inputs.ladder_latency_s,
+                        latest_s)
             return later, horizon_at(later)
 
         try:

@@ -45,8 +45,8 @@ RATE_WINDOW_S = 30.0
 #: of it is a reset [-].
 MAX_CLOCK_RATE = 100.0
 #: Wall time [s] the replan ladder (after a failed full replan) is expected to take
-#: before one was measured (bench closed-loop: p95 0.35 s, at most about 2 s).
-FIRST_LADDER_LATENCY_S = 0.6
+#: before one was measured (bench closed-loop, whole replans: p95 0.32 s).
+FIRST_LADDER_LATENCY_S = 0.4
 #: A pose's speed is estimated from the previous pose when it is at most this old [s].
 SPEED_WINDOW_S = 2.0
 
