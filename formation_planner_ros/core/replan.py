@@ -45,8 +45,10 @@ first, and says which step gave the plan (``Replan.step``):
 Steps 2-7 cost more time than the full replan. When the caller says how
 late they may hand over (``ladder_handover``), they plan from that later
 instant, so that a drone still flies the committed curve when the plan
-arrives and no jump is left for it to see; never so late that a drone
-flying on would come close to a strike zone first (:func:`latest_handover`).
+arrives and no jump is left for it to see. (A drone that flies into a zone
+meanwhile would have flown there anyway: it has nothing else to fly until
+the new plan arrives. Planning it from an earlier state would only make it
+jump back.)
 
 Strike zones (but for step 6) and ``d_min`` are never given up. The result
 is never less safe than the committed plan: when every step fails, the
@@ -90,10 +92,6 @@ SWERVE_TRIES = 4             # swerves planned from, most clearance first
 SWERVE_ON_S = 5.0            # ... with this long straight on after it kept clear too [s]
 #: Sampling of a committed flight when checking it against a new threat set [s].
 CHECK_DT_S = 0.1
-#: The ladder hands over at most this long after the full replan's handover [s] ...
-LADDER_LOOKAHEAD_S = 10.0
-#: ... and before a drone flying on comes this close to a strike zone [m].
-HANDOVER_CLEARANCE_M = 1.0
 #: Sampling of the check whether a new threat set touches a committed flight [s].
 TOUCH_DT_S = 0.02
 
@@ -420,7 +418,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
            horizon_s: Optional[float] = None, time_budget_s: Optional[float] = None,
            others: Sequence[Tuple[str, Curve]] = (), plan_fn: Callable[..., Plan] = plan,
            measured_s: Optional[float] = None,
-           ladder_handover: Optional[Callable[[float], Tuple[float, Optional[float]]]] = None
+           ladder_handover: Optional[Callable[[], Tuple[float, Optional[float]]]] = None
            ) -> Replan:
     """
     Replan the formation from the handover instant ``handover_s`` [s]; see the module docstring.
@@ -435,10 +433,8 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     planned from its pose flies that straight line up to the handover.
     ``plan_fn`` plans one step (default
     :func:`~formation_planner_ros.core.planner.plan`). ``ladder_handover``,
-    called once when the full replan failed with the latest instant [s] the
-    drones may keep their flights to (before one enters a strike zone, see
-    :func:`latest_handover`), returns the handover instant [s] for the steps
-    after it, at most that one, and the time to the goals [s] from there
+    called once when the full replan failed, returns the handover instant
+    [s] for the steps after it and the time to the goals [s] from there
     (the caller knows how its mission clock counts); when that instant is
     later than ``handover_s``, those steps plan from there (``others``
     moved with it, a drone planned from its pose flown straight on to it).
@@ -524,9 +520,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                       states=states, horizon_s=horizon_s)
     later, later_horizon = (handover_s, horizon_s)
     if ladder_handover is not None:
-        latest = latest_handover(scenario, committed, names, states, poses or {}, handover_s)
-        later, later_horizon = ladder_handover(latest)
-        later = min(later, latest)
+        later, later_horizon = ladder_handover()
     if later > handover_s:
         # the ladder takes longer: hand over later, from where the drones will be then
         delay = later - handover_s
@@ -614,41 +608,6 @@ def _stops(world: Scenario, state: Pose2D) -> List[Curve]:
                              -accel * v / max(float(np.hypot(*v)), 1e-12))
         out.append(brake if swerve is None else Spliced(swerve, brake, swerve.duration_s))
     return out
-
-
-def latest_handover(world: Scenario, committed: Optional[Committed], names: Sequence[str],
-                    states: Mapping[str, Pose2D], poses: Mapping[str, Pose2D],
-                    handover_s: float) -> float:
-    """
-    Return the latest instant [s] up to which every drone may fly on as it does.
-
-    That is the last sample (every ``CHECK_DT_S``, at most ``LADDER_LOOKAHEAD_S``
-    after ``handover_s``) before a drone's committed flight (a drone planned
-    from its pose: straight on from it) comes within ``HANDOVER_CLEARANCE_M``
-    of a strike zone of ``world``; ``handover_s`` itself when one is that
-    close already. A later handover than that would let it fly in first.
-    """
-    strike = geometry.circles_array(world.strike_zones)
-    if not len(strike):
-        return handover_s + LADDER_LOOKAHEAD_S
-    t = np.arange(0.0, LADDER_LOOKAHEAD_S + 1e-9, CHECK_DT_S)
-    latest = LADDER_LOOKAHEAD_S
-    for d in names:
-        if d in poses or committed is None or d not in committed.curves:
-            state = states.get(d)
-            if state is None:
-                continue
-            step = (0.0 if state.heading_rad is None or not state.speed_mps else
-                    state.speed_mps * np.array([math.cos(state.heading_rad),
-                                                math.sin(state.heading_rad)]))
-            xy = np.array([state.x, state.y]) + t[:, None] * step     # straight on
-        else:
-            xy = committed.rest(d, handover_s)(t)
-        close = geometry.points_clearance_each(xy, strike).min(axis=1) < HANDOVER_CLEARANCE_M
-        if close.any():
-            first = int(np.argmax(close))
-            latest = min(latest, float(t[first - 1]) if first > 0 else 0.0)
-    return handover_s + latest
 
 
 def _enters_zone(world: Scenario, curve: Curve) -> bool:

@@ -94,11 +94,10 @@ class PlanningMixin:
                  'other_drones': len(others)}
         ladder_steady_ns: List[int] = []
 
-        def ladder_handover(latest_s: float) -> Tuple[float, float]:
-            """Return the ladder's handover [s] (its latency from now, at most ``latest_s``)."""
+        def ladder_handover() -> Tuple[float, float]:
+            """Return the ladder's handover [s] (its expected latency from now) and horizon."""
             ladder_steady_ns.append(self._steady.now().nanoseconds)
-            later = min(self.get_clock().now().nanoseconds * 1e-9 + inputs.ladder_latency_s,
-                        latest_s)
+            later = self.get_clock().now().nanoseconds * 1e-9 + inputs.ladder_latency_s
             return later, horizon_at(later)
 
         try:

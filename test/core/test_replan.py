@@ -17,8 +17,8 @@ from formation_planner_ros.core.model import STRIKE, Threat
 from formation_planner_ros.core.planner import plan
 from formation_planner_ros.core.replan import ahead as ahead_of
 from formation_planner_ros.core.replan import (
-    BRAKE_SHARES, Committed, HANDOVER_CLEARANCE_M, latest_handover, replan, STEP_EVASIVE,
-    STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE, touched)
+    BRAKE_SHARES, Committed, replan, STEP_EVASIVE, STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE,
+    touched)
 from formation_planner_ros.core.speed_profile import Limits
 from formation_planner_ros.evaluation.closed_loop import (
     disc_covered, proven_unavoidable, run_mission)
@@ -128,8 +128,8 @@ def test_the_ladder_hands_over_later_when_the_caller_says_it_takes_longer():
     committed = first_plan()
     calls = []
 
-    def later(latest_s):
-        calls.append(latest_s)
+    def later():
+        calls.append(1)
         return 50.4, 99.5
 
     state = committed.state('uav2', 50.0)
@@ -138,7 +138,7 @@ def test_the_ladder_hands_over_later_when_the_caller_says_it_takes_longer():
     world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(centre),
                                                           150.0, 49.7),))
     out = replan(world, committed, 50.0, seed=4, horizon_s=100.0, ladder_handover=later)
-    assert len(calls) == 1 and calls[0] > 50.4 and out.step != STEP_FULL
+    assert calls == [1] and out.step != STEP_FULL
     assert out.handover_s == 50.4 and out.horizon_s == 99.5     # the caller's horizon
     states = judge(out, world, committed, 50.4)    # continuous at the later handover
     assert out.states['uav2'] == states['uav2']
@@ -169,7 +169,7 @@ def test_at_a_later_handover_measured_drones_fly_on_and_others_move_with_the_clo
 
     out = replan(world, committed, 50.0, poses={'uav4': measured}, seed=4, horizon_s=100.0,
                  others=[('b/uav9', other)], plan_fn=plan_fn,
-                 ladder_handover=lambda latest_s: (50.4, 99.6))
+                 ladder_handover=lambda: (50.4, 99.6))
     assert out.ok and out.step != STEP_FULL and 'uav4' not in out.kept
     moved = out.states['uav4']
     assert (moved.x, moved.y) == pytest.approx((ahead_of(measured, 0.4).x,
@@ -178,26 +178,6 @@ def test_at_a_later_handover_measured_drones_fly_on_and_others_move_with_the_clo
     np.testing.assert_allclose(first_step(np.array([0.0]))[0], other(np.array([0.4]))[0])
     violations, _ = safety_gate(out.plan, world, out.states, out.horizon_s)
     assert violations == [], violations
-
-
-def test_the_ladder_never_hands_over_after_a_drone_flying_on_would_reach_a_zone():
-    """However long the ladder takes, a drone is not left on a flight into a zone."""
-    committed = first_plan()
-    state = committed.state('uav2', 50.0)
-    heading = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
-    centre = np.array([state.x, state.y]) + (12.0 + 150.0) * heading    # edge 12 m ahead
-    world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(centre),
-                                                          150.0, 49.7),))
-    names = [d.id for d in SCENARIO.drones]
-    latest = latest_handover(world, committed, names, {}, {}, 50.0)
-    assert 50.0 < latest < 50.0 + (12.0 - HANDOVER_CLEARANCE_M) / state.speed_mps
-    out = replan(world, committed, 50.0, seed=4, horizon_s=100.0,
-                 ladder_handover=lambda latest_s: (min(53.0, latest_s),
-                                                   150.0 - min(53.0, latest_s)))
-    assert out.handover_s == pytest.approx(latest)
-    there = committed.state('uav2', out.handover_s)
-    assert math.dist((there.x, there.y), centre) > 150.0 + HANDOVER_CLEARANCE_M - 1e-6
-    judge(out, world, committed, out.handover_s)
 
 
 def test_a_braked_turn_keeps_out_of_a_zone_a_turn_at_speed_crosses():
