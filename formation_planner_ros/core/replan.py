@@ -438,8 +438,8 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     (the caller knows how its mission clock counts); when that instant is
     later than ``handover_s``, those steps plan from there (``others``
     moved with it, a drone planned from its pose flown straight on to it).
-    Never raises,
-    except when ``plan_fn`` raises or returns something that is not a plan.
+    Never raises, except when ``plan_fn`` raises or returns something that
+    is not a plan.
     """
     started = perf_counter()
     deadline = None if time_budget_s is None else started + time_budget_s

@@ -315,7 +315,7 @@ def test_closed_loop_quick_run_judges_the_flown_missions(results):
         assert row['entered_unavoidable'] <= row['zones_entered']
     ros = rows[('ros', 'far+close')]
     assert ros['missions'] == 1 and ros['position_jump_m']['max'] <= 1.0
-    assert ros['velocity_jump_mps']['max'] <= 1.0
+    assert ros['velocity_jump_mps']['max'] <= 3.0       # the issue's bound at a handover
     # every received path asks for no more than the drones' acceleration limit
     assert 0.0 < ros['path_accel_mps2_max'] <= ros['max_accel_mps2'] * (1.0 + 1e-4)
     assert ros['min_separation_m'] >= 10.0
