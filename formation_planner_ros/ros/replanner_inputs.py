@@ -57,7 +57,8 @@ class InputsMixin:
             self._report_rejected('poses', [f'/{drone}/{topic}: {err}'])
             return
         if self._state.set_pose(drone, pose, self._steady.now().nanoseconds,
-                                self.get_clock().now().nanoseconds):
+                                self.get_clock().now().nanoseconds,
+                                time_to_ns(msg.header.stamp)):
             self.get_logger().info(f'mission clock started: {drone} moved')
 
     def _on_start_service(self, request, response):

@@ -112,7 +112,7 @@ class ReplannerState:
         self.last_states: Dict[str, Pose2D] = {}   # the states it was planned from
         self._mission_start_ns: Optional[int] = None
         self._first_pose: Dict[str, Pose2D] = {}
-        self._last_stamp_ns: Dict[str, int] = {}     # node time of each drone's last pose
+        self._last_stamp_ns: Dict[str, int] = {}     # stamp (or arrival) of the last pose
         self.committed: Optional[Committed] = None
         self._latencies: Deque[float] = collections.deque(maxlen=LATENCY_SAMPLES)
         self._ladder_latencies: Deque[float] = collections.deque(maxlen=LATENCY_SAMPLES)
@@ -188,27 +188,35 @@ class ReplannerState:
                 self._generation += 1
             self._threats_stamp_ns = max(self._threats_stamp_ns, stamp_ns)
 
-    def set_pose(self, drone: str, pose: Pose2D, now_ns: int, node_ns: int) -> bool:
+    def set_pose(self, drone: str, pose: Pose2D, now_ns: int, node_ns: int,
+                 stamp_ns: int = 0) -> bool:
         """
         Take a drone's pose received at steady time ``now_ns`` [ns] (node time ``node_ns``).
 
         A pose without a speed gets the speed of its motion since the last
-        pose. Returns True when this pose started the mission clock (the
-        first motion of any drone, with ``mission_clock: first_motion``).
+        pose, timed by the poses' stamps ``stamp_ns`` [ns] (by the node
+        times they arrived at when a stamp is 0); a pose at the same instant
+        as the last keeps the last one's speed (a simulated clock ticks in
+        steps, two poses may arrive in one). Returns True when this pose
+        started the mission clock (the first motion of any drone, with
+        ``mission_clock: first_motion``).
         """
         with self.lock:
             if drone not in self._poses and self.settings.start_of(drone) is None:
                 self._generation += 1   # the first pose of a drone without a start
+            at_ns = stamp_ns if stamp_ns > 0 else node_ns
             last, last_ns = self._poses.get(drone), self._last_stamp_ns.get(drone)
             if pose.speed_mps is None and last is not None and last_ns is not None:
-                dt = (node_ns - last_ns) * 1e-9
+                dt = (at_ns - last_ns) * 1e-9
                 moved = math.hypot(pose.x - last.x, pose.y - last.y)
                 # successive poses of a flying drone (not a jump, not a pose long ago)
                 if 1e-3 < dt <= SPEED_WINDOW_S and moved / dt <= 2.0 * self.settings.max_speed_mps:
                     pose = Pose2D(pose.x, pose.y, pose.heading_rad, moved / dt)
+                elif abs(dt) <= 1e-3 and last.speed_mps is not None:
+                    pose = Pose2D(pose.x, pose.y, pose.heading_rad, last.speed_mps)
+            self._last_stamp_ns[drone] = at_ns
             self._poses[drone] = pose
             self._pose_rx_ns[drone] = now_ns
-            self._last_stamp_ns[drone] = node_ns
             start = self.settings.start_of(drone)
             first = self._first_pose.setdefault(
                 drone, pose if start is None else Pose2D(start[0], start[1]))

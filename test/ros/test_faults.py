@@ -291,3 +291,17 @@ def test_handover_latency_follows_the_clock_rate_and_the_ladder_its_own_latency(
     assert state.clock_rate() == pytest.approx(2.0)
     state.mark_clocks(900 * NS_PER_S, 6 * NS_PER_S + NS_PER_S // 10)   # a jump ahead
     assert state.clock_rate() == 1.0
+
+
+def test_a_pose_gets_its_speed_from_the_stamps_and_keeps_it_within_one_clock_tick():
+    """Poses of a drone at 15 m/s: the speed from their stamps, kept for a repeated stamp."""
+    values = {spec.name: spec.default for spec in PARAMETERS}
+    state = ReplannerState(settings_from_values(values), 0)
+    state.set_pose('uav1', Pose2D(0.0, 0.0, 0.0), 0, 0, stamp_ns=NS_PER_S)
+    # arrives within the same tick of a simulated clock (node time unchanged): the stamp counts
+    state.set_pose('uav1', Pose2D(3.0, 0.0, 0.0), 1, 0, stamp_ns=NS_PER_S + NS_PER_S // 5)
+    assert state.poses['uav1'].speed_mps == pytest.approx(15.0)
+    state.set_pose('uav1', Pose2D(3.0, 0.0, 0.0), 2, 0, stamp_ns=NS_PER_S + NS_PER_S // 5)
+    assert state.poses['uav1'].speed_mps == pytest.approx(15.0)   # not a drone at rest
+    state.set_pose('uav1', Pose2D(6.0, 0.0, 0.0), 3, 2 * NS_PER_S // 5)   # no stamp: arrival
+    assert state.poses['uav1'].speed_mps is None      # an arrival time vs a stamp: unknown
