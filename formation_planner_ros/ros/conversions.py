@@ -226,17 +226,15 @@ def path_bytes_to_arrays(data) -> Tuple[str, int, np.ndarray, np.ndarray, np.nda
     with np.errstate(over='ignore', under='ignore', invalid='ignore'):
         norm = np.sqrt(np.einsum('ij,ij->i', q, q))
     bad_xy = ~np.isfinite(xy).all(axis=1)
-    bad_q = ~np.isfinite(q).all(axis=1)
-    zero_q = ~bad_q & (norm < 1e-9)
-    bad = bad_xy | bad_q | zero_q
-    if bad.any():           # the first bad pose, as path_to_arrays reads them
+    bad = bad_xy | ~np.isfinite(q).all(axis=1) | (norm < 1e-9)
+    if bad.any():           # the first bad pose, said as path_to_arrays says it
         i = int(np.argmax(bad))
         if bad_xy[i]:
             raise MessageError(f'pose {i}: position ({xy[i, 0]}, {xy[i, 1]}) is not finite')
-        if bad_q[i]:
-            raise MessageError(f'pose {i}: orientation ({", ".join(str(v) for v in q[i])}) '
-                               'is not finite')
-        raise MessageError(f'pose {i}: orientation is a zero quaternion')
+        try:
+            yaw_from_quaternion(*(float(v) for v in q[i]))
+        except MessageError as err:
+            raise MessageError(f'pose {i}: {err}') from None
     with np.errstate(under='ignore'):
         x, y, z, w = (q / norm[:, None]).T
     yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))

@@ -55,9 +55,6 @@ class PlanningMixin:
         happened. With ``waits_for_inputs`` (the replan timer's jobs) a
         replan that lacks inputs stays pending instead of being reported.
         """
-        # the clocks first: this replan's latencies scale with the clock rate up to now
-        self._state.mark_clocks(self.get_clock().now().nanoseconds,
-                                self._steady.now().nanoseconds)
         with self._state.lock:
             if not self._active:
                 return None, NOT_ACTIVE
@@ -139,7 +136,6 @@ class PlanningMixin:
             published_ns = self.get_clock().now().nanoseconds
             published_steady_ns = self._steady.now().nanoseconds
             wall_ns = published_steady_ns - steady_ns
-            self._state.mark_clocks(published_ns, published_steady_ns)
             committed = Committed(out.flown, out.start_s).rebase(now_s)
             late_s = published_ns * 1e-9 - out.handover_s
             if late_s > 0.0:

@@ -37,10 +37,10 @@ LATENCY_FACTOR = 1.5
 #: Recent replan latencies remembered.
 LATENCY_SAMPLES = 20
 #: The node clock's rate is measured against the steady clock over at least this long [s]
-#: (simulated time ticks in steps: over one replan it may not move at all).
+#: (simulated time ticks in steps: over one replan it may not move at all) ...
 RATE_BASELINE_S = 2.0
-#: ... from marks of at most this long ago [s].
-RATE_WINDOW_S = 30.0
+#: ... from the last of its marks (the node marks both clocks every 0.1 s) [-].
+CLOCK_MARKS = 256
 #: The node clock runs at most this much faster than the steady clock; a faster jump
 #: of it is a reset [-].
 MAX_CLOCK_RATE = 100.0
@@ -116,7 +116,7 @@ class ReplannerState:
         self.committed: Optional[Committed] = None
         self._latencies: Deque[float] = collections.deque(maxlen=LATENCY_SAMPLES)
         self._ladder_latencies: Deque[float] = collections.deque(maxlen=LATENCY_SAMPLES)
-        self._clock_marks: Deque[Tuple[int, int]] = collections.deque(maxlen=256)
+        self._clock_marks: Deque[Tuple[int, int]] = collections.deque(maxlen=CLOCK_MARKS)
         self._stats = {'threat_msgs': 0, 'pose_msgs': 0, 'goal_msgs': 0, 'rejected': 0,
                        'replans': 0, 'published': 0, 'faults': 0}
         self._rejections = ReportThrottle(REPORT_PERIOD_NS, MAX_THROTTLE_KEYS)
@@ -296,9 +296,6 @@ class ReplannerState:
                 if not 0 <= node_ns - node0 <= MAX_CLOCK_RATE * (steady_ns - steady0):
                     self._clock_marks.clear()
             self._clock_marks.append((node_ns, steady_ns))
-            while self._clock_marks[-1][1] - self._clock_marks[0][1] > RATE_WINDOW_S * 1e9 \
-                    and len(self._clock_marks) > 2:
-                self._clock_marks.popleft()
 
     def clock_rate(self) -> float:
         """
@@ -306,8 +303,8 @@ class ReplannerState:
 
         Simulated time runs faster (``/clock`` at a time scale). Measured
         from the newest mark back to the newest one at least
-        :data:`RATE_BASELINE_S` older (within :data:`RATE_WINDOW_S`), so
-        that a change of the rate shows within seconds; 1 before that.
+        :data:`RATE_BASELINE_S` older, so that a change of the rate shows
+        within seconds; 1 before that.
         """
         with self.lock:
             if len(self._clock_marks) < 2:
