@@ -259,15 +259,27 @@ class Spliced(Curve):
         """Return the second curve's last point [m]."""
         return self.second.end_xy
 
+    def _parts(self, t) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return ``t`` [s] flattened and the masks of the times on each curve."""
+        flat = np.asarray(t, dtype=float).reshape(-1)
+        early = flat < self.split_s
+        return flat, early, ~early
+
     def _pick(self, t, method: str) -> np.ndarray:
-        t = np.asarray(t, dtype=float)
-        early = t < self.split_s
-        a = getattr(self.first, method)(np.minimum(t, self.split_s))
-        b = getattr(self.second, method)(np.maximum(t - self.split_s, 0.0))
-        if method != '__call__':
-            b = np.where((t > self.arrival_s)[..., None], 0.0, b)
-            a = np.where((t < 0.0)[..., None], 0.0, a)
-        return np.where(early[..., None], a, b)
+        # Each curve is asked only at its own times: a chain of splices
+        # (replans faster than their handovers) costs one evaluation per time.
+        shape = np.shape(t)
+        flat, early, late = self._parts(t)
+        out = np.zeros(flat.shape + (2,))
+        if early.any():
+            out[early] = getattr(self.first, method)(flat[early])
+            if method != '__call__':
+                out[early & (flat < 0.0)] = 0.0
+        if late.any():
+            out[late] = getattr(self.second, method)(flat[late] - self.split_s)
+            if method != '__call__':
+                out[late & (flat > self.arrival_s)] = 0.0
+        return out.reshape(shape + (2,))
 
     def __call__(self, t) -> np.ndarray:
         """Return positions [m] at ``t`` [s]."""
@@ -283,16 +295,20 @@ class Spliced(Curve):
 
     def kinematics(self, t) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return positions, velocities and accelerations at ``t`` [s], each curve asked once."""
-        t = np.asarray(t, dtype=float)
-        early = (t < self.split_s)[..., None]
-        a = self.first.kinematics(np.minimum(t, self.split_s))
-        b = self.second.kinematics(np.maximum(t - self.split_s, 0.0))
-        after = (t > self.arrival_s)[..., None]
-        before = (t < 0.0)[..., None]
-        xy = np.where(early, a[0], b[0])
-        out = [np.where(early, np.where(before, 0.0, a[k]), np.where(after, 0.0, b[k]))
-               for k in (1, 2)]
-        return xy, out[0], out[1]
+        shape = np.shape(t)
+        flat, early, late = self._parts(t)
+        out = [np.zeros(flat.shape + (2,)) for _ in range(3)]
+        for mask, curve, local, still in (
+                (early, self.first, flat[early], flat[early] < 0.0),
+                (late, self.second, flat[late] - self.split_s, flat[late] > self.arrival_s)):
+            if not mask.any():
+                continue
+            for k, values in enumerate(curve.kinematics(local)):
+                out[k][mask] = values
+                if k:
+                    out[k][np.flatnonzero(mask)[still]] = 0.0
+        xy, velocity, accel = (a.reshape(shape + (2,)) for a in out)
+        return xy, velocity, accel
 
 
 @dataclass(frozen=True, eq=False)

@@ -106,9 +106,10 @@ def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
         violations.extend(_check_strike_zones(path, scenario))
         if RELAX_BOUNDS not in relaxed:
             violations.extend(_check_bounds(path, scenario))
+        length = sampled_length_m(path.xy)
         if RELAX_LENGTH not in relaxed:
-            violations.extend(_check_length(path, scenario))
-        violations.extend(_check_reported_length(path))
+            violations.extend(_check_length(path, length, scenario))
+        violations.extend(_check_reported_length(path, length))
         if path.curve is not None:
             violations.extend(check_dynamics(path.drone_id, path.curve, scenario.max_speed_mps,
                                              scenario.max_accel_mps2, scenario.min_speed_mps))
@@ -276,22 +277,20 @@ def _check_bounds(path: SampledPath, scenario: Scenario) -> List[str]:
     return []
 
 
-def _check_length(path: SampledPath, scenario: Scenario) -> List[str]:
-    """Return a violation when the sampled length exceeds ``L_max``."""
+def _check_length(path: SampledPath, length: float, scenario: Scenario) -> List[str]:
+    """Return a violation when the sampled ``length`` [m] exceeds ``L_max``."""
     limit = scenario.max_path_length_m
     if limit is None:
         return []
-    length = sampled_length_m(path.xy)
     if length > limit:
         return ['%s: sampled length %.3f m > L_max %.3f m' % (path.drone_id, length, limit)]
     return []
 
 
-def _check_reported_length(path: SampledPath) -> List[str]:
-    """Return a violation when the plan's ``length_m`` is not the sampled length (1 %)."""
+def _check_reported_length(path: SampledPath, length: float) -> List[str]:
+    """Return a violation when the plan's ``length_m`` is not the sampled ``length`` (1 %)."""
     if path.reported_length_m is None:
         return []
-    length = sampled_length_m(path.xy)
     if not abs(path.reported_length_m - length) <= LENGTH_REL_TOL * length + 1.0:
         return ['%s: reported length %.3f m, but the sampled trajectory is %.3f m long'
                 % (path.drone_id, path.reported_length_m, length)]

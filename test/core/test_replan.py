@@ -11,7 +11,7 @@ import math
 import pathlib
 
 from formation_planner_ros.core import load_scenario
-from formation_planner_ros.core.curves import Accelerating, Shifted, Straight
+from formation_planner_ros.core.curves import Accelerating, Shifted, Spliced, Straight
 from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import STRIKE, Threat
 from formation_planner_ros.core.planner import plan
@@ -277,6 +277,50 @@ def test_an_accelerating_flight_answers_as_its_formulas_say():
     for got, want in zip(curve.kinematics(t), (curve(t), curve.velocity(t),
                                                curve.acceleration(t))):
         np.testing.assert_allclose(got, want)
+
+
+class _Counted(Straight):
+    """A straight flight that counts the times it is asked at."""
+
+    asked = 0
+
+    def _count(self, t):
+        type(self).asked += np.size(t)
+        return t
+
+    def __call__(self, t):
+        return super().__call__(self._count(t))
+
+    def velocity(self, t):
+        return super().velocity(self._count(t))
+
+    def kinematics(self, t):
+        t = self._count(np.asarray(t, dtype=float))
+        return super().__call__(t), super().velocity(t), super().acceleration(t)
+
+
+def test_a_chain_of_splices_answers_from_the_curve_each_time_belongs_to():
+    """Replans faster than their handovers nest splices: each time costs one curve, not all."""
+    legs = [_Counted(np.array([100.0 * k, 0.0]), np.array([10.0, 1.0 * k]), 60.0)
+            for k in range(8)]
+    chain = legs[0]
+    for k, leg in enumerate(legs[1:], start=1):
+        chain = Spliced(chain, leg, 5.0 * k)          # leg k from t = 5 k s on
+    t = np.linspace(-2.0, 100.0, 1001)
+    _Counted.asked = 0
+    xy, v, a = chain.kinematics(t)
+    assert _Counted.asked == len(t)                     # every time asked once
+    owner = np.clip(np.floor(t / 5.0).astype(int), 0, 7)
+    for k in range(8):
+        mine = owner == k
+        local = t[mine] - 5.0 * k
+        np.testing.assert_allclose(xy[mine], legs[k](local))
+        np.testing.assert_allclose(chain(t)[mine], legs[k](local))
+        want_v = np.where((t[mine] < 0.0)[:, None], 0.0, legs[k].velocity(local))
+        np.testing.assert_allclose(v[mine], want_v)
+        np.testing.assert_allclose(chain.velocity(t)[mine], want_v)
+    assert chain(np.float64(12.0)).shape == (2,)
+    np.testing.assert_allclose(chain(np.float64(12.0)), legs[2](2.0))
 
 
 @settings(max_examples=200, deadline=None, derandomize=True, database=None)
