@@ -68,7 +68,8 @@ class PlanWorker:
 
     def __init__(self, run: RunReplan, lock: threading.RLock, name: str,
                  context_ok: Callable[[], bool],
-                 on_abandon: Callable[[], None] = lambda: None) -> None:
+                 on_abandon: Callable[[], None] = lambda: None,
+                 on_idle: Callable[[], None] = lambda: None) -> None:
         """
         Prepare the worker; :meth:`start` starts its first thread.
 
@@ -77,7 +78,9 @@ class PlanWorker:
         names; ``context_ok`` tells whether the ROS context is still up (a
         shutdown error then ends the thread quietly); ``on_abandon`` is
         called, lock held, when the watchdog abandons a plan (the node marks
-        its state to be planned again).
+        its state to be planned again); ``on_idle`` after each plan, lock not
+        held, once the worker takes jobs again (the node hands over what came
+        meanwhile).
         """
         self._run = run
         self._lock = lock
@@ -85,6 +88,7 @@ class PlanWorker:
         self._name = name
         self._context_ok = context_ok
         self._on_abandon = on_abandon
+        self._on_idle = on_idle
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._jobs: List[PlanJob] = []
         self._running: List[PlanJob] = []
@@ -163,11 +167,14 @@ class PlanWorker:
             except Exception as err:  # noqa: B902 - the worker must survive any fault
                 result = (None, f'internal error: {type(err).__name__}: {err}')
             with self._wake:
-                if self._token == token:
+                current = self._token == token
+                if current:
                     self._busy_since_ns = None
                     self._running = []
             for job in jobs:
                 job.finish(result)
+            if current:
+                self._on_idle()
 
     # ------------------------------------------------------- watchdog, retries
 

@@ -19,14 +19,15 @@ itself at start (:mod:`formation_planner_ros.ros.lifecycle`).
 
 Events (a changed threat set, a new goal, another formation's new path, a
 parameter change) mark the state dirty
-(:mod:`formation_planner_ros.ros.replanner_state`). A timer on the node clock
-hands one replan per ``replan_period_s`` at most to the planning worker
-(:mod:`formation_planner_ros.ros.plan_worker`), so bursts coalesce, and an
-event during a plan causes one more plan after it: the last state is never
-dropped. A new threat set or goal is planned at once when the worker is idle
-and the last replan is a period old; the first plan, 0.1 s after start, plans
-the latched inputs of a start together. The subscriptions, the
-timers and the service run in callback groups of their own and never wait
+(:mod:`formation_planner_ros.ros.replanner_state`) and arm a timer on the
+node clock, which hands one replan per ``replan_period_s`` at most to the
+planning worker (:mod:`formation_planner_ros.ros.plan_worker`), so bursts
+coalesce; an event during a plan causes one more plan after it (handed over
+as the plan ends, once a period has passed): the last state is never
+dropped. With nothing pending the timer does not tick. A new threat set or
+goal is planned at once when the worker is idle and the last replan is a
+period old; the first plan, 0.1 s after start, plans the latched inputs of a
+start together. The subscriptions, the timers and the service run in callback groups of their own and never wait
 for a plan, so poses, threats and service calls are handled while the
 planner works (spin it on a MultiThreadedExecutor, as :func:`main` does).
 Each replan has a time budget (``plan_timeout_s``); a watchdog on steady
@@ -92,6 +93,9 @@ __all__ = ['DIAG_INPUT', 'DIAG_MISSING', 'DIAG_PLAN', 'DIAG_POSES', 'main', 'Rep
 SWITCH_INTERVAL_S = 0.0005
 #: Period of the watchdog, retry and pose-age checks [s] (steady time).
 HEALTH_PERIOD_S = 0.1
+#: The replan timer ticks this many times per ``replan_period_s`` while a replan
+#: is pending, so that one waits at most this share of a period past its due time.
+REPLAN_TICKS_PER_PERIOD = 4
 
 Planner = Callable[..., Plan]
 
@@ -160,6 +164,7 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
         self._others: Optional[OtherFormations] = None
         self._submit_lock = threading.Lock()
         self._last_submit_ns: Optional[int] = None
+        self._replan_timer: Optional[Timer] = None
         self._new_state(settings)
         if settings.autostart:
             self.autostart()
@@ -167,10 +172,12 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
     def _new_state(self, settings: ReplannerSettings) -> None:
         """Start from nothing: a fresh state and planning worker (not started yet)."""
         self._state = ReplannerState(settings, self._steady.now().nanoseconds)
+        self._state.on_dirty = self._arm_replan_timer
         self._last_submit_ns = None    # node clock, when a replan was last handed over
         self._worker = PlanWorker(self.replan, self._state.lock, self.get_name(),
                                   lambda: rclpy.ok(context=self.context),
-                                  on_abandon=self._state.mark_dirty)
+                                  on_abandon=self._state.mark_dirty,
+                                  on_idle=self._on_worker_idle)
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -212,8 +219,14 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
                                 callback_group=MutuallyExclusiveCallbackGroup()))
         # On the node clock: with use_sim_time the coalescing period is simulated
         # time, so a faster-than-real-time simulation does not delay replans.
-        add(self.create_timer(settings.replan_period_s, self._guarded('timer', self._on_timer),
-                              callback_group=timer_group))
+        # It runs only while a replan is pending (armed by every event): an idle
+        # node does not wake its executor, and no tick takes the interpreter
+        # from a running plan.
+        self._replan_timer = self.create_timer(settings.replan_period_s
+                                               / REPLAN_TICKS_PER_PERIOD,
+                                               self._guarded('timer', self._on_timer),
+                                               callback_group=timer_group)
+        add(self._replan_timer)
         # Watchdog, retries and pose ages on steady time: they must run even
         # when simulated time stops.
         add(self.create_timer(HEALTH_PERIOD_S, self._guarded('timer', self._on_health),
@@ -238,6 +251,7 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
         """Stop the worker and destroy every entity of the configured node (idempotent)."""
         with self._state.lock:
             self._active = False
+            self._replan_timer = None     # destroyed below: nothing arms it any more
         self._worker.stop()
         if self._others is not None:
             self._others.destroy()
@@ -354,25 +368,58 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
     # ---------------------------------------------------------------------- timers
 
     def _on_timer(self) -> None:
+        """Hand over a pending replan once a period has passed; stop when none is left."""
         self._submit_if_dirty()
+        with self._state.lock:
+            timer = self._replan_timer
+            # a replan that comes during a plan is handed over when it ends (_on_worker_idle)
+            if timer is not None and not (self._active and self._state.dirty
+                                          and self._worker.idle):
+                timer.cancel()
+
+    def _arm_replan_timer(self) -> None:
+        """Start the replan timer again (an event asks for a replan; state lock held)."""
+        timer = self._replan_timer
+        if timer is not None and timer.is_canceled():
+            timer.reset()
+
+    def _on_worker_idle(self) -> None:
+        """After a plan: hand over what came meanwhile, at once when a period has passed."""
+        try:
+            if not self._submit_if_dirty():
+                with self._state.lock:
+                    if self._state.dirty:
+                        self._arm_replan_timer()
+        except SHUTDOWN_ERRORS:
+            if rclpy.ok(context=self.context):
+                raise
 
     def _plan_soon(self) -> None:
         """Plan a new threat set or goal at once (trigger ``input``; see the module doc)."""
         self._submit_if_dirty('input')
 
-    def _submit_if_dirty(self, trigger: str = 'event') -> None:
-        """Hand a replan to the worker when the state changed and the worker is idle."""
+    def _submit_if_dirty(self, trigger: str = 'event', first: bool = False) -> bool:
+        """
+        Hand a replan to the worker when the state changed and the worker is idle.
+
+        Only once the last one was handed over a ``replan_period_s`` ago;
+        the ``first`` one (the health timer's) whenever it comes. Returns True
+        when a replan was handed over.
+        """
         now_ns = self.get_clock().now().nanoseconds
         with self._submit_lock:
             with self._state.lock:
                 due = self._active and self._state.dirty and self._worker.idle
                 period_ns = self._state.settings.replan_period_s * 1e9
-            if due and trigger == 'input':
-                last = self._last_submit_ns
-                due = last is not None and not 0 <= now_ns - last < period_ns
+            last = self._last_submit_ns
+            if first:
+                due = due and last is None
+            else:
+                due = due and last is not None and not 0 <= now_ns - last < period_ns
             if due:
                 self._last_submit_ns = now_ns
                 self._worker.submit(trigger, waits_for_inputs=True)
+            return due
 
     def _on_replan_service(self, request, response):
         if not self._active:
@@ -402,7 +449,7 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
             if self._worker.take_due_retry():
                 self._state.mark_dirty()   # the replan timer plans the current state again
             if self._last_submit_ns is None:
-                self._submit_if_dirty()    # the first plan, whatever replan_period_s is
+                self._submit_if_dirty(first=True)    # whatever replan_period_s is
             self._report_pose_ages()
         except SHUTDOWN_ERRORS:
             if rclpy.ok(context=self.context):

@@ -14,7 +14,7 @@ import collections
 from dataclasses import dataclass
 import math
 import threading
-from typing import Deque, Dict, List, Optional, Set, Tuple
+from typing import Callable, Deque, Dict, List, Optional, Set, Tuple
 
 from formation_planner_ros.core.model import Pose2D, Threat
 from formation_planner_ros.core.replan import Committed
@@ -107,6 +107,8 @@ class ReplannerState:
         self._pose_rx_ns: Dict[str, int] = {}   # steady time of each drone's last pose
         self._goals: Dict[str, Point] = {}
         self._generation = 1          # bumped by every event that needs a replan
+        #: Called (lock held) whenever an event asks for a replan: the node arms its timer.
+        self.on_dirty: Callable[[], None] = lambda: None
         self._planned_generation = 0  # generation of the last replan attempt
         self.last_plan: Optional[Plan] = None   # the last published plan
         self.last_states: Dict[str, Pose2D] = {}   # the states it was planned from
@@ -165,13 +167,18 @@ class ReplannerState:
     def mark_dirty(self) -> None:
         """Ask for a replan of the current state (retry, abandoned plan)."""
         with self.lock:
-            self._generation += 1
+            self._bump()
+
+    def _bump(self) -> None:
+        """Count an event that needs a replan and say so (:attr:`on_dirty`); lock held."""
+        self._generation += 1
+        self.on_dirty()
 
     def set_settings(self, settings: ReplannerSettings) -> None:
         """Put new parameters in force (a replan follows)."""
         with self.lock:
             self.settings = settings
-            self._generation += 1
+            self._bump()
 
     def threat_message(self) -> Dict[str, Threat]:
         """Count a /threats message and return the threat set it applies to."""
@@ -185,7 +192,7 @@ class ReplannerState:
         with self.lock:
             if threats != self._threats:
                 self._threats = threats
-                self._generation += 1
+                self._bump()
             self._threats_stamp_ns = max(self._threats_stamp_ns, stamp_ns)
 
     def set_pose(self, drone: str, pose: Pose2D, now_ns: int, node_ns: int,
@@ -203,7 +210,7 @@ class ReplannerState:
         """
         with self.lock:
             if drone not in self._poses and self.settings.start_of(drone) is None:
-                self._generation += 1   # the first pose of a drone without a start
+                self._bump()   # the first pose of a drone without a start
             at_ns = stamp_ns if stamp_ns > 0 else node_ns
             last, last_ns = self._poses.get(drone), self._last_stamp_ns.get(drone)
             if pose.speed_mps is None and last is not None and last_ns is not None:
@@ -233,7 +240,7 @@ class ReplannerState:
             if self._mission_start_ns is not None:
                 return False
             self._mission_start_ns = node_ns
-            self._generation += 1
+            self._bump()
             return True
 
     def set_goal(self, drone: str, goal: Point) -> None:
@@ -241,7 +248,7 @@ class ReplannerState:
         with self.lock:
             if self._goals.get(drone) != goal:
                 self._goals[drone] = goal
-                self._generation += 1
+                self._bump()
 
     def published(self, plan: Plan, now_ns: int, committed: Committed, latency_s: float,
                   states: Optional[Dict[str, Pose2D]] = None,

@@ -391,6 +391,21 @@ def test_an_idle_replanner_plans_a_popup_at_once(ros_context):
         rig.destroy()
 
 
+def test_an_idle_replanner_does_not_tick_and_an_event_wakes_it(rig):
+    """With nothing pending the replan timer stands still; a new threat set starts it."""
+    rig.wait_paths(1)
+    rig.wait_plan_status(1)
+    timer = rig.replanner._replan_timer
+    assert spin_until(rig.executor, lambda: rig.replanner.idle and timer.is_canceled(),
+                      TIMEOUT_S), 'the replan timer still ticks with nothing to plan'
+    mark = rig.mark()
+    rig.publish_threats([Threat('strike/1', STRIKE, (875.0, 975.0), 80.0)])
+    status = rig.wait_status(DIAG_PLAN, mark, lambda s: s.level == DiagnosticStatus.OK)
+    assert diagnostic_values(status)['threats'] == '1'
+    assert spin_until(rig.executor, lambda: rig.replanner.idle and timer.is_canceled(),
+                      TIMEOUT_S)
+
+
 def test_a_started_replanner_gets_threats_and_goals_published_before_it(ros_context):
     probe = Node('probe', context=ros_context)
     threat_pub = probe.create_publisher(MarkerArray, '/threats', THREATS_QOS)
