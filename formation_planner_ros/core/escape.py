@@ -17,10 +17,12 @@ then turns onto its heading on the much tighter circle of that speed: the
 drone brakes and turns, instead of turning wide at its full speed.
 """
 
+import collections
 import dataclasses
 from dataclasses import dataclass
 import math
-from typing import List, Optional, Tuple
+import threading
+from typing import Hashable, List, Optional, Tuple
 
 from formation_planner_ros.core import geometry
 from formation_planner_ros.core.line_arc import (
@@ -38,6 +40,9 @@ TURN_STRAIGHT_FACTOR = 0.6  # after a turn, fly straight at least this x its rad
 #: The lead-in that brakes straight ahead to (almost) a stop, then turns any way.
 STOP = 'stop'
 MAX_BRAKE_TURN_RAD = math.radians(150.0)   # the largest turn of a braked corner [rad]
+#: Lead-ins remembered: a replan's ladder asks for the same drone's way out
+#: again with every attempt (priority, evasive turns, unavoidable) [-].
+CACHE_SIZE = 512
 
 
 @dataclass(frozen=True)
@@ -150,6 +155,39 @@ def _lead(xy: np.ndarray, heading: Optional[float], radius: float, psi: float,
                 path, float(entered.sum() * SAMPLE_STEP_M), corner, corner_radius)
 
 
+class _LeadCache:
+    """The last :data:`CACHE_SIZE` lead-ins by their inputs (thread-safe; values read-only)."""
+
+    def __init__(self) -> None:
+        self._leads: 'collections.OrderedDict[Hashable, Optional[Lead]]' = \
+            collections.OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, key: Hashable) -> Tuple[bool, Optional[Lead]]:
+        """Return ``(found, lead)``."""
+        with self._lock:
+            if key not in self._leads:
+                return False, None
+            self._leads.move_to_end(key)
+            return True, self._leads[key]
+
+    def put(self, key: Hashable, lead: Optional[Lead]) -> None:
+        """Remember ``lead``; its arrays become read-only (every caller shares them)."""
+        if lead is not None:
+            for array in (lead.via, lead.corner, lead.path.p0, lead.path.length,
+                          lead.path.xy0, lead.path.heading0, lead.path.curvature,
+                          lead.path.nodes, lead.path.corner):
+                if array is not None:
+                    array.setflags(write=False)
+        with self._lock:
+            self._leads[key] = lead
+            while len(self._leads) > CACHE_SIZE:
+                self._leads.popitem(last=False)
+
+
+_LEADS = _LeadCache()
+
+
 def way_out(xy: np.ndarray, heading: Optional[float], speed: float, strike: np.ndarray,
             clearance: float, bounds: Optional[Bounds], limits: Limits,
             psi=None) -> Optional[Lead]:
@@ -163,8 +201,24 @@ def way_out(xy: np.ndarray, heading: Optional[float], speed: float, strike: np.n
     with a :class:`BrakeTurn` it brakes, then turns (:func:`brake_turn`);
     otherwise the best of :data:`DIRECTIONS` headings (and the radial ones
     out of the zones the drone is in). ``None`` when every lead-in leaves
-    the area.
+    the area. The answer is remembered (:data:`CACHE_SIZE` of them): it is a
+    function of the arguments alone, and its arrays are read-only.
     """
+    xy = np.asarray(xy, dtype=float)
+    strike = np.asarray(strike, dtype=float).reshape(-1, 3)
+    key = (xy.tobytes(), heading, float(speed), strike.tobytes(), float(clearance), bounds,
+           limits, psi)
+    found, lead = _LEADS.get(key)
+    if not found:
+        lead = _way_out(xy, heading, speed, strike, clearance, bounds, limits, psi)
+        _LEADS.put(key, lead)
+    return lead
+
+
+def _way_out(xy: np.ndarray, heading: Optional[float], speed: float, strike: np.ndarray,
+             clearance: float, bounds: Optional[Bounds], limits: Limits,
+             psi=None) -> Optional[Lead]:
+    """Return the lead-in :func:`way_out` describes (computed)."""
     flying = is_flying(heading, speed)
     radius = START_RADIUS_FACTOR * limits.turn_radius_m(speed) if flying else 0.0
     brake = BRAKE_FACTOR * speed * speed / (2.0 * limits.max_accel_mps2)

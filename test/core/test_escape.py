@@ -134,3 +134,20 @@ def test_a_braked_turn_turns_inside_a_zone_a_turn_at_speed_runs_into():
     # a drone at rest has no braked turn, nor does a turn beyond 150 degrees
     assert way_out(xy, None, 0.0, strike, 4.0, None, limits, BrakeTurn(1.0, 0.5)) is None
     assert way_out(xy, 0.0, 15.0, strike, 4.0, None, limits, BrakeTurn(3.0, 0.5)) is None
+
+
+def test_a_way_out_asked_again_is_the_same_and_cannot_be_changed():
+    """The ladder asks for one drone's way out with every attempt: it is computed once."""
+    strike = np.array([[0.0, 0.0, 100.0], [300.0, 50.0, 80.0]])
+    limits = Limits(max_speed_mps=20.0, max_accel_mps2=10.0)
+    args = (np.array([20.0, -30.0]), 0.3, 15.0, strike, 5.0, None, limits)
+    lead = way_out(*args)
+    again = way_out(np.array([20.0, -30.0]), 0.3, 15.0, strike.copy(), 5.0, None, limits)
+    assert again is lead and lead is not None
+    assert math.hypot(*(lead.via - strike[0, :2])) >= strike[0, 2]   # it leaves the zone
+    with pytest.raises(ValueError):
+        lead.via[0] = 0.0          # shared by every caller: read-only
+    for other in (way_out(*args, psi=1.0), way_out(*args, psi=BrakeTurn(1.0, 0.5)),
+                  way_out(np.array([20.0, -31.0]), *args[1:])):
+        assert other is not lead
+    assert way_out(*args, psi=1.0) is way_out(*args, psi=1.0)
