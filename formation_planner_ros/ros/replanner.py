@@ -29,10 +29,11 @@ goal is planned at once when the worker is idle and the last replan is a
 period old; the first plan, 0.1 s after start, plans the latched inputs of a
 start together. The subscriptions, the timers and the service run in
 callback groups of their own and never wait for a plan, so poses, threats
-and service calls are handled while the planner works (spin it on a MultiThreadedExecutor, as :func:`main` does).
-Each replan has a time budget (``plan_timeout_s``); a watchdog on steady
-time abandons a planner that hangs past ``watchdog_timeout_s`` (its result
-is never published) and goes on in a new worker.
+and service calls are handled while the planner works (spin it on a
+MultiThreadedExecutor, as :func:`main` does). Each replan has a time budget
+(``plan_timeout_s``); a watchdog on steady time abandons a planner that
+hangs past ``watchdog_timeout_s`` (its result is never published) and goes
+on in a new worker.
 
 Only a plan the core calls ``ok``, and that passes the independent audit of
 :mod:`formation_planner_ros.safety`, is turned into Path messages and
