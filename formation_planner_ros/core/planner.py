@@ -388,15 +388,12 @@ def _routes(scenario: Scenario, hard: np.ndarray, starts: Sequence[_Start], marg
     from another point. Raises the ``no_route`` failure when ``required``
     and a drone has none.
     """
-    from formation_planner_ros.core.route import TangentGraph
+    from formation_planner_ros.core.route import shared_graph, TangentGraph
     berths = (route_berth_m(scenario, attempt), ROUTE_NARROW_FACTOR * margin)
-    graphs: Dict[float, TangentGraph] = {}
 
     def graph(berth: float) -> TangentGraph:
-        if berth not in graphs:
-            graphs[berth] = TangentGraph(_inflate(hard, berth), scenario.bounds,
-                                         hard_radii=hard[:, 2] + 1e-6)
-        return graphs[berth]
+        return shared_graph(_inflate(hard, berth), scenario.bounds,
+                            hard_radii=hard[:, 2] + 1e-6)
 
     def route_between(start: np.ndarray, goal: np.ndarray):
         for berth in berths:

@@ -17,8 +17,10 @@ Lengths are in metres [m], angles in radians [rad], counter-clockwise from
 +x.
 """
 
+import collections
 from dataclasses import dataclass
 import math
+import threading
 from typing import Any, List, Optional, Tuple, Union
 
 from formation_planner_ros.core.model import Bounds
@@ -36,6 +38,9 @@ SHRINK_REL = 1e-6
 
 CCW = 0
 CW = 1
+#: Tangent graphs kept by :func:`shared_graph` (the attempts of a replan, and the
+#: replans of one threat set, route around the same circles).
+GRAPH_CACHE_SIZE = 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -236,8 +241,9 @@ class TangentGraph:
         Largest angle [rad] subtended by two consecutive route points on an
         arc.
 
-    A query writes the start's edges into the graph: share a graph between
-    threads only with a lock. A query whose start or goal lies inside an
+    A query writes the start's edges into the graph; queries of one graph
+    take turns (a lock), so a graph may be shared between threads
+    (:func:`shared_graph`). A query whose start or goal lies inside an
     inflated circle builds a graph of its own (the cost of a build).
 
     """
@@ -254,6 +260,7 @@ class TangentGraph:
             raise ValueError('hard_radii must have one radius per circle')
         if not arc_step_rad > 0.0:
             raise ValueError('arc_step_rad must be positive')
+        self._lock = threading.Lock()
         self.circles = circles
         self.hard_radii = np.minimum(hard_radii, circles[:, 2])
         self.bounds = bounds
@@ -423,7 +430,8 @@ class TangentGraph:
             shrunk[inside, 2] = new_r[inside]
             graph = TangentGraph(shrunk, self.bounds, self.hard_radii, self.arc_step_rad)
             return graph._query(ends, rel[:, graph._keep])
-        return self._query(ends, rel[:, self._keep])
+        with self._lock:
+            return self._query(ends, rel[:, self._keep])
 
     def _neighbour(self, circle: np.ndarray, theta: np.ndarray,
                    forward: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
@@ -636,6 +644,34 @@ def _make_route(pieces, arc_step_rad: float, circles: Optional[np.ndarray] = Non
 
 
 _STRAIGHT = (0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+_GRAPHS: 'collections.OrderedDict[tuple, TangentGraph]' = collections.OrderedDict()
+_GRAPHS_LOCK = threading.Lock()
+
+
+def shared_graph(circles: np.ndarray, bounds: Optional[Bounds] = None,
+                 hard_radii: Optional[np.ndarray] = None) -> TangentGraph:
+    """
+    Return the :class:`TangentGraph` of these arguments, built once for the last few.
+
+    The last :data:`GRAPH_CACHE_SIZE` graphs are kept; a graph answers
+    every query as a new one would (it holds no state between queries).
+    """
+    circles = np.asarray(circles, dtype=float).reshape(-1, 3)
+    hard = None if hard_radii is None else np.asarray(hard_radii, dtype=float).reshape(-1)
+    key = (circles.tobytes(), bounds, None if hard is None else hard.tobytes())
+    with _GRAPHS_LOCK:
+        graph = _GRAPHS.get(key)
+        if graph is not None:
+            _GRAPHS.move_to_end(key)
+            return graph
+    graph = TangentGraph(circles, bounds, hard)
+    with _GRAPHS_LOCK:
+        _GRAPHS[key] = graph
+        while len(_GRAPHS) > GRAPH_CACHE_SIZE:
+            _GRAPHS.popitem(last=False)
+    return graph
 
 
 def shortest_route(start, goal, circles, bounds: Optional[Bounds] = None,

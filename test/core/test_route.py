@@ -1,9 +1,10 @@
 """Tests of the tangent visibility graph route (formation_planner_ros.core.route)."""
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 
 from formation_planner_ros.core.model import Bounds
-from formation_planner_ros.core.route import Route, shortest_route, TangentGraph
+from formation_planner_ros.core.route import Route, shared_graph, shortest_route, TangentGraph
 from hypothesis import assume, given, settings, strategies as st
 import numpy as np
 import pytest
@@ -406,3 +407,24 @@ def test_random_overlapping_clusters_walls_and_edges(family, seed, use_bounds):
         assert route.length_m <= approx + 1e-6 * max(1.0, approx)
     if route is not None:
         assert_valid_route(route, start, goal, circles, bounds)
+
+
+def test_a_shared_graph_answers_every_query_as_a_new_graph_would_from_any_thread():
+    """The replan's attempts share one graph per circle set; queries take turns."""
+    rng = np.random.default_rng(5)
+    circles = np.column_stack([rng.uniform(200, 1800, (30, 2)), rng.uniform(30, 90, 30)])
+    bounds = Bounds(0.0, 0.0, 2000.0, 2000.0)
+    graph = shared_graph(circles, bounds)
+    assert shared_graph(circles.copy(), bounds) is graph
+    assert shared_graph(circles, None) is not graph
+    pairs = [(rng.uniform(0, 2000, 2), rng.uniform(0, 2000, 2)) for _ in range(60)]
+
+    def length(g, pair):
+        route = g.shortest_route(*pair)
+        return None if route is None else route.length_m
+
+    fresh = [length(TangentGraph(circles, bounds), p) for p in pairs]
+    with ThreadPoolExecutor(4) as pool:
+        shared = list(pool.map(lambda p: length(graph, p), pairs * 4))
+    assert shared == fresh * 4
+    assert any(f is not None for f in fresh) and any(f is None for f in fresh)
