@@ -91,9 +91,10 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
        'How long the first plan waits for the threat set (the latched threats message) '
        'after the start (steady time).', 's', 0.0, 60.0),
     _P('replan_period_s', 0.1, Type.DOUBLE,
-       'Period of the replan check (node clock, simulated with use_sim_time): a threat set '
-       'or goal is planned at once when the last replan is this old, other events within '
-       'a period coalesce into one replan.', 's', 0.001, 60.0, read_only=True),
+       'Shortest time between two replans (node clock, simulated with use_sim_time): a '
+       'threat set or goal is planned at once when the last replan is this old, other '
+       'events within a period coalesce into one replan, handed over as the period ends '
+       '(the timer ticks only while a replan waits).', 's', 0.001, 60.0, read_only=True),
     _P('max_threats', 200, Type.INTEGER,
        'Largest threat set accepted from threats (at most what the planner accepts): a '
        'MarkerArray that would exceed it is rejected whole (the threat set is kept).', '',

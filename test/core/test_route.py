@@ -1,7 +1,7 @@
 """Tests of the tangent visibility graph route (formation_planner_ros.core.route)."""
 
-import math
 from concurrent.futures import ThreadPoolExecutor
+import math
 
 from formation_planner_ros.core.model import Bounds
 from formation_planner_ros.core.route import Route, shared_graph, shortest_route, TangentGraph
