@@ -17,16 +17,15 @@ then turns onto its heading on the much tighter circle of that speed: the
 drone brakes and turns, instead of turning wide at its full speed.
 """
 
-import collections
 import dataclasses
 from dataclasses import dataclass
 import math
-import threading
-from typing import Hashable, List, Optional, Tuple
+from typing import List, Optional, Tuple
 
 from formation_planner_ros.core import geometry
 from formation_planner_ros.core.line_arc import (
     line_arc_path, LineArcPath, MIN_RADIUS_M, PathError)
+from formation_planner_ros.core.memo import Memo
 from formation_planner_ros.core.model import Bounds
 from formation_planner_ros.core.speed_profile import is_flying, Limits
 import numpy as np
@@ -155,37 +154,18 @@ def _lead(xy: np.ndarray, heading: Optional[float], radius: float, psi: float,
                 path, float(entered.sum() * SAMPLE_STEP_M), corner, corner_radius)
 
 
-class _LeadCache:
-    """The last :data:`CACHE_SIZE` lead-ins by their inputs (thread-safe; values read-only)."""
-
-    def __init__(self) -> None:
-        self._leads: 'collections.OrderedDict[Hashable, Optional[Lead]]' = \
-            collections.OrderedDict()
-        self._lock = threading.Lock()
-
-    def get(self, key: Hashable) -> Tuple[bool, Optional[Lead]]:
-        """Return ``(found, lead)``."""
-        with self._lock:
-            if key not in self._leads:
-                return False, None
-            self._leads.move_to_end(key)
-            return True, self._leads[key]
-
-    def put(self, key: Hashable, lead: Optional[Lead]) -> None:
-        """Remember ``lead``; its arrays become read-only (every caller shares them)."""
-        if lead is not None:
-            for array in (lead.via, lead.corner, lead.path.p0, lead.path.length,
-                          lead.path.xy0, lead.path.heading0, lead.path.curvature,
-                          lead.path.nodes, lead.path.corner):
-                if array is not None:
-                    array.setflags(write=False)
-        with self._lock:
-            self._leads[key] = lead
-            while len(self._leads) > CACHE_SIZE:
-                self._leads.popitem(last=False)
+_LEADS = Memo(CACHE_SIZE)
 
 
-_LEADS = _LeadCache()
+def _read_only(lead: Optional[Lead]) -> Optional[Lead]:
+    """Return ``lead`` with its arrays read-only (every caller of the memo shares them)."""
+    if lead is not None:
+        for array in (lead.via, lead.corner, lead.path.p0, lead.path.length, lead.path.xy0,
+                      lead.path.heading0, lead.path.curvature, lead.path.nodes,
+                      lead.path.corner):
+            if array is not None:
+                array.setflags(write=False)
+    return lead
 
 
 def way_out(xy: np.ndarray, heading: Optional[float], speed: float, strike: np.ndarray,
@@ -210,7 +190,7 @@ def way_out(xy: np.ndarray, heading: Optional[float], speed: float, strike: np.n
            limits, psi)
     found, lead = _LEADS.get(key)
     if not found:
-        lead = _way_out(xy, heading, speed, strike, clearance, bounds, limits, psi)
+        lead = _read_only(_way_out(xy, heading, speed, strike, clearance, bounds, limits, psi))
         _LEADS.put(key, lead)
     return lead
 

@@ -15,7 +15,7 @@ and ``v^2 / R`` across it, exactly. Clearances to circles and the area
 bounds are computed in closed form, not sampled. Lengths [m], angles [rad].
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 from typing import Optional, Sequence, Tuple, Union
 
@@ -53,6 +53,21 @@ class LineArcPath:
     curvature: np.ndarray
     nodes: np.ndarray
     corner: np.ndarray
+    #: Per piece: sine and cosine of the start heading, whether it turns, and
+    #: its curvature where it turns (1 on lines): looked up, not computed per point.
+    _sin0: np.ndarray = field(init=False, repr=False, compare=False)
+    _cos0: np.ndarray = field(init=False, repr=False, compare=False)
+    _turning: np.ndarray = field(init=False, repr=False, compare=False)
+    _safe_curvature: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        """Tabulate what every evaluation needs per piece."""
+        heading0 = np.asarray(self.heading0, dtype=float)
+        turning = np.abs(self.curvature) > _EPS
+        object.__setattr__(self, '_sin0', np.sin(heading0))
+        object.__setattr__(self, '_cos0', np.cos(heading0))
+        object.__setattr__(self, '_turning', turning)
+        object.__setattr__(self, '_safe_curvature', np.where(turning, self.curvature, 1.0))
 
     @property
     def total_length(self) -> float:
@@ -91,12 +106,11 @@ class LineArcPath:
     def frame(self, p) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return positions [m], unit tangents and signed curvatures [1/m] at ``p`` [m]."""
         k, s = self._piece(p)
-        h0 = self.heading0[k]
         kap = self.curvature[k]
-        turning = np.abs(kap) > _EPS
-        safe = np.where(turning, kap, 1.0)
-        h1 = h0 + kap * s
-        sin0, cos0, sin1, cos1 = np.sin(h0), np.cos(h0), np.sin(h1), np.cos(h1)
+        turning = self._turning[k]
+        safe = self._safe_curvature[k]
+        h1 = self.heading0[k] + kap * s
+        sin0, cos0, sin1, cos1 = self._sin0[k], self._cos0[k], np.sin(h1), np.cos(h1)
         dx = np.where(turning, (sin1 - sin0) / safe, s * cos0)
         dy = np.where(turning, (cos0 - cos1) / safe, s * sin0)
         out = self.xy0[k].copy()

@@ -17,12 +17,12 @@ Lengths are in metres [m], angles in radians [rad], counter-clockwise from
 +x.
 """
 
-import collections
 from dataclasses import dataclass
 import math
 import threading
 from typing import Any, List, Optional, Tuple, Union
 
+from formation_planner_ros.core.memo import Memo
 from formation_planner_ros.core.model import Bounds
 import numpy as np
 from scipy.sparse import csr_matrix
@@ -646,8 +646,7 @@ def _make_route(pieces, arc_step_rad: float, circles: Optional[np.ndarray] = Non
 _STRAIGHT = (0.0, 0.0, 0.0, 0.0, 0.0)
 
 
-_GRAPHS: 'collections.OrderedDict[tuple, TangentGraph]' = collections.OrderedDict()
-_GRAPHS_LOCK = threading.Lock()
+_GRAPHS = Memo(GRAPH_CACHE_SIZE)
 
 
 def shared_graph(circles: np.ndarray, bounds: Optional[Bounds] = None,
@@ -661,16 +660,10 @@ def shared_graph(circles: np.ndarray, bounds: Optional[Bounds] = None,
     circles = np.asarray(circles, dtype=float).reshape(-1, 3)
     hard = None if hard_radii is None else np.asarray(hard_radii, dtype=float).reshape(-1)
     key = (circles.tobytes(), bounds, None if hard is None else hard.tobytes())
-    with _GRAPHS_LOCK:
-        graph = _GRAPHS.get(key)
-        if graph is not None:
-            _GRAPHS.move_to_end(key)
-            return graph
-    graph = TangentGraph(circles, bounds, hard)
-    with _GRAPHS_LOCK:
-        _GRAPHS[key] = graph
-        while len(_GRAPHS) > GRAPH_CACHE_SIZE:
-            _GRAPHS.popitem(last=False)
+    found, graph = _GRAPHS.get(key)
+    if not found:
+        graph = TangentGraph(circles, bounds, hard)
+        _GRAPHS.put(key, graph)
     return graph
 
 
