@@ -32,6 +32,10 @@ class MessageError(ValueError):
 class EmptyPathError(MessageError):
     """A path without poses (for a follower: hover)."""
 
+    def __init__(self, message: str = 'path has no poses') -> None:
+        """Say that the path has no poses."""
+        super().__init__(message)
+
 
 def all_finite(*values: float) -> bool:
     """Return True when every value is finite (not NaN, not infinite)."""
@@ -172,7 +176,7 @@ def plan_to_paths(plan: Plan, frame_id: str, stamp: Time, path_dt: float) -> Dic
 def path_start_ns(msg: Path) -> int:
     """Return the stamp of a path's first pose [ns] (``t = 0`` of the trajectory)."""
     if not msg.poses:
-        raise EmptyPathError('path has no poses')
+        raise EmptyPathError()
     return time_to_ns(msg.poses[0].header.stamp)
 
 
@@ -220,7 +224,7 @@ def path_bytes_to_arrays(data) -> Tuple[str, int, np.ndarray, np.ndarray, np.nda
     except ValueError as err:
         raise MessageError(str(err)) from None
     if len(arrays.pose_stamp_ns) == 0:
-        raise EmptyPathError('path has no poses')
+        raise EmptyPathError()
     xy = np.ascontiguousarray(arrays.xyz[:, :2])
     q = arrays.quat_xyzw
     with np.errstate(over='ignore', under='ignore', invalid='ignore'):
