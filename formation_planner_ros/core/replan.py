@@ -66,7 +66,7 @@ from formation_planner_ros.core.curves import (
     Accelerating, Curve, Shifted, Spliced, Straight, tail)
 from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import (
-    Pose2D, RELAX_BOUNDS, RELAX_GOAL, RELAX_LENGTH, Scenario, STRIKE)
+    Pose2D, RELAX_ARRIVAL, RELAX_BOUNDS, RELAX_GOAL, RELAX_LENGTH, Scenario, STRIKE)
 from formation_planner_ros.core.planner import ESCAPE_CLEARANCE_FACTOR, plan
 from formation_planner_ros.core.result import (
     DronePlan, FAIL_INPUT, FAIL_NO_ROUTE, FAIL_PATH_LENGTH, FAIL_TIMEOUT, Plan, STATUS_FAILED,
@@ -230,14 +230,27 @@ def touched(scenario: Scenario, committed: Committed, at_s: float) -> List[str]:
     return out
 
 
+def _arrive_late(kept: Mapping[str, Curve], horizon_s: Optional[float]) -> List[str]:
+    """Return the kept flights that arrive after ``horizon_s`` [s] (the audit's tolerance)."""
+    if horizon_s is None:
+        return []
+    limit = horizon_s + 1e-9 * max(1.0, horizon_s)
+    return [d for d, curve in kept.items() if curve.arrival_s > limit]
+
+
 def _sub(scenario: Scenario, names: Sequence[str]) -> Scenario:
     return dataclasses.replace(scenario, drones=tuple(d for d in scenario.drones
                                                       if d.id in names))
 
 
 def _merge(scenario: Scenario, parts: Sequence[Plan], kept: Mapping[str, Curve],
-           started: float) -> Plan:
-    """Return one ok plan of every drone: the replanned ones and the kept ones."""
+           started: float, horizon_s: Optional[float] = None) -> Plan:
+    """
+    Return one ok plan of every drone: the replanned ones and the kept ones.
+
+    A kept flight that arrives after ``horizon_s`` [s] (an earlier replan
+    gave the arrival by ``T`` up) gives it up in this plan too, and says so.
+    """
     by_id = {d.id: d for p in parts for d in p.drones}
     drones = []
     for d in scenario.drones:
@@ -251,6 +264,12 @@ def _merge(scenario: Scenario, parts: Sequence[Plan], kept: Mapping[str, Curve],
     first = parts[0]
     warnings = tuple(w for p in parts for w in p.warnings)
     relaxed = tuple(dict.fromkeys(r for p in parts for r in p.relaxed))
+    late = _arrive_late(kept, horizon_s)
+    if late:
+        relaxed = tuple(dict.fromkeys(relaxed + (RELAX_ARRIVAL,)))
+        warnings += tuple(f'{d}: keeps its flight, which arrives {kept[d].arrival_s:.1f} s '
+                          f'from now, after the {horizon_s:.1f} s left (given up before)'
+                          for d in late)
     held = tuple(d for p in parts for d in p.held)
     return dataclasses.replace(first, drones=tuple(drones), warnings=warnings, relaxed=relaxed,
                                held=held, planning_time_s=perf_counter() - started)
@@ -559,10 +578,10 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                     break
         result = _ladder(world, committed, handover_s, names, attempt, others, states,
                          allow_unavoidable=world is worlds[-1], out_of_time=out_of_time,
-                         off_plan=tuple(poses or {}))
+                         off_plan=tuple(poses or {}), horizon_s=horizon_s)
         if result is not None:
             step, parts, kept = result
-            merged = _merge(scenario, parts, kept, started)
+            merged = _merge(scenario, parts, kept, started, horizon_s)
             if relaxed:
                 merged = dataclasses.replace(
                     merged, relaxed=tuple(dict.fromkeys(merged.relaxed + relaxed)),
@@ -683,20 +702,26 @@ def _given_up(scenario: Scenario, world: Scenario) -> Tuple[str, ...]:
 def _ladder(world: Scenario, committed: Optional[Committed], handover_s: float,
             names: Sequence[str], attempt, others: Sequence[Tuple[str, Curve]],
             states: Mapping[str, Pose2D], allow_unavoidable: bool,
-            out_of_time: Callable[[], bool] = lambda: False, off_plan: Sequence[str] = ()):
+            out_of_time: Callable[[], bool] = lambda: False, off_plan: Sequence[str] = (),
+            horizon_s: Optional[float] = None):
     """
     Return ``(step, plans, kept curves)`` of the first ladder step that plans, or None.
 
     ``out_of_time`` says when the planning time is spent: a drone holds
     because no plan exists, never because the planner had no time.
     ``off_plan`` drones (planned from their measured poses) do not fly their
-    committed curves: they are replanned, never kept.
+    committed curves: they are replanned, never kept; so is a drone whose
+    flight arrives after ``horizon_s`` [s] unless the arrival by ``T`` may
+    be given up.
     """
     kept: Dict[str, Curve] = {}
     moving = list(names)
     if committed is not None:
         hit = touched(world, committed, handover_s)
         hit += [d for d in names if d in off_plan and d not in hit]
+        if RELAX_ARRIVAL not in world.planner.relax:
+            rests = {d: committed.rest(d, handover_s) for d in names if d not in hit}
+            hit += _arrive_late(rests, horizon_s)
         kept = {d: committed.rest(d, handover_s) for d in names if d not in hit}
         moving = [d for d in names if d in hit]
         if moving and kept:

@@ -13,12 +13,13 @@ import pathlib
 from formation_planner_ros.core import load_scenario
 from formation_planner_ros.core.curves import Accelerating, Shifted, Spliced, Straight
 from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
-from formation_planner_ros.core.model import STRIKE, Threat
+from formation_planner_ros.core.model import RELAX_ARRIVAL, STRIKE, Threat
 from formation_planner_ros.core.planner import plan
 from formation_planner_ros.core.replan import ahead as ahead_of
 from formation_planner_ros.core.replan import (
     BRAKE_SHARES, Committed, replan, STEP_EVASIVE, STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE,
     touched)
+from formation_planner_ros.core.result import STATUS_FAILED
 from formation_planner_ros.core.speed_profile import Limits
 from formation_planner_ros.evaluation.closed_loop import (
     disc_covered, proven_unavoidable, run_mission)
@@ -147,6 +148,38 @@ def test_the_ladder_hands_over_later_when_the_caller_says_it_takes_longer():
                                                           30.0),))
     out = replan(world, committed, 30.3, seed=2, horizon_s=100.0, ladder_handover=later)
     assert out.step == STEP_FULL and out.handover_s == 30.3 and len(calls) == 1
+
+
+def test_a_kept_flight_that_arrives_late_gives_the_arrival_up_or_is_replanned():
+    """A partial replan keeps a flight an earlier plan let arrive after T only if T may go."""
+    committed = first_plan()
+    centre = ahead(committed, 'uav4', 40.0, 300.0)
+    world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(centre),
+                                                          40.0, 40.0),))
+    left = committed.rest('uav1', 40.3).arrival_s - 5.0    # the kept flights arrive later
+
+    def no_full_plan(scenario, **kwargs):
+        """Plan as the planner does, but fail a plan of all four drones (a hard pop-up's)."""
+        if len(scenario.drones) == len(SCENARIO.drones):
+            return dataclasses.replace(plan(scenario, **kwargs), status=STATUS_FAILED,
+                                       failure='failed for the test', drones=())
+        return plan(scenario, **kwargs)
+
+    out = replan(world, committed, 40.3, seed=3, horizon_s=left, plan_fn=no_full_plan)
+    assert out.ok and out.kept, (out.step, out.plan.failure)
+    assert RELAX_ARRIVAL in out.plan.relaxed
+    assert any('keeps its flight' in w and 'after' in w for w in out.plan.warnings)
+    states = {d.id: committed.state(d.id, 40.3) for d in world.drones}
+    violations, _ = safety_gate(out.plan, world, states, left)
+    assert violations == [], violations                    # the node publishes it
+    strict = dataclasses.replace(world, planner=dataclasses.replace(
+        world.planner, relax=tuple(r for r in world.planner.relax if r != RELAX_ARRIVAL)))
+    out = replan(strict, committed, 40.3, seed=3, horizon_s=left, plan_fn=no_full_plan)
+    late = [d for d in out.kept if committed.rest(d, 40.3).arrival_s > left]
+    assert late == [], late
+    if out.ok:
+        assert RELAX_ARRIVAL not in out.plan.relaxed
+        assert safety_gate(out.plan, strict, states, left)[0] == []
 
 
 def test_at_a_later_handover_measured_drones_fly_on_and_others_move_with_the_clock():
