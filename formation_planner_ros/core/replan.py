@@ -638,18 +638,25 @@ def _enters_zone(world: Scenario, curve: Curve) -> bool:
     return bool((geometry.points_clearance_each(xy, strike) < 0.0).any())
 
 
-def _keep_one(world: Scenario, drone: str, flight: Curve) -> Plan:
-    """Return the plan of a drone that finds no plan and keeps its safe ``flight``."""
+def _keep_one(world: Scenario, drone: str, flight: Curve,
+              horizon_s: Optional[float] = None) -> Plan:
+    """
+    Return the plan of a drone that finds no plan and keeps its safe ``flight``.
+
+    A flight that reaches the goal after ``horizon_s`` [s] gives the arrival up.
+    """
     _, xy = flight.sample(CHECK_DT_S)
     length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
     goal = next(d.goal for d in world.drones if d.id == drone)
     short = math.dist(xy[-1], goal) > 1e-6
     note = (f'{drone}: no safe plan reaches its goal; it keeps its flight'
             + (f', which ends at ({xy[-1][0]:.1f}, {xy[-1][1]:.1f})' if short else ''))
+    late = not short and bool(_arrive_late({drone: flight}, horizon_s))
     return Plan(scenario=world.name, status=STATUS_OK, seed=0, planning_time_s=0.0,
                 drones=(DronePlan(drone, xy[[0, -1]], flight, length, 0.0, length),),
                 method=world.planner.method, warnings=(note,),
-                relaxed=(RELAX_GOAL,) if short else (), held=(drone,) if short else ())
+                relaxed=(RELAX_GOAL,) if short else ((RELAX_ARRIVAL,) if late else ()),
+                held=(drone,) if short else ())
 
 
 def _hold_one(world: Scenario, drone: str, state: Optional[Pose2D],
@@ -737,15 +744,18 @@ def _ladder(world: Scenario, committed: Optional[Committed], handover_s: float,
     if committed is not None:
         for d in moving:
             rest = committed.rest(d, handover_s) if d in committed.curves else None
-            # None: it must stop; a flight: it may keep it (safe, but not to its goal)
-            holdable[d] = None if (rest is None or d in off_plan
-                                   or _enters_zone(world, rest)) else rest
+            # None: it must stop; a flight: it may keep it (safe, but not to its goal,
+            # or late where the arrival by T may be given up)
+            holdable[d] = None if (
+                rest is None or d in off_plan or _enters_zone(world, rest)
+                or (RELAX_ARRIVAL not in world.planner.relax
+                    and _arrive_late({d: rest}, horizon_s))) else rest
     for _ in range(3):
         result = _one_by_one(world, order, kept, others, states, attempt, allow_unavoidable,
-                             holdable, out_of_time)
+                             holdable, out_of_time, horizon_s)
         if not isinstance(result, str):
             return _unavoidable_first(world, order, kept, others, states, attempt, result,
-                                      holdable, out_of_time)
+                                      holdable, out_of_time, horizon_s)
         if result != order[0]:
             order = [result] + [d for d in order if d != result]   # the stuck drone first
         elif kept:
@@ -765,7 +775,8 @@ def _crossers(parts: Sequence[Plan]) -> List[str]:
 def _unavoidable_first(world: Scenario, order: Sequence[str], kept: Mapping[str, Curve],
                        others: Sequence[Tuple[str, Curve]], states: Mapping[str, Pose2D],
                        attempt, result, holdable: Optional[Mapping[str, Optional[Curve]]] = None,
-                       out_of_time: Callable[[], bool] = lambda: False):
+                       out_of_time: Callable[[], bool] = lambda: False,
+                       horizon_s: Optional[float] = None):
     """
     Return ``result``, or a plan with fewer drones crossing zones: the first crosser planned first.
 
@@ -779,7 +790,7 @@ def _unavoidable_first(world: Scenario, order: Sequence[str], kept: Mapping[str,
     if not crossers or crossers[0] == order[0]:
         return result
     again = _one_by_one(world, [crossers[0]] + [d for d in order if d != crossers[0]], kept,
-                        others, states, attempt, True, holdable, out_of_time)
+                        others, states, attempt, True, holdable, out_of_time, horizon_s)
     if isinstance(again, str) or again is None or \
             len(_crossers(again[1])) >= len(crossers):
         return result
@@ -790,7 +801,8 @@ def _one_by_one(world: Scenario, order: Sequence[str], kept: Mapping[str, Curve]
                 others: Sequence[Tuple[str, Curve]], states: Mapping[str, Pose2D], attempt,
                 allow_unavoidable: bool,
                 holdable: Optional[Mapping[str, Optional[Curve]]] = None,
-                out_of_time: Callable[[], bool] = lambda: False):
+                out_of_time: Callable[[], bool] = lambda: False,
+                horizon_s: Optional[float] = None):
     """
     Plan ``order`` one drone at a time; return ``(step, plans, kept)`` or the stuck drone.
 
@@ -798,7 +810,8 @@ def _one_by_one(world: Scenario, order: Sequence[str], kept: Mapping[str, Curve]
     at all (not for want of time: ``out_of_time``) stops and holds
     (:func:`_hold_one`) when its flight enters a strike zone (``None``), and
     keeps its flight otherwise (a drone that holds already, or one whose
-    goal moved out of reach). ``step`` is the gravest step taken (hold,
+    goal moved out of reach; one that arrives after ``horizon_s`` [s] gives
+    the arrival up). ``step`` is the gravest step taken (hold,
     unavoidable, evasive, priority).
     """
     parts: List[Plan] = []
@@ -814,7 +827,7 @@ def _one_by_one(world: Scenario, order: Sequence[str], kept: Mapping[str, Curve]
         if one is None and allow_unavoidable and drone in holdable and not out_of_time():
             flight = holdable[drone]
             one, how = (_hold_one(world, drone, states.get(drone), fixed) if flight is None
-                        else _keep_one(world, drone, flight)), STEP_HOLD
+                        else _keep_one(world, drone, flight, horizon_s)), STEP_HOLD
         step = max(step, how, key=_GRAVITY.index)
         if one is None:
             return drone

@@ -212,7 +212,9 @@ def _parameters(scenario: Scenario, time_scale: float, seed: int) -> Dict[str, d
         replanner['bounds'] = [float(b.x_min), float(b.y_min), float(b.x_max), float(b.y_max)]
     mock = {'drones': list(drones), 'starts': list(starts), 'frame_id': scenario.frame_id,
             'headings_rad': [heading_to_goal(d) for d in scenario.drones],
-            'time_scale': float(time_scale), 'rate_hz': 50.0, 'wait_for_subscribers': 2,
+            # it owns simulated time at every scale (the replanner runs on /clock)
+            'time_scale': float(time_scale), 'publish_clock': True, 'rate_hz': 50.0,
+            'wait_for_subscribers': 2,
             'max_speed_mps': 2.0 * float(scenario.max_speed_mps)}
     return {'replanner': {'ros__parameters': replanner},
             'mock_formation': {'ros__parameters': mock}}

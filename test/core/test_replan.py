@@ -15,7 +15,7 @@ from formation_planner_ros.core.curves import Accelerating, Shifted, Spliced, St
 from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import RELAX_ARRIVAL, STRIKE, Threat
 from formation_planner_ros.core.planner import plan
-from formation_planner_ros.core.replan import ahead as ahead_of
+from formation_planner_ros.core.replan import _keep_one, ahead as ahead_of
 from formation_planner_ros.core.replan import (
     BRAKE_SHARES, Committed, replan, STEP_EVASIVE, STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE,
     touched)
@@ -180,6 +180,19 @@ def test_a_kept_flight_that_arrives_late_gives_the_arrival_up_or_is_replanned():
     if out.ok:
         assert RELAX_ARRIVAL not in out.plan.relaxed
         assert safety_gate(out.plan, strict, states, left)[0] == []
+
+
+def test_a_drone_that_keeps_a_late_flight_at_the_hold_step_gives_the_arrival_up():
+    """The ladder's last resort keeps a safe flight; arriving after T, it says so."""
+    committed = first_plan()
+    rest = committed.rest('uav1', 40.0)
+    one = dataclasses.replace(SCENARIO, drones=SCENARIO.drones[:1])
+    start = {'uav1': committed.state('uav1', 40.0)}
+    cases = ((rest.arrival_s + 1.0, ()), (rest.arrival_s - 5.0, (RELAX_ARRIVAL,)))
+    for horizon, relaxed in cases:
+        kept = _keep_one(one, 'uav1', rest, horizon)
+        assert kept.relaxed == relaxed
+        assert safety_gate(kept, one, start, horizon)[0] == []
 
 
 def test_at_a_later_handover_measured_drones_fly_on_and_others_move_with_the_clock():
