@@ -49,6 +49,10 @@ EXIT_TIMEOUT = 1
 #: In discovery mode, a set of paths is complete only when no new path
 #: topic appeared for this long [s] (wall time).
 DISCOVERY_SETTLE_S = 1.0
+#: With ``--once``, how long a complete set of paths waits for a threats
+#: publisher to be discovered at all [s] (wall time): discovery of one topic
+#: can lag another's by more than a second on a loaded machine.
+THREATS_DISCOVERY_S = 3.0
 #: With ``--once``, how long a complete set of paths waits for the (latched)
 #: threat set when a /threats publisher exists but its message has not
 #: arrived yet [s] (wall time): the two topics are delivered independently.
@@ -316,7 +320,7 @@ class PathEcho(Node):
         Return True once the threat set can be used for the clearances.
 
         That is when a threats message arrived, when no threats publisher
-        was discovered within :data:`DISCOVERY_SETTLE_S` [s] (the path
+        was discovered within :data:`THREATS_DISCOVERY_S` [s] (the path
         publishers may be discovered first), or when ``threats_wait_s`` [s]
         passed since this was first asked without a message (the publisher
         never sent one).
@@ -328,7 +332,7 @@ class PathEcho(Node):
             self._complete_since = now
         waited = now - self._complete_since
         if self.count_publishers(self._threats_topic) == 0:
-            return waited >= min(DISCOVERY_SETTLE_S, self._threats_wait_s)
+            return waited >= min(THREATS_DISCOVERY_S, self._threats_wait_s)
         return waited >= self._threats_wait_s
 
     def _check_complete(self) -> None:
