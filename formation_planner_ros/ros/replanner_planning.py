@@ -138,16 +138,16 @@ class PlanningMixin:
             wall_ns = published_steady_ns - steady_ns
             committed = Committed(out.flown, out.start_s).rebase(now_s)
             late_s = published_ns * 1e-9 - out.handover_s
-            if late_s > 0.0:
-                extra['handover_late_s'] = late_s    # the drones passed the handover already
-                self.get_logger().warn(
-                    f'paths published {late_s:.3f} s after their handover ({out.step}): '
-                    f'a drone that flies the stamps jumps by what the new plan flew meanwhile')
             ladder_s = (None if not ladder_steady_ns else
                         (published_steady_ns - ladder_steady_ns[0]) * 1e-9)
             if not self._publish_paths(paths, result, token, published_ns, committed,
                                        wall_ns * 1e-9, out.states, ladder_s):
                 return None, 'abandoned by the watchdog or deactivated: result discarded'
+            if late_s > 0.0:
+                extra['handover_late_s'] = late_s    # the drones passed the handover already
+                self.get_logger().warn(
+                    f'paths published {late_s:.3f} s after their handover ({out.step}): '
+                    f'a drone that flies the stamps jumps by what the new plan flew meanwhile')
             extra['paths_stamp_ns'] = started_ns
             text = (f'published paths of {len(result.drones)} drones ({out.step}), '
                     f'planned in {result.planning_time_s:.3f} s ({trigger})')

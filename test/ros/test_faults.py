@@ -132,6 +132,10 @@ def test_a_hung_planner_is_abandoned_and_planning_goes_on(ros_context):
         assert response.success, response.message
         paths = rig.wait_paths(2)
         assert min_distance(paths['uav1'], ON_PATH.center) >= ON_PATH.radius
+        # every plan the node published so far has arrived (the new worker's own
+        # replan of the abandoned state and the service's may both be on the way)
+        assert spin_until(rig.executor, lambda: rig.publications() == rig.replanner.stats[
+            'published'], TIMEOUT_S)
         count = rig.publications()
         # the abandoned call returns at last: its result is never published
         planner.release.set()
