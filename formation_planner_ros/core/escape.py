@@ -160,11 +160,11 @@ _LEADS = Memo(CACHE_SIZE)
 def _read_only(lead: Optional[Lead]) -> Optional[Lead]:
     """Return ``lead`` with its arrays read-only (every caller of the memo shares them)."""
     if lead is not None:
-        for array in (lead.via, lead.corner, lead.path.p0, lead.path.length, lead.path.xy0,
-                      lead.path.heading0, lead.path.curvature, lead.path.nodes,
-                      lead.path.corner):
-            if array is not None:
-                array.setflags(write=False)
+        for value in (lead, lead.path):
+            for f in dataclasses.fields(value):
+                array = getattr(value, f.name)
+                if isinstance(array, np.ndarray):
+                    array.setflags(write=False)
     return lead
 
 

@@ -249,7 +249,8 @@ def _merge(scenario: Scenario, parts: Sequence[Plan], kept: Mapping[str, Curve],
     Return one ok plan of every drone: the replanned ones and the kept ones.
 
     A kept flight that arrives after ``horizon_s`` [s] (an earlier replan
-    gave the arrival by ``T`` up) gives it up in this plan too, and says so.
+    gave the arrival by ``T`` up, or the horizon shrank) gives it up in this
+    plan too where ``relax`` allows it, and says so.
     """
     by_id = {d.id: d for p in parts for d in p.drones}
     drones = []
@@ -264,11 +265,11 @@ def _merge(scenario: Scenario, parts: Sequence[Plan], kept: Mapping[str, Curve],
     first = parts[0]
     warnings = tuple(w for p in parts for w in p.warnings)
     relaxed = tuple(dict.fromkeys(r for p in parts for r in p.relaxed))
-    late = _arrive_late(kept, horizon_s)
+    late = _arrive_late(kept, horizon_s) if RELAX_ARRIVAL in scenario.planner.relax else []
     if late:
         relaxed = tuple(dict.fromkeys(relaxed + (RELAX_ARRIVAL,)))
         warnings += tuple(f'{d}: keeps its flight, which arrives {kept[d].arrival_s:.1f} s '
-                          f'from now, after the {horizon_s:.1f} s left (given up before)'
+                          f'from now, after the {horizon_s:.1f} s left: gave up the arrival'
                           for d in late)
     held = tuple(d for p in parts for d in p.held)
     return dataclasses.replace(first, drones=tuple(drones), warnings=warnings, relaxed=relaxed,
@@ -643,7 +644,8 @@ def _keep_one(world: Scenario, drone: str, flight: Curve,
     """
     Return the plan of a drone that finds no plan and keeps its safe ``flight``.
 
-    A flight that reaches the goal after ``horizon_s`` [s] gives the arrival up.
+    A flight that reaches the goal after ``horizon_s`` [s] gives the arrival
+    up where ``relax`` allows it.
     """
     _, xy = flight.sample(CHECK_DT_S)
     length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
@@ -651,7 +653,8 @@ def _keep_one(world: Scenario, drone: str, flight: Curve,
     short = math.dist(xy[-1], goal) > 1e-6
     note = (f'{drone}: no safe plan reaches its goal; it keeps its flight'
             + (f', which ends at ({xy[-1][0]:.1f}, {xy[-1][1]:.1f})' if short else ''))
-    late = not short and bool(_arrive_late({drone: flight}, horizon_s))
+    late = (not short and RELAX_ARRIVAL in world.planner.relax
+            and bool(_arrive_late({drone: flight}, horizon_s)))
     return Plan(scenario=world.name, status=STATUS_OK, seed=0, planning_time_s=0.0,
                 drones=(DronePlan(drone, xy[[0, -1]], flight, length, 0.0, length),),
                 method=world.planner.method, warnings=(note,),
@@ -717,18 +720,16 @@ def _ladder(world: Scenario, committed: Optional[Committed], handover_s: float,
     ``out_of_time`` says when the planning time is spent: a drone holds
     because no plan exists, never because the planner had no time.
     ``off_plan`` drones (planned from their measured poses) do not fly their
-    committed curves: they are replanned, never kept; so is a drone whose
-    flight arrives after ``horizon_s`` [s] unless the arrival by ``T`` may
-    be given up.
+    committed curves: they are replanned, never kept. A kept flight that
+    arrives after ``horizon_s`` [s] gives the arrival up where ``relax``
+    allows it (:func:`_merge`, :func:`_keep_one`); elsewhere the plan is
+    refused by the audit, as the arrival by ``T`` must hold.
     """
     kept: Dict[str, Curve] = {}
     moving = list(names)
     if committed is not None:
         hit = touched(world, committed, handover_s)
         hit += [d for d in names if d in off_plan and d not in hit]
-        if RELAX_ARRIVAL not in world.planner.relax:
-            rests = {d: committed.rest(d, handover_s) for d in names if d not in hit}
-            hit += _arrive_late(rests, horizon_s)
         kept = {d: committed.rest(d, handover_s) for d in names if d not in hit}
         moving = [d for d in names if d in hit]
         if moving and kept:
@@ -744,12 +745,9 @@ def _ladder(world: Scenario, committed: Optional[Committed], handover_s: float,
     if committed is not None:
         for d in moving:
             rest = committed.rest(d, handover_s) if d in committed.curves else None
-            # None: it must stop; a flight: it may keep it (safe, but not to its goal,
-            # or late where the arrival by T may be given up)
-            holdable[d] = None if (
-                rest is None or d in off_plan or _enters_zone(world, rest)
-                or (RELAX_ARRIVAL not in world.planner.relax
-                    and _arrive_late({d: rest}, horizon_s))) else rest
+            # None: it must stop; a flight: it may keep it (safe, but not to its goal)
+            holdable[d] = None if (rest is None or d in off_plan
+                                   or _enters_zone(world, rest)) else rest
     for _ in range(3):
         result = _one_by_one(world, order, kept, others, states, attempt, allow_unavoidable,
                              holdable, out_of_time, horizon_s)
@@ -811,7 +809,7 @@ def _one_by_one(world: Scenario, order: Sequence[str], kept: Mapping[str, Curve]
     (:func:`_hold_one`) when its flight enters a strike zone (``None``), and
     keeps its flight otherwise (a drone that holds already, or one whose
     goal moved out of reach; one that arrives after ``horizon_s`` [s] gives
-    the arrival up). ``step`` is the gravest step taken (hold,
+    the arrival up where ``relax`` allows it). ``step`` is the gravest step taken (hold,
     unavoidable, evasive, priority).
     """
     parts: List[Plan] = []

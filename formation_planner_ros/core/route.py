@@ -19,7 +19,6 @@ Lengths are in metres [m], angles in radians [rad], counter-clockwise from
 
 from dataclasses import dataclass
 import math
-import threading
 from typing import Any, List, Optional, Tuple, Union
 
 from formation_planner_ros.core.memo import Memo
@@ -241,10 +240,10 @@ class TangentGraph:
         Largest angle [rad] subtended by two consecutive route points on an
         arc.
 
-    A query writes the start's edges into the graph; queries of one graph
-    take turns (a lock), so a graph may be shared between threads
-    (:func:`shared_graph`). A query whose start or goal lies inside an
-    inflated circle builds a graph of its own (the cost of a build).
+    A query writes the start's edges into its own copy of the graph's
+    arrays, so a graph may be shared between threads (:func:`shared_graph`).
+    A query whose start or goal lies inside an inflated circle builds a
+    graph of its own (the cost of a build).
 
     """
 
@@ -260,7 +259,6 @@ class TangentGraph:
             raise ValueError('hard_radii must have one radius per circle')
         if not arc_step_rad > 0.0:
             raise ValueError('arc_step_rad must be positive')
-        self._lock = threading.Lock()
         self.circles = circles
         self.hard_radii = np.minimum(hard_radii, circles[:, 2])
         self.bounds = bounds
@@ -430,8 +428,7 @@ class TangentGraph:
             shrunk[inside, 2] = new_r[inside]
             graph = TangentGraph(shrunk, self.bounds, self.hard_radii, self.arc_step_rad)
             return graph._query(ends, rel[:, graph._keep])
-        with self._lock:
-            return self._query(ends, rel[:, self._keep])
+        return self._query(ends, rel[:, self._keep])
 
     def _neighbour(self, circle: np.ndarray, theta: np.ndarray,
                    forward: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
@@ -542,15 +539,17 @@ class TangentGraph:
         Return distances [m] and predecessors of a Dijkstra from the query's start.
 
         The start is the last graph node; its edges to ``targets`` (cost
-        ``costs`` [m], at most ``2 k``) are written into its row for this query.
+        ``costs`` [m], at most ``2 k``) are written into its row of a copy of
+        the graph's arrays for this query.
         """
-        graph = self._graph
-        size = graph.shape[0]
+        size = self._graph.shape[0]
         lo = self._g_nnz
-        graph.data[lo:] = 0.0
-        graph.indices[lo:] = size - 1
-        graph.data[lo:lo + len(costs)] = costs
-        graph.indices[lo:lo + len(costs)] = targets
+        # the query's own copy: a graph shared between threads is never written
+        data = self._g_data.copy()
+        indices = self._g_indices.copy()
+        data[lo:lo + len(costs)] = costs
+        indices[lo:lo + len(costs)] = targets
+        graph = csr_matrix((data, indices, self._g_indptr), shape=(size, size))
         return dijkstra(graph, directed=True, indices=size - 1, return_predecessors=True)
 
     def _chain(self, pred: np.ndarray, last: int) -> list:

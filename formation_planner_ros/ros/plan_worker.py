@@ -69,7 +69,7 @@ class PlanWorker:
     def __init__(self, run: RunReplan, lock: threading.RLock, name: str,
                  context_ok: Callable[[], bool],
                  on_abandon: Callable[[], None] = lambda: None,
-                 on_idle: Callable[[], None] = lambda: None) -> None:
+                 on_idle: Callable[[Outcome], None] = lambda outcome: None) -> None:
         """
         Prepare the worker; :meth:`start` starts its first thread.
 
@@ -78,9 +78,9 @@ class PlanWorker:
         names; ``context_ok`` tells whether the ROS context is still up (a
         shutdown error then ends the thread quietly); ``on_abandon`` is
         called, lock held, when the watchdog abandons a plan (the node marks
-        its state to be planned again); ``on_idle`` after each plan, lock not
-        held, once the worker takes jobs again (the node hands over what came
-        meanwhile).
+        its state to be planned again); ``on_idle`` with each plan's outcome,
+        lock not held, once the worker takes jobs again (the node hands over
+        what came meanwhile).
         """
         self._run = run
         self._lock = lock
@@ -125,6 +125,12 @@ class PlanWorker:
         """Return True unless ``token`` is one of an abandoned thread (``None``: caller's own)."""
         with self._lock:
             return token is None or token == self._token
+
+    @property
+    def stopped(self) -> bool:
+        """Return True once planning stopped for good (too many hung planners)."""
+        with self._lock:
+            return self.hung > MAX_HUNG_PLANNERS
 
     @property
     def idle(self) -> bool:
@@ -174,7 +180,7 @@ class PlanWorker:
             for job in jobs:
                 job.finish(result)
             if current:
-                self._on_idle()
+                self._on_idle(result)
 
     # ------------------------------------------------------- watchdog, retries
 

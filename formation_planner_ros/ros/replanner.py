@@ -63,11 +63,12 @@ from formation_planner_ros.ros.other_formations import OtherFormations, PRIORITY
 from formation_planner_ros.ros.params import (
     declare_replanner_parameters, PARAMETER_NAMES, ParameterError, PARAMETERS,
     POSE_INPUT_ODOMETRY, ReplannerSettings, settings_from_values, values_with)
-from formation_planner_ros.ros.plan_worker import PlanWorker, SHUTDOWN_ERRORS
+from formation_planner_ros.ros.plan_worker import Outcome, PlanWorker, SHUTDOWN_ERRORS
 from formation_planner_ros.ros.qos import (
     DIAGNOSTICS_QOS, GOAL_QOS, PATH_QOS, POSE_SUB_QOS, THREATS_SUB_QOS)
 from formation_planner_ros.ros.replanner_inputs import DIAG_INPUT, DIAG_MISSING, InputsMixin
-from formation_planner_ros.ros.replanner_planning import DIAG_PLAN, NOT_ACTIVE, PlanningMixin
+from formation_planner_ros.ros.replanner_planning import (
+    DIAG_PLAN, NOT_ACTIVE, PlanningMixin, WAITING)
 from formation_planner_ros.ros.replanner_state import ReplannerState
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
@@ -97,6 +98,8 @@ HEALTH_PERIOD_S = 0.1
 #: The replan timer ticks this many times per ``replan_period_s`` while a replan
 #: is pending, so that one waits at most this share of a period past its due time.
 REPLAN_TICKS_PER_PERIOD = 4
+#: ... but not more often than this [s].
+MIN_REPLAN_TICK_S = 0.001
 
 Planner = Callable[..., Plan]
 
@@ -223,9 +226,8 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
         # It runs only while a replan is pending (armed by every event): an idle
         # node does not wake its executor, and no tick takes the interpreter
         # from a running plan.
-        self._replan_timer = self.create_timer(settings.replan_period_s
-                                               / REPLAN_TICKS_PER_PERIOD,
-                                               self._guarded('timer', self._on_timer),
+        tick_s = max(settings.replan_period_s / REPLAN_TICKS_PER_PERIOD, MIN_REPLAN_TICK_S)
+        self._replan_timer = self.create_timer(tick_s, self._guarded('timer', self._on_timer),
                                                callback_group=timer_group)
         add(self._replan_timer)
         # Watchdog, retries and pose ages on steady time: they must run even
@@ -374,9 +376,13 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
         with self._state.lock:
             timer = self._replan_timer
             # a replan that comes during a plan is handed over when it ends (_on_worker_idle)
-            if timer is not None and not (self._active and self._state.dirty
-                                          and self._worker.idle):
+            if timer is not None and not self._replan_pending():
                 timer.cancel()
+
+    def _replan_pending(self) -> bool:
+        """Return True when a replan waits for the timer (state lock held)."""
+        return (self._active and self._state.dirty and self._worker.idle
+                and not self._worker.stopped)
 
     def _arm_replan_timer(self) -> None:
         """Start the replan timer again (an event asks for a replan; state lock held)."""
@@ -384,16 +390,20 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
         if timer is not None and timer.is_canceled():
             timer.reset()
 
-    def _on_worker_idle(self) -> None:
+    def _on_worker_idle(self, outcome: Outcome) -> None:
         """After a plan: hand over what came meanwhile, at once when a period has passed."""
+        if outcome[1] == WAITING:
+            return      # inputs missing: they arm the timer as they come (or the health timer)
         try:
             if not self._submit_if_dirty():
                 with self._state.lock:
-                    if self._state.dirty:
+                    if self._replan_pending():
                         self._arm_replan_timer()
         except SHUTDOWN_ERRORS:
             if rclpy.ok(context=self.context):
                 raise
+        except Exception as err:  # noqa: B902 - the planning thread must survive any fault
+            self.get_logger().error(f'after a plan: {type(err).__name__}: {err}')
 
     def _plan_soon(self) -> None:
         """Plan a new threat set or goal at once (trigger ``input``; see the module doc)."""
@@ -451,6 +461,9 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
                 self._state.mark_dirty()   # the replan timer plans the current state again
             if self._last_submit_ns is None:
                 self._submit_if_dirty(first=True)    # whatever replan_period_s is
+            with self._state.lock:
+                if self._replan_pending():
+                    self._arm_replan_timer()     # e.g. waiting for inputs that never bump
             self._report_pose_ages()
         except SHUTDOWN_ERRORS:
             if rclpy.ok(context=self.context):

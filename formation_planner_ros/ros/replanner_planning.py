@@ -32,6 +32,8 @@ from formation_planner_ros.safety import safety_gate
 DIAG_PLAN = 'replanner: plan'
 #: What a replan answers while the lifecycle node is not active.
 NOT_ACTIVE = 'not active: the replanner plans only in the lifecycle state active'
+#: What a replan of the timer answers while inputs are missing (it stays pending).
+WAITING = 'waiting'
 
 
 class PlanningMixin:
@@ -63,7 +65,7 @@ class PlanningMixin:
                                           self._steady.now().nanoseconds)
             if missing and waits_for_inputs:
                 self._report_missing(missing, settings)
-                return None, 'waiting'
+                return None, WAITING
             inputs = None if missing else self._state.take_inputs(settings)
         if inputs is None:
             text = f'cannot plan yet: waiting for {", ".join(missing)}'

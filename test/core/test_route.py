@@ -410,7 +410,7 @@ def test_random_overlapping_clusters_walls_and_edges(family, seed, use_bounds):
 
 
 def test_a_shared_graph_answers_every_query_as_a_new_graph_would_from_any_thread():
-    """The replan's attempts share one graph per circle set; queries take turns."""
+    """The replan's attempts share one graph per circle set; a query never writes it."""
     rng = np.random.default_rng(5)
     circles = np.column_stack([rng.uniform(200, 1800, (30, 2)), rng.uniform(30, 90, 30)])
     bounds = Bounds(0.0, 0.0, 2000.0, 2000.0)
