@@ -354,8 +354,8 @@ class TangentGraph:
         order = np.argsort(rows, kind='stable')
         self._g_data = np.concatenate(wts)[order]
         self._g_indices = np.concatenate(cols)[order].astype(np.int32)
-        # One more row: the start of a query, 2 k slots that each query overwrites
-        # with its edges (unused slots: zero-cost loops on the start, harmless).
+        # One more row: the start of a query, 2 k slots that each query fills with
+        # its edges in its own copy (unused slots: zero-cost loops on the start, harmless).
         size = 2 * n + 1
         self._g_nnz = len(rows)
         counts = np.bincount(rows, minlength=size)
@@ -365,7 +365,6 @@ class TangentGraph:
         self._g_indptr = indptr
         self._g_data = np.concatenate((self._g_data, np.zeros(2 * k)))
         self._g_indices = np.concatenate((self._g_indices, np.full(2 * k, size - 1, np.int32)))
-        self._graph = csr_matrix((self._g_data, self._g_indices, indptr), shape=(size, size))
 
     def _arcs_clear(self, circle: np.ndarray, start: np.ndarray,
                     length: np.ndarray) -> np.ndarray:
@@ -542,7 +541,7 @@ class TangentGraph:
         ``costs`` [m], at most ``2 k``) are written into its row of a copy of
         the graph's arrays for this query.
         """
-        size = self._graph.shape[0]
+        size = len(self._g_indptr) - 1
         lo = self._g_nnz
         # the query's own copy: a graph shared between threads is never written
         data = self._g_data.copy()
