@@ -43,12 +43,32 @@ first, and says which step gave the plan (``Replan.step``):
    before. A hovering drone is replanned again at the next change.
 
 Steps 2-7 cost more time than the full replan. When the caller says how
-late they may hand over (``ladder_handover``), they plan from that later
-instant, so that a drone still flies the committed curve when the plan
-arrives and no jump is left for it to see. (A drone that flies into a zone
-meanwhile would have flown there anyway: it has nothing else to fly until
-the new plan arrives. Planning it from an earlier state would only make it
-jump back.)
+late they may hand over (``ladder_handover``, a :class:`LadderSlot`), they
+plan from that later instant, so that a drone still flies the committed
+curve when the plan arrives and no jump is left for it to see. (A drone
+that flies into a zone meanwhile would have flown there anyway: it has
+nothing else to fly until the new plan arrives. Planning it from an earlier
+state would only make it jump back.) Every second of that delay flies a
+drone closer to the new zone, so the caller is asked for up to three
+phases, each with its handover and the wall time to meet it:
+
+- the *reflex* (:data:`LADDER_REFLEX`, about a millisecond a drone): every
+  drone whose committed flight enters a strike zone brakes to a stop
+  outside every zone and holds (step 7's stop), the others keep their
+  flights. It answers only when all of them can stop outside the zones and
+  no other drone needs a new plan; the caller publishes it and replans at
+  once from it (the held drones are then short of their goals: they are
+  planned by step 2 on, and the reflex does not answer again, as no
+  committed flight enters a zone any more);
+- the *quick* ladder (:data:`LADDER_QUICK`): steps 2-7 from a near
+  handover (most ladders end with a partial, priority or evasive plan
+  within a few tens of milliseconds);
+- only when the quick one ran out of time, the ladder *again*
+  (:data:`LADDER_AGAIN`) from a later handover with the rest of the
+  replan's budget.
+
+A phase that ran out of time gives no plan, never a graver one: its answer
+is used only when every attempt in it ran to its end.
 
 Strike zones (but for step 6) and ``d_min`` are never given up. The result
 is never less safe than the committed plan: when every step fails, the
@@ -59,7 +79,7 @@ import dataclasses
 from dataclasses import dataclass
 import math
 from time import perf_counter
-from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 
 from formation_planner_ros.core import geometry
 from formation_planner_ros.core.curves import (
@@ -139,7 +159,10 @@ class Replan:
     ``step`` names the ladder step that gave the plan, ``tried`` every step
     tried, ``kept`` the drones that keep their committed flight;
     ``states`` are the drones' states at the handover and ``horizon_s`` [s]
-    the time to the goals the plan had from there.
+    the time to the goals the plan had from there; ``ladder`` the phase that
+    gave the plan (:data:`LADDER_REFLEX`, :data:`LADDER_QUICK`,
+    :data:`LADDER_AGAIN`; ``None``: no ladder, or the caller gave no
+    ``ladder_handover``).
     """
 
     plan: Plan
@@ -152,11 +175,31 @@ class Replan:
     replanned: Tuple[str, ...] = ()
     states: Mapping[str, Pose2D] = dataclasses.field(default_factory=dict)
     horizon_s: Optional[float] = None
+    ladder: Optional[str] = None
 
     @property
     def ok(self) -> bool:
         """Return True when there is a new safe plan to fly."""
         return self.plan.ok
+
+
+@dataclass(frozen=True)
+class LadderSlot:
+    """
+    When the replan ladder hands over (``handover_s`` [s]), its time to the goals from there.
+
+    ``horizon_s`` [s] (``None``: the scenario's); ``budget_s`` [s] is the
+    wall time the ladder may plan to be on time for the handover (``None``:
+    the rest of the replan's budget).
+    """
+
+    handover_s: float
+    horizon_s: Optional[float]
+    budget_s: Optional[float] = None
+
+
+#: The ladder phases a ``ladder_handover`` callback is asked for (see the module docstring).
+LADDER_REFLEX, LADDER_QUICK, LADDER_AGAIN = 'reflex', 'quick', 'again'
 
 
 def ahead(pose: Pose2D, seconds: float) -> Pose2D:
@@ -438,7 +481,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
            horizon_s: Optional[float] = None, time_budget_s: Optional[float] = None,
            others: Sequence[Tuple[str, Curve]] = (), plan_fn: Callable[..., Plan] = plan,
            measured_s: Optional[float] = None,
-           ladder_handover: Optional[Callable[[], Tuple[float, Optional[float]]]] = None
+           ladder_handover: Optional[Callable[[str], Optional[LadderSlot]]] = None
            ) -> Replan:
     """
     Replan the formation from the handover instant ``handover_s`` [s]; see the module docstring.
@@ -453,13 +496,15 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     planned from its pose flies that straight line up to the handover.
     ``plan_fn`` plans one step (default
     :func:`~formation_planner_ros.core.planner.plan`). ``ladder_handover``,
-    called once when the full replan failed, returns the handover instant
-    [s] for the steps after it and the time to the goals [s] from there
-    (the caller knows how its mission clock counts); when that instant is
-    later than ``handover_s``, those steps plan from there (``others``
-    moved with it, a drone planned from its pose flown straight on to it).
-    Never raises, except when ``plan_fn`` raises or returns something that
-    is not a plan.
+    called when the full replan failed with :data:`LADDER_REFLEX`, then
+    :data:`LADDER_QUICK` (and :data:`LADDER_AGAIN` when the quick ladder
+    ran out of its time), returns the :class:`LadderSlot` of that phase, or
+    ``None`` to skip it (the caller knows how its mission clock counts);
+    when its instant is later than ``handover_s``, the phase plans from
+    there (``others`` moved with it, a drone planned from its pose flown
+    straight on to it). Without it the ladder runs once, from
+    ``handover_s``, and there is no reflex. Never raises, except when
+    ``plan_fn`` raises or returns something that is not a plan.
     """
     started = perf_counter()
     deadline = None if time_budget_s is None else started + time_budget_s
@@ -473,8 +518,17 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     failure: Optional[Plan] = None
     seen: List[Plan] = []           # every failed attempt (what may be worth relaxing)
 
+    phase_deadline: Optional[float] = None      # the quick ladder's, when it runs
+
+    def limit() -> Optional[float]:
+        """Return the instant (perf_counter [s]) the current attempts must end by."""
+        if phase_deadline is None or deadline is None:
+            return deadline if phase_deadline is None else phase_deadline
+        return min(deadline, phase_deadline)
+
     def left() -> Optional[float]:
-        return None if deadline is None else max(deadline - perf_counter(), 1e-3)
+        end = limit()
+        return None if end is None else max(end - perf_counter(), 1e-3)
 
     def attempt(step: str, world: Scenario, which: Sequence[str],
                 fixed: Sequence[Tuple[str, Curve]],
@@ -482,17 +536,18 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                 swerve: Optional[Accelerating] = None) -> Optional[Plan]:
         """Plan ``which``; with a ``swerve`` (one drone) from where the swerve ends."""
         nonlocal failure
-        if deadline is not None and perf_counter() > deadline:
+        end = limit()
+        if end is not None and perf_counter() > end:
             return None
         if step not in tried:
             tried.append(step)
         poses = {d: states[d] for d in which if d in states}
         horizon = horizon_s
         if swerve is not None:
-            end = swerve.end_xy
+            to = swerve.end_xy
             v = swerve.velocity(np.array([swerve.duration_s]))[0]
             speed = float(math.hypot(v[0], v[1]))
-            poses = {which[0]: Pose2D(float(end[0]), float(end[1]),
+            poses = {which[0]: Pose2D(float(to[0]), float(to[1]),
                                       math.atan2(v[1], v[0]) if speed > 0.0 else None, speed)}
             fixed = [(n, Shifted(c, swerve.duration_s)) for n, c in fixed]
             horizon = None if horizon_s is None else max(horizon_s - swerve.duration_s, 1.0)
@@ -538,23 +593,28 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     if failure is not None and failure.failure_code == FAIL_INPUT:
         return Replan(failure, handover_s, handover_s, {}, STEP_FULL, tuple(tried),
                       states=states, horizon_s=horizon_s)
-    later, later_horizon = (handover_s, horizon_s)
-    if ladder_handover is not None:
-        later, later_horizon = ladder_handover()
-    if later > handover_s:
-        # the ladder takes longer: hand over later, from where the drones will be then
-        delay = later - handover_s
-        for d in names:
-            if d in (poses or {}):
-                states[d] = ahead(states[d], delay)
-            elif committed is not None and d in committed.curves:
-                states[d] = committed.state(d, later)
-        others = [(n, Shifted(c, delay)) for n, c in others]
-        horizon_s, handover_s = later_horizon, float(later)
+    at_full = (handover_s, horizon_s, dict(states), list(others), failure)
+
+    def hand_over_at(slot: LadderSlot) -> None:
+        """Plan the ladder from ``slot``'s handover: where the drones will be then."""
+        nonlocal handover_s, horizon_s, others, failure
+        handover_s, horizon_s, states0, others0, failure = at_full
+        delay = max(slot.handover_s - handover_s, 0.0)
+        states.update(states0)
+        others = list(others0)
+        if delay > 0.0:
+            for d in names:
+                if d in (poses or {}):
+                    states[d] = ahead(states0[d], delay)
+                elif committed is not None and d in committed.curves:
+                    states[d] = committed.state(d, slot.handover_s)
+            others = [(n, Shifted(c, delay)) for n, c in others0]
+            horizon_s, handover_s = slot.horizon_s, float(slot.handover_s)
 
     def out_of_time() -> bool:
         """Return True past the deadline, or when every attempt so far ran out of time."""
-        return (deadline is not None and perf_counter() > deadline) or (
+        end = limit()
+        return (end is not None and perf_counter() > end) or (
             failure is not None and failure.failure_code == FAIL_TIMEOUT)
 
     def worth(item: str) -> bool:
@@ -567,28 +627,66 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
         return item == RELAX_BOUNDS and scenario.bounds is not None and any(
             'bounds' in (p.failure or '') or p.failure_code == FAIL_NO_ROUTE for p in seen)
 
-    worlds = [scenario]
-    for world in worlds:
-        relaxed = _given_up(scenario, world)
-        if world is worlds[-1]:   # what else may help, in the user's order
-            for item in scenario.planner.relax:
-                if worth(item) and item not in relaxed:
-                    worlds.append(dataclasses.replace(world, max_path_length_m=None)
-                                  if item == RELAX_LENGTH
-                                  else dataclasses.replace(world, bounds=None))
-                    break
-        result = _ladder(world, committed, handover_s, names, attempt, others, states,
-                         allow_unavoidable=world is worlds[-1], out_of_time=out_of_time,
-                         off_plan=tuple(poses or {}), horizon_s=horizon_s)
-        if result is not None:
-            step, parts, kept = result
-            merged = _merge(scenario, parts, kept, started, horizon_s)
-            if relaxed:
-                merged = dataclasses.replace(
-                    merged, relaxed=tuple(dict.fromkeys(merged.relaxed + relaxed)),
-                    warnings=merged.warnings + tuple(f'gave up {r} to find a safe plan'
-                                                     for r in relaxed))
-            return finish(step, merged, kept)
+    def ladder() -> Optional[Replan]:
+        """Return the plan of the ladder's steps 2-7 from ``handover_s``, or None."""
+        worlds = [scenario]
+        for world in worlds:
+            relaxed = _given_up(scenario, world)
+            if world is worlds[-1]:   # what else may help, in the user's order
+                for item in scenario.planner.relax:
+                    if worth(item) and item not in relaxed:
+                        worlds.append(dataclasses.replace(world, max_path_length_m=None)
+                                      if item == RELAX_LENGTH
+                                      else dataclasses.replace(world, bounds=None))
+                        break
+            result = _ladder(world, committed, handover_s, names, attempt, others, states,
+                             allow_unavoidable=world is worlds[-1], out_of_time=out_of_time,
+                             off_plan=tuple(poses or {}), horizon_s=horizon_s)
+            if result is not None:
+                step, parts, kept = result
+                merged = _merge(scenario, parts, kept, started, horizon_s)
+                if relaxed:
+                    merged = dataclasses.replace(
+                        merged, relaxed=tuple(dict.fromkeys(merged.relaxed + relaxed)),
+                        warnings=merged.warnings + tuple(f'gave up {r} to find a safe plan'
+                                                         for r in relaxed))
+                return finish(step, merged, kept)
+        return None
+
+    def reflex() -> Optional[Replan]:
+        """Return the plan in which the drones flying into a zone brake and hold, or None."""
+        end = limit()
+        if end is not None and perf_counter() > end:
+            return None             # a part of the replan's budget, as every step
+        found = _reflex(scenario, committed, handover_s, names, states, others,
+                        tuple(poses or {}))
+        if found is None:
+            return None
+        parts, kept = found
+        return finish(STEP_HOLD, _merge(scenario, parts, kept, started, horizon_s), kept)
+
+    if ladder_handover is None:
+        out = ladder()
+        if out is not None:
+            return out
+    else:
+        for phase in (LADDER_REFLEX, LADDER_QUICK, LADDER_AGAIN):
+            slot = ladder_handover(phase)
+            if slot is None:
+                continue
+            hand_over_at(slot)
+            phase_deadline = (None if slot.budget_s is None
+                              else perf_counter() + max(slot.budget_s, 0.0))
+            out = reflex() if phase == LADDER_REFLEX else ladder()
+            on_time = phase_deadline is None or perf_counter() <= phase_deadline
+            cut = phase_deadline is not None and not on_time
+            phase_deadline = None
+            if out is not None and on_time:
+                return dataclasses.replace(out, ladder=phase)
+            if phase == LADDER_REFLEX:
+                continue
+            if not cut or (deadline is not None and perf_counter() > deadline):
+                break       # it ran to its end: again would find the same
     final = failure if failure is not None else Plan(
         scenario=scenario.name, status=STATUS_FAILED, seed=seed, planning_time_s=0.0,
         failure='planning time budget exceeded before the first replan attempt',
@@ -598,16 +696,52 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                   states=states, horizon_s=horizon_s)
 
 
-def _stops(world: Scenario, state: Pose2D) -> List[Curve]:
-    """Return the ways of a flying drone to a stop: straight on, or after each swerve."""
+def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
+            names: Sequence[str], states: Mapping[str, Pose2D],
+            others: Sequence[Tuple[str, Curve]], off_plan: Sequence[str]
+            ) -> Optional[Tuple[List[Plan], Dict[str, Curve]]]:
+    """
+    Return ``(plans, kept curves)`` of the reflex: the drones flying into a zone brake and hold.
+
+    Every drone whose committed flight from ``handover_s`` [s] enters a
+    strike zone brakes to a stop outside every zone (:func:`_hold_one`,
+    nearest the zones first); the others keep their flights. ``None`` when
+    no drone flies into a zone, when one cannot stop outside the zones, or
+    when another one may not keep its flight (off its plan, its goal moved).
+    """
+    if committed is None or any(d not in committed.curves for d in names) or \
+            any(d in off_plan for d in names):
+        return None
+    rests = {d: committed.rest(d, handover_s) for d in names}
+    into = [d for d in names if _enters_zone(world, rests[d])]
+    if not into or any(d not in into for d in touched(world, committed, handover_s)):
+        return None
+    kept = {d: rests[d] for d in names if d not in into}
+    fixed = list(kept.items()) + list(others)
+    parts: List[Plan] = []
+    for drone in sorted(into, key=lambda d: _zone_distance(world, states.get(d))):
+        one = _hold_one(world, drone, states.get(drone), fixed)
+        if one is None:
+            return None
+        parts.append(one)
+        fixed.append((drone, one.drones[0].trajectory))
+    return parts, kept
+
+
+def _stops(world: Scenario, state: Pose2D) -> Iterator[Curve]:
+    """
+    Yield the ways of a flying drone to a stop: straight on, then after each swerve.
+
+    (The swerves are worked out only when a caller asks past the straight stop.)
+    """
     speed = state.speed_mps or 0.0
     here = np.array([state.x, state.y])
     if world.min_speed_mps > 0.0:
-        return []               # it cannot hover
+        return                  # it cannot hover
     if state.heading_rad is None or speed <= 0.0:
-        return [Straight(here, np.zeros(2), 0.0)]
+        yield Straight(here, np.zeros(2), 0.0)
+        return
     accel = SWERVE_SHARE * world.max_accel_mps2
-    out: List[Curve] = []
     strike = geometry.circles_array(world.strike_zones)
     if len(strike) and (geometry.points_clearance_each(here[None, :], strike) < 0.0).any():
         # caught inside a zone: out by the soonest way out, then to a stop
@@ -615,19 +749,25 @@ def _stops(world: Scenario, state: Pose2D) -> List[Curve]:
         lead = way_out(here, state.heading_rad, speed, strike,
                        ESCAPE_CLEARANCE_FACTOR * world.planner.safety_margin_m, world.bounds,
                        limits)
+        out = None
         try:
             if lead is not None:
-                out.append(fastest(lead.path, limits, speed, 0.0).timed())
+                out = fastest(lead.path, limits, speed, 0.0).timed()
         except ProfileError:
             pass
-    for swerve in [None] + list(_swerves(world, state)):
-        at = here if swerve is None else swerve.end_xy
-        v = (speed * np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
-             if swerve is None else swerve.velocity(np.array([swerve.duration_s]))[0])
-        brake = Accelerating(at, v, float(np.hypot(*v)) / accel,
-                             -accel * v / max(float(np.hypot(*v)), 1e-12))
-        out.append(brake if swerve is None else Spliced(swerve, brake, swerve.duration_s))
-    return out
+        if out is not None:
+            yield out
+
+    def brake(at: np.ndarray, v: np.ndarray) -> Accelerating:
+        return Accelerating(at, v, float(np.hypot(*v)) / accel,
+                            -accel * v / max(float(np.hypot(*v)), 1e-12))
+
+    yield brake(here, speed * np.array([math.cos(state.heading_rad),
+                                        math.sin(state.heading_rad)]))
+    for swerve in _swerves(world, state):
+        yield Spliced(swerve, brake(swerve.end_xy,
+                                    swerve.velocity(np.array([swerve.duration_s]))[0]),
+                      swerve.duration_s)
 
 
 def _enters_zone(world: Scenario, curve: Curve) -> bool:

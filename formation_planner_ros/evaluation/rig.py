@@ -19,6 +19,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from formation_planner_ros import core
 from formation_planner_ros.core import load_scenario
 from formation_planner_ros.core.model import Pose2D, STRIKE, Threat
+from formation_planner_ros.core.result import STATUS_FAILED
 from formation_planner_ros.evaluation.package_files import scenario_file
 from formation_planner_ros.evaluation.ros_harness import (
     call_service, Collector, params_file_args, spin_for, spin_until, wait_for_discovery,
@@ -262,7 +263,7 @@ class Rig:
 
 
 class FaultyPlanner:
-    """The real core planner, or a fault: raise, return garbage, or hang until released."""
+    """The real core planner, or a fault: raise, return garbage, hang until released, ..."""
 
     def __init__(self, visible_ids=()) -> None:
         """Start in mode ``'ok'``; mode ``'half-blind'`` sees only the threats ``visible_ids``."""
@@ -285,6 +286,11 @@ class FaultyPlanner:
         if mode == 'half-blind':   # sees only some threats (the zone a drone is caught in)
             seen = tuple(t for t in scenario.threats if t.id in self.visible_ids)
             return core.plan(dataclasses.replace(scenario, threats=seen), **kwargs)
+        if mode == 'no-full' and len(scenario.drones) == len(DRONES):
+            # a hard pop-up's: no plan of the whole formation (the ladder plans fewer drones)
+            failed = core.plan(scenario, **kwargs)
+            return dataclasses.replace(failed, status=STATUS_FAILED, drones=(),
+                                       failure='no plan of all drones (injected)')
         if mode == 'hang':   # once: the next call plans again
             self.mode = 'ok'
             self.release.wait(30.0)

@@ -414,7 +414,8 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
         Hand a replan to the worker when the state changed and the worker is idle.
 
         Only once the last one was handed over a ``replan_period_s`` ago;
-        the ``first`` one (the health timer's) whenever it comes. Returns True
+        the ``first`` one (the health timer's) whenever it comes, and one
+        that refines a reflex at once (trigger ``refine``). Returns True
         when a replan was handed over.
         """
         now_ns = self.get_clock().now().nanoseconds
@@ -422,14 +423,15 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
             with self._state.lock:
                 due = self._active and self._state.dirty and self._worker.idle
                 period_ns = self._state.settings.replan_period_s * 1e9
+                refine = self._state.refine
             last = self._last_submit_ns
             if first:
                 due = due and last is None
             else:
-                due = due and last is not None and not 0 <= now_ns - last < period_ns
+                due = due and last is not None and (refine or not 0 <= now_ns - last < period_ns)
             if due:
                 self._last_submit_ns = now_ns
-                self._worker.submit(trigger, waits_for_inputs=True)
+                self._worker.submit('refine' if refine else trigger, waits_for_inputs=True)
             return due
 
     def _on_replan_service(self, request, response):

@@ -15,17 +15,19 @@ Nothing is published unless the lifecycle node is active. It holds no
 planning logic of its own.
 """
 
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, Optional, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from formation_planner_ros.core.model import Pose2D
 from formation_planner_ros.core.replan import (
-    Committed, measured_states, Replan, replan as replan_in_flight)
+    Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LadderSlot, measured_states, Replan,
+    replan as replan_in_flight)
 from formation_planner_ros.core.result import FAIL_INTERNAL, FAIL_TIMEOUT, Plan
 from formation_planner_ros.ros.conversions import plan_to_diagnostic_status
 from formation_planner_ros.ros.flight_messages import flight_to_path_bytes
 from formation_planner_ros.ros.params import ReplannerSettings, scenario_from_settings
 from formation_planner_ros.ros.plan_worker import Outcome
+from formation_planner_ros.ros.replanner_state import REFLEX_S
 from formation_planner_ros.safety import safety_gate
 
 #: Name of the DiagnosticStatus of each replan.
@@ -91,13 +93,16 @@ class PlanningMixin:
                  'horizon_s': horizon, 'handover_in_s': inputs.latency_s,
                  'generation': inputs.generation, 'stale_poses': ', '.join(inputs.stale),
                  'other_drones': len(others)}
-        ladder_steady_ns: List[int] = []
+        ladder_steady_ns: Dict[str, int] = {}
 
-        def ladder_handover() -> Tuple[float, float]:
-            """Return the ladder's handover [s] (its expected latency from now) and horizon."""
-            ladder_steady_ns.append(self._steady.now().nanoseconds)
-            later = self.get_clock().now().nanoseconds * 1e-9 + inputs.ladder_latency_s
-            return later, horizon_at(later)
+        def ladder_handover(phase: str) -> LadderSlot:
+            """Return the ladder phase's handover (its expected latency from now) and budget."""
+            ladder_steady_ns[phase] = self._steady.now().nanoseconds
+            latency, budget = {LADDER_REFLEX: (inputs.reflex_s, REFLEX_S),
+                               LADDER_QUICK: (inputs.quick_ladder_s, inputs.quick_budget_s),
+                               LADDER_AGAIN: (inputs.ladder_latency_s, None)}[phase]
+            later = self.get_clock().now().nanoseconds * 1e-9 + latency
+            return LadderSlot(later, horizon_at(later), budget)
 
         try:
             scenario = scenario_from_settings(settings, inputs.starts, inputs.goals,
@@ -109,8 +114,11 @@ class PlanningMixin:
                 seed=settings.seed, horizon_s=horizon, time_budget_s=settings.plan_timeout_s,
                 others=others, plan_fn=self._planner, measured_s=now_s,
                 ladder_handover=ladder_handover)
+            planned_steady_ns = self._steady.now().nanoseconds
             result = out.plan
             delay = out.handover_s - handover_s          # the ladder handed over later
+            if out.ladder is not None:
+                extra['ladder'] = out.ladder
             if delay > 0.0:
                 extra.update(handover_in_s=out.handover_s - now_s, handover_delayed_s=delay,
                              horizon_s=out.horizon_s)
@@ -140,10 +148,11 @@ class PlanningMixin:
             wall_ns = published_steady_ns - steady_ns
             committed = Committed(out.flown, out.start_s).rebase(now_s)
             late_s = published_ns * 1e-9 - out.handover_s
-            ladder_s = (None if not ladder_steady_ns else
-                        (published_steady_ns - ladder_steady_ns[0]) * 1e-9)
+            ladder_s = (None if out.ladder not in ladder_steady_ns else
+                        (published_steady_ns - ladder_steady_ns[out.ladder]) * 1e-9)
             if not self._publish_paths(paths, result, token, published_ns, committed,
-                                       wall_ns * 1e-9, out.states, ladder_s):
+                                       wall_ns * 1e-9, out.states, ladder_s, out.ladder,
+                                       (published_steady_ns - planned_steady_ns) * 1e-9):
                 return None, 'abandoned by the watchdog or deactivated: result discarded'
             if late_s > 0.0:
                 extra['handover_late_s'] = late_s    # the drones passed the handover already
@@ -182,7 +191,8 @@ class PlanningMixin:
     def _publish_paths(self, paths: Dict[str, bytes], result: Plan, token: Optional[int],
                        now_ns: int, committed: Committed, latency_s: float,
                        states: Dict[str, Pose2D],
-                       ladder_latency_s: Optional[float] = None) -> bool:
+                       ladder_latency_s: Optional[float] = None,
+                       ladder: Optional[str] = None, post_s: Optional[float] = None) -> bool:
         """Publish the paths unless the worker ``token`` was abandoned; return True if so."""
         with self._state.lock:
             # Published under the lock: neither the watchdog nor a deactivation
@@ -192,7 +202,7 @@ class PlanningMixin:
             for drone, path in paths.items():
                 self._path_pubs[drone].publish(path)
             self._state.published(result, now_ns, committed, latency_s, states,
-                                  ladder_latency_s)
+                                  ladder_latency_s, ladder, post_s)
             self._worker.cancel_retry()   # a fresh safe plan: no retry of an old fault
         return True
 

@@ -17,7 +17,7 @@ import threading
 from typing import Callable, Deque, Dict, List, Optional, Set, Tuple
 
 from formation_planner_ros.core.model import Pose2D, Threat
-from formation_planner_ros.core.replan import Committed
+from formation_planner_ros.core.replan import Committed, LADDER_AGAIN, LADDER_REFLEX
 from formation_planner_ros.core.result import Plan
 from formation_planner_ros.ros.params import (
     MISSION_FIRST_MOTION, MISSION_FIRST_PLAN, ReplannerSettings)
@@ -44,8 +44,19 @@ CLOCK_MARKS = 256
 #: The node clock runs at most this much faster than the steady clock; a faster jump
 #: of it is a reset [-].
 MAX_CLOCK_RATE = 100.0
-#: Wall time [s] the replan ladder (after a failed full replan) is expected to take
-#: before one was measured (bench closed-loop, whole replans: p95 0.32 s).
+#: Wall time [s] from the quick replan ladder's start (after a failed full replan) to
+#: its handover: it plans for this long less the time after planning (``post_latency_s``).
+#: Core close missions: ladders that end partial or evasive take 13 and 54 ms p50,
+#: 16 and 92 ms p90; those that end unavoidable 146 ms p50 (they start again).
+QUICK_LADDER_S = 0.15
+#: Wall time [s] the reflex (the drones flying into a zone brake and hold) may take
+#: after a failed full replan (about 1 ms a drone).
+REFLEX_S = 0.02
+#: Wall time [s] from planning's end to the publication (the audit, the Path bytes)
+#: expected before one was measured.
+FIRST_POST_LATENCY_S = 0.03
+#: Wall time [s] the replan ladder that starts again (the quick one ran out of time) is
+#: expected to take before one was measured (bench closed-loop, whole replans: p95 0.32 s).
 FIRST_LADDER_LATENCY_S = 0.4
 #: A pose's speed is estimated from the previous pose when it is at most this old [s].
 SPEED_WINDOW_S = 2.0
@@ -65,7 +76,10 @@ class ReplanInputs:
     stale: Tuple[str, ...]               # drones whose pose is stale
     committed: Optional[Committed]       # what the drones fly now (node clock [s])
     latency_s: float                     # expected time from now to the handover [s]
-    ladder_latency_s: float = 0.0        # ... from a failed full replan on [s]
+    ladder_latency_s: float = 0.0        # ... from a quick ladder out of time on [s]
+    quick_ladder_s: float = 0.0          # ... from a failed full replan on [s]
+    quick_budget_s: float = 0.0          # wall time the quick ladder may plan [s]
+    reflex_s: float = 0.0                # ... the reflex's handover from its start on [s]
 
 
 @dataclass(frozen=True)
@@ -110,6 +124,8 @@ class ReplannerState:
         #: Called (lock held) whenever an event asks for a replan: the node arms its timer.
         self.on_dirty: Callable[[], None] = lambda: None
         self._planned_generation = 0  # generation of the last replan attempt
+        #: A reflex plan (drones brake and hold) was published: replan at once, unthrottled.
+        self.refine = False
         self.last_plan: Optional[Plan] = None   # the last published plan
         self.last_states: Dict[str, Pose2D] = {}   # the states it was planned from
         self._mission_start_ns: Optional[int] = None
@@ -118,6 +134,7 @@ class ReplannerState:
         self.committed: Optional[Committed] = None
         self._latencies: Deque[float] = collections.deque(maxlen=LATENCY_SAMPLES)
         self._ladder_latencies: Deque[float] = collections.deque(maxlen=LATENCY_SAMPLES)
+        self._post_latencies: Deque[float] = collections.deque(maxlen=LATENCY_SAMPLES)
         self._clock_marks: Deque[Tuple[int, int]] = collections.deque(maxlen=CLOCK_MARKS)
         self._stats = {'threat_msgs': 0, 'pose_msgs': 0, 'goal_msgs': 0, 'rejected': 0,
                        'replans': 0, 'published': 0, 'faults': 0}
@@ -252,23 +269,33 @@ class ReplannerState:
 
     def published(self, plan: Plan, now_ns: int, committed: Committed, latency_s: float,
                   states: Optional[Dict[str, Pose2D]] = None,
-                  ladder_latency_s: Optional[float] = None) -> None:
+                  ladder_latency_s: Optional[float] = None, ladder: Optional[str] = None,
+                  post_s: Optional[float] = None) -> None:
         """
         Note a published plan (node time ``now_ns`` [ns]) and what the drones now fly.
 
         ``latency_s`` [s] is how long (wall time) it took from the start of
-        the replan to the publication, ``ladder_latency_s`` [s] from the
-        failed full replan to it (``None``: the full replan planned). With
-        ``mission_clock: first_plan`` the first plan starts the mission clock.
+        the replan to the publication; ``ladder`` the ladder phase that
+        planned (``None``: the full replan; ``'again'``: ``ladder_latency_s``
+        [s] from its start to the publication); ``post_s`` [s] the time from
+        planning's end to the publication. A reflex (``'reflex'``: the drones
+        flying into a zone brake and hold) asks for a replan at once
+        (:attr:`refine`). With ``mission_clock: first_plan`` the first plan
+        starts the mission clock.
         """
         with self.lock:
             self.last_plan = plan
             self.last_states = dict(states or {})
             self.committed = committed
-            if ladder_latency_s is None:
+            if ladder is None:
                 self._latencies.append(latency_s)
-            else:
+            elif ladder == LADDER_AGAIN and ladder_latency_s is not None:
                 self._ladder_latencies.append(ladder_latency_s)
+            if post_s is not None:
+                self._post_latencies.append(post_s)
+            if ladder == LADDER_REFLEX:
+                self.refine = True
+                self._bump()
             self._stats['published'] += 1
             if self._mission_start_ns is None and \
                     self.settings.mission_clock == MISSION_FIRST_PLAN:
@@ -281,11 +308,38 @@ class ReplannerState:
             return max(self.settings.handover_latency_s, measured) * self.clock_rate()
 
     def ladder_latency_s(self) -> float:
-        """Return the expected time [s] of the node clock from a failed full replan to handover."""
+        """Return the expected time [s] of the node clock from a ladder's new start to handover."""
         with self.lock:
             measured = (LATENCY_FACTOR * max(self._ladder_latencies) if self._ladder_latencies
                         else FIRST_LADDER_LATENCY_S)
             return max(self.latency_s(), measured * self.clock_rate())
+
+    def post_latency_s(self) -> float:
+        """Return the expected wall time [s] from planning's end to the publication."""
+        with self.lock:
+            return (LATENCY_FACTOR * max(self._post_latencies) if self._post_latencies
+                    else FIRST_POST_LATENCY_S)
+
+    def quick_ladder(self) -> Tuple[float, float]:
+        """
+        Return the quick ladder's time [s] of the node clock to its handover, and its budget.
+
+        The budget [s] (wall time) is :data:`QUICK_LADDER_S` less the time
+        after planning (:data:`LATENCY_FACTOR` x the longest recent one).
+        """
+        with self.lock:
+            return (QUICK_LADDER_S * self.clock_rate(),
+                    max(QUICK_LADDER_S - self.post_latency_s(), 0.0))
+
+    def reflex(self) -> Tuple[float, float]:
+        """
+        Return the reflex's time [s] of the node clock to its handover, and its budget.
+
+        It may plan for :data:`REFLEX_S` (wall time [s]) and hands over
+        when its paths are expected to be out (:meth:`post_latency_s`).
+        """
+        with self.lock:
+            return (REFLEX_S + self.post_latency_s()) * self.clock_rate(), REFLEX_S
 
     def mark_clocks(self, node_ns: int, steady_ns: int) -> None:
         """
@@ -412,7 +466,10 @@ class ReplannerState:
         """Return the inputs of a replan (every input is there) and mark them planned."""
         with self.lock:
             self._planned_generation = self._generation
+            self.refine = False
             poses = {d: self._poses[d] for d in settings.drones if d in self._poses}
+            quick_s, quick_budget_s = self.quick_ladder()
+            reflex_s, _ = self.reflex()
             return ReplanInputs(
                 generation=self._generation,
                 threats=tuple(self._threats[k] for k in sorted(self._threats)),
@@ -422,4 +479,5 @@ class ReplannerState:
                 goals={d: self._goals.get(d) or settings.goal_of(d) for d in settings.drones},
                 mission_start_ns=self._mission_start_ns, stale=tuple(sorted(self._stale)),
                 committed=self.committed, latency_s=self.latency_s(),
-                ladder_latency_s=self.ladder_latency_s())
+                ladder_latency_s=self.ladder_latency_s(),
+                quick_ladder_s=quick_s, quick_budget_s=quick_budget_s, reflex_s=reflex_s)

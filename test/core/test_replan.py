@@ -17,8 +17,8 @@ from formation_planner_ros.core.model import RELAX_ARRIVAL, STRIKE, Threat
 from formation_planner_ros.core.planner import plan
 from formation_planner_ros.core.replan import _keep_one, ahead as ahead_of
 from formation_planner_ros.core.replan import (
-    BRAKE_SHARES, Committed, replan, STEP_EVASIVE, STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE,
-    touched)
+    BRAKE_SHARES, Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LadderSlot, replan,
+    STEP_EVASIVE, STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE, touched)
 from formation_planner_ros.core.result import STATUS_FAILED
 from formation_planner_ros.core.speed_profile import Limits
 from formation_planner_ros.evaluation.closed_loop import (
@@ -129,9 +129,10 @@ def test_the_ladder_hands_over_later_when_the_caller_says_it_takes_longer():
     committed = first_plan()
     calls = []
 
-    def later():
-        calls.append(1)
-        return 50.4, 99.5
+    def later(phase):
+        """Hand the ladder over at 50.4 s; offer no reflex (a caller may skip a phase)."""
+        calls.append(phase)
+        return None if phase == LADDER_REFLEX else LadderSlot(50.4, 99.5)
 
     state = committed.state('uav2', 50.0)
     heading = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
@@ -139,7 +140,8 @@ def test_the_ladder_hands_over_later_when_the_caller_says_it_takes_longer():
     world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(centre),
                                                           150.0, 49.7),))
     out = replan(world, committed, 50.0, seed=4, horizon_s=100.0, ladder_handover=later)
-    assert calls == [1] and out.step != STEP_FULL
+    assert calls == [LADDER_REFLEX, LADDER_QUICK] and out.ladder == LADDER_QUICK
+    assert out.step != STEP_FULL
     assert out.handover_s == 50.4 and out.horizon_s == 99.5     # the caller's horizon
     states = judge(out, world, committed, 50.4)    # continuous at the later handover
     assert out.states['uav2'] == states['uav2']
@@ -147,7 +149,82 @@ def test_the_ladder_hands_over_later_when_the_caller_says_it_takes_longer():
     world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(far), 90.0,
                                                           30.0),))
     out = replan(world, committed, 30.3, seed=2, horizon_s=100.0, ladder_handover=later)
-    assert out.step == STEP_FULL and out.handover_s == 30.3 and len(calls) == 1
+    assert out.step == STEP_FULL and out.handover_s == 30.3 and len(calls) == 2
+    assert out.ladder is None
+
+
+def test_a_quick_ladder_out_of_time_starts_again_from_a_later_handover():
+    """The quick ladder's answer counts only on time; out of time, it plans again from later."""
+    committed = first_plan()
+    state = committed.state('uav2', 50.0)
+    heading = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
+    centre = np.array([state.x, state.y]) + (35.0 + 150.0) * heading
+    world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(centre),
+                                                          150.0, 49.7),))
+    calls = []
+
+    def slots(budget_s):
+        def slot(phase):
+            calls.append(phase)
+            if phase == LADDER_REFLEX:
+                return None
+            return (LadderSlot(50.2, 99.7, budget_s) if phase == LADDER_QUICK
+                    else LadderSlot(50.9, 99.0))
+        return slot
+
+    out = replan(world, committed, 50.0, seed=4, horizon_s=100.0, ladder_handover=slots(0.0))
+    assert calls == [LADDER_REFLEX, LADDER_QUICK, LADDER_AGAIN] and out.ok, out.plan.failure
+    assert out.ladder == LADDER_AGAIN and out.handover_s == 50.9 and out.horizon_s == 99.0
+    states = judge(out, world, committed, 50.9)         # from the later state, continuous
+    assert out.states['uav2'] == states['uav2']
+    calls.clear()
+    quick = replan(world, committed, 50.0, seed=4, horizon_s=100.0,
+                   ladder_handover=slots(60.0))
+    assert calls == [LADDER_REFLEX, LADDER_QUICK] and quick.ladder == LADDER_QUICK
+    assert quick.handover_s == 50.2 and quick.step == out.step
+    judge(quick, world, committed, 50.2)
+
+
+def test_a_failed_full_replan_first_brakes_the_drone_flying_into_the_zone_then_refines():
+    """The reflex: the drone bound for the zone brakes and holds at once; then it is planned."""
+    committed = first_plan()
+    state = committed.state('uav2', 50.0)
+    heading = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
+    centre = np.array([state.x, state.y]) + (60.0 + 150.0) * heading
+    world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(centre),
+                                                          150.0, 49.7),))
+
+    def no_full_plan(scenario, **kwargs):
+        """Plan as the planner does, but fail a plan of all four drones (a hard pop-up's)."""
+        if len(scenario.drones) == len(SCENARIO.drones):
+            return dataclasses.replace(plan(scenario, **kwargs), status=STATUS_FAILED,
+                                       failure='failed for the test', drones=())
+        return plan(scenario, **kwargs)
+
+    calls = []
+
+    def slot(phase):
+        calls.append(phase)
+        return LadderSlot(50.1, 99.9, 1.0)
+
+    out = replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=no_full_plan,
+                 ladder_handover=slot)
+    assert calls == [LADDER_REFLEX] and out.ladder == LADDER_REFLEX and out.step == STEP_HOLD
+    into = touched(world, committed, 50.1)          # the drones whose flight enters it
+    assert 'uav2' in into and sorted(out.plan.held) == sorted(into)
+    assert sorted(out.kept) == sorted(set(out.flown) - set(into))
+    judge(out, world, committed, 50.1)          # audited, continuous, out of the zone
+    stop = out.flown['uav2']
+    t = np.array([stop.arrival_s + 20.0])
+    assert math.hypot(*stop.velocity(t)[0]) < 1e-6      # it stopped and holds
+    # the refinement: from the braking drone, a plan to its goal (no second reflex)
+    braking = Committed(out.flown, out.start_s)
+    again = replan(world, braking, 51.0, seed=5, horizon_s=99.0, plan_fn=no_full_plan,
+                   ladder_handover=lambda phase: LadderSlot(51.1, 98.9))
+    assert again.ok and again.ladder == LADDER_QUICK and not again.plan.held, again.step
+    judge(again, world, braking, 51.1)
+    for d in world.drones:
+        assert math.dist(again.flown[d.id].end_xy, d.goal) < 1e-6
 
 
 def test_a_kept_flight_that_arrives_late_gives_the_arrival_up_or_is_replanned():
@@ -215,7 +292,7 @@ def test_at_a_later_handover_measured_drones_fly_on_and_others_move_with_the_clo
 
     out = replan(world, committed, 50.0, poses={'uav4': measured}, seed=4, horizon_s=100.0,
                  others=[('b/uav9', other)], plan_fn=plan_fn,
-                 ladder_handover=lambda: (50.4, 99.6))
+                 ladder_handover=lambda phase: LadderSlot(50.4, 99.6))
     assert out.ok and out.step != STEP_FULL and 'uav4' not in out.kept
     moved = out.states['uav4']
     assert (moved.x, moved.y) == pytest.approx((ahead_of(measured, 0.4).x,

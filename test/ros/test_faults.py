@@ -11,6 +11,7 @@ goes on planning.
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from formation_planner_ros.core.model import Pose2D
+from formation_planner_ros.core.replan import LADDER_AGAIN, LADDER_QUICK
 from formation_planner_ros.evaluation.rig import (
     CAUGHT, DRONES, FAR, FaultyPlanner, min_distance, ON_PATH, Rig, stamp, STARTS, TIMEOUT_S)
 from formation_planner_ros.evaluation.ros_harness import (
@@ -19,7 +20,8 @@ from formation_planner_ros.ros.conversions import diagnostic_values, path_to_arr
 from formation_planner_ros.ros.params import PARAMETERS, settings_from_values
 from formation_planner_ros.ros.replanner import DIAG_PLAN, DIAG_POSES, Replanner
 from formation_planner_ros.ros.replanner_state import (
-    FIRST_LADDER_LATENCY_S, LATENCY_FACTOR, ReplannerState)
+    FIRST_LADDER_LATENCY_S, FIRST_POST_LATENCY_S, LATENCY_FACTOR, QUICK_LADDER_S,
+    ReplannerState)
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Log
@@ -286,8 +288,16 @@ def test_handover_latency_follows_the_clock_rate_and_the_ladder_its_own_latency(
     assert state.clock_rate() == pytest.approx(4.0)
     assert state.latency_s() == pytest.approx(4.0 * floor)
     assert state.ladder_latency_s() == pytest.approx(4.0 * FIRST_LADDER_LATENCY_S)
-    state.published(None, 12 * NS_PER_S, None, 0.05, ladder_latency_s=1.0)
+    quick_s, budget_s = state.quick_ladder()
+    assert quick_s == pytest.approx(4.0 * QUICK_LADDER_S)        # on the node clock
+    assert budget_s == pytest.approx(QUICK_LADDER_S - FIRST_POST_LATENCY_S)   # wall time
+    state.published(None, 12 * NS_PER_S, None, 0.05, ladder_latency_s=1.0, ladder=LADDER_AGAIN,
+                    post_s=0.02)
     assert state.latency_s() == pytest.approx(4.0 * floor)     # the ladder's not counted
+    assert state.ladder_latency_s() == pytest.approx(4.0 * LATENCY_FACTOR * 1.0)
+    assert state.quick_ladder()[1] == pytest.approx(QUICK_LADDER_S - LATENCY_FACTOR * 0.02)
+    state.published(None, 12 * NS_PER_S, None, 0.3, ladder_latency_s=0.1, ladder=LADDER_QUICK)
+    assert state.latency_s() == pytest.approx(4.0 * floor)     # nor the quick ladder's
     assert state.ladder_latency_s() == pytest.approx(4.0 * LATENCY_FACTOR * 1.0)
     state.mark_clocks(NS_PER_S, 4 * NS_PER_S)         # the clock went back (a bag loops)
     assert state.clock_rate() == 1.0

@@ -17,12 +17,13 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from formation_planner_ros.core.model import Pose2D, STRIKE, Threat
-from formation_planner_ros.core.replan import ahead
-from formation_planner_ros.evaluation.rig import DRONES, Rig, STARTS, TIMEOUT_S
+from formation_planner_ros.core.replan import ahead, LADDER_AGAIN, LADDER_QUICK
+from formation_planner_ros.evaluation.rig import (
+    DRONES, FaultyPlanner, min_distance, ON_PATH, Rig, STARTS, TIMEOUT_S)
 from formation_planner_ros.evaluation.ros_harness import spin_until
 from formation_planner_ros.ros.conversions import diagnostic_values, path_to_arrays, time_to_ns
 from formation_planner_ros.ros.replanner import DIAG_INPUT, DIAG_PLAN
-from formation_planner_ros.ros.replanner_state import FIRST_LADDER_LATENCY_S
+from formation_planner_ros.ros.replanner_state import FIRST_LADDER_LATENCY_S, QUICK_LADDER_S
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
@@ -238,10 +239,11 @@ def test_a_zone_too_close_for_the_full_replan_gets_a_degraded_plan_handed_over_l
         assert values['step'] in LADDER_STEPS, values
         # it gives nothing up here: no relaxation, nothing unavoidable
         assert status.level == DiagnosticStatus.OK and not values.get('unavoidable'), values
-        # the ladder hands over as late as it is expected to take (wall clock: rate 1)
+        # the ladder hands over as late as it is expected to take (wall clock: rate 1): the
+        # quick one in QUICK_LADDER_S, the one that starts again in FIRST_LADDER_LATENCY_S
         latency = float(values['handover_in_s'])
-        assert latency >= FIRST_LADDER_LATENCY_S - 1e-6, values
-        assert float(values['handover_delayed_s']) > 0.0, values    # later than the full one
+        expected_s = {LADDER_QUICK: QUICK_LADDER_S, LADDER_AGAIN: FIRST_LADDER_LATENCY_S}
+        assert latency >= expected_s[values['ladder']] - 1e-6, values
         state = rig.replanner.planned_from['uav1']
         expected = ahead(Pose2D(x, y, HEADING, CLOSE_SPEED_MPS), latency)
         assert (state.x, state.y) == (pytest.approx(expected.x), pytest.approx(expected.y))
@@ -251,3 +253,36 @@ def test_a_zone_too_close_for_the_full_replan_gets_a_degraded_plan_handed_over_l
         assert math.dist(xy[k], (on.x, on.y)) < 0.5, (xy[k], on)    # on with its velocity
         gap = np.hypot(xy[:, 0] - centre[0], xy[:, 1] - centre[1]).min()
         assert gap > CLOSE_RADIUS_M, gap                           # it keeps out
+
+
+def test_a_failed_full_replan_brakes_the_drones_bound_for_the_zone_at_once_then_refines(
+        ros_context):
+    """The reflex comes first (the drones bound for the zone hold), a full answer at once."""
+    planner = FaultyPlanner()
+    with Rig(ros_context, planner=planner) as rig:
+        first = rig.wait_paths(1)
+        bound = [d for d, path in first.items()
+                 if min_distance(path, ON_PATH.center) < ON_PATH.radius]
+        assert bound, 'ON_PATH lies across the first plan'
+        planner.mode = 'no-full'
+        count, mark = rig.publications(), rig.mark()
+        rig.publish_threats([ON_PATH])
+        rig.wait_paths(count + 2)          # the reflex, then the refined plan
+
+        def plan_statuses():
+            return [diagnostic_values(s) for s in rig.statuses(DIAG_PLAN, mark)
+                    if 'step' in diagnostic_values(s)]
+
+        assert spin_until(rig.executor, lambda: len(plan_statuses()) >= 2, TIMEOUT_S)
+        reflex, refined = plan_statuses()[:2]
+        assert (reflex['step'], reflex['ladder']) == ('hold', 'reflex'), reflex
+        assert sorted(reflex['kept'].split(', ')) == sorted(set(DRONES) - set(bound)), reflex
+        # the refinement follows at once (not a replan period later) and holds no drone
+        assert refined['trigger'] == 'refine', refined
+        assert refined['ladder'] in (LADDER_QUICK, LADDER_AGAIN), refined
+        assert refined['step'] != 'hold', refined
+        paths = rig.wait_paths(count + 2)
+        for drone, path in paths.items():
+            assert min_distance(path, ON_PATH.center) >= ON_PATH.radius, drone
+            _, xy, _ = path_to_arrays(path)
+            assert math.dist(xy[-1], rig.replanner.settings.goal_of(drone)) < 1.0, drone
