@@ -104,6 +104,10 @@ EVASIVE_TURNS = tuple(math.radians(a) for a in (0.0, 20.0, 40.0, 60.0, 90.0, 120
 BRAKE_SHARES = (0.5, 0.25, 0.1, 0.03)
 #: Evasive lead-ins that cross a zone tried for the least time inside, at most.
 CROSSING_TRIES = 4
+#: Lead-ins that keep out of every zone planned from, at most: in 30 close core missions
+#: every evasive plan came from one of the first 6 (of up to 52); the drones that found
+#: none tried them all (53 attempts, 0.33 s).
+CLEAN_TRIES = 12
 #: Directions of a swerve's acceleration, relative to the heading [rad] (both sides).
 SWERVE_ANGLES = tuple(math.radians(a) for a in np.arange(90.0, 180.1, 2.5))
 SWERVE_SHARE = 0.999        # of max_accel_mps2 a swerve brakes and turns with [-]
@@ -364,7 +368,7 @@ def _evasive_leads(world: Scenario, state: Pose2D) -> List[object]:
     The candidates are the turns away from the zone (:func:`_away_headings`),
     a stop, and braked turns onto the turned headings; the ones whose
     lead-in enters no zone keep their order, the rest follow by the length
-    they enter, at most :data:`CROSSING_TRIES` of them.
+    they enter: at most :data:`CLEAN_TRIES` and :data:`CROSSING_TRIES` of them.
     """
     turns = _away_headings(world, state)
     candidates: List[object] = list(turns) + [STOP]
@@ -383,7 +387,7 @@ def _evasive_leads(world: Scenario, state: Pose2D) -> List[object]:
             clean.append(psi)
         else:
             crossing.append((lead.entered_m, n, psi))
-    return clean + [psi for _, _, psi in sorted(crossing)[:CROSSING_TRIES]]
+    return clean[:CLEAN_TRIES] + [psi for _, _, psi in sorted(crossing)[:CROSSING_TRIES]]
 
 
 def _swerves(world: Scenario, state: Pose2D) -> List[Accelerating]:
@@ -659,11 +663,11 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
         if end is not None and perf_counter() > end:
             return None             # a part of the replan's budget, as every step
         found = _reflex(scenario, committed, handover_s, names, states, others,
-                        tuple(poses or {}))
+                        tuple(poses or {}), attempt, out_of_time, horizon_s)
         if found is None:
             return None
-        parts, kept = found
-        return finish(STEP_HOLD, _merge(scenario, parts, kept, started, horizon_s), kept)
+        step, parts, kept = found
+        return finish(step, _merge(scenario, parts, kept, started, horizon_s), kept)
 
     if ladder_handover is None:
         out = ladder()
@@ -698,16 +702,20 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
 
 def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
             names: Sequence[str], states: Mapping[str, Pose2D],
-            others: Sequence[Tuple[str, Curve]], off_plan: Sequence[str]
-            ) -> Optional[Tuple[List[Plan], Dict[str, Curve]]]:
+            others: Sequence[Tuple[str, Curve]], off_plan: Sequence[str], attempt,
+            out_of_time: Callable[[], bool] = lambda: False,
+            horizon_s: Optional[float] = None
+            ) -> Optional[Tuple[str, List[Plan], Dict[str, Curve]]]:
     """
-    Return ``(plans, kept curves)`` of the reflex: the drones flying into a zone brake and hold.
+    Return ``(step, plans, kept curves)`` of the reflex: the drones flying into a zone stop.
 
     Every drone whose committed flight from ``handover_s`` [s] enters a
     strike zone brakes to a stop outside every zone (:func:`_hold_one`,
-    nearest the zones first); the others keep their flights. ``None`` when
-    no drone flies into a zone, when one cannot stop outside the zones, or
-    when another one may not keep its flight (off its plan, its goal moved).
+    nearest the zones first); one too close to stop outside is planned
+    against them, one at a time (:func:`_one_by_one`: priority, evasive,
+    unavoidable); the others keep their flights. ``None`` when no drone
+    flies into a zone, when one finds nothing, or when another one may not
+    keep its flight (off its plan, its goal moved).
     """
     if committed is None or any(d not in committed.curves for d in names) or \
             any(d in off_plan for d in names):
@@ -719,13 +727,23 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     kept = {d: rests[d] for d in names if d not in into}
     fixed = list(kept.items()) + list(others)
     parts: List[Plan] = []
+    close: List[str] = []
     for drone in sorted(into, key=lambda d: _zone_distance(world, states.get(d))):
         one = _hold_one(world, drone, states.get(drone), fixed)
         if one is None:
-            return None
+            close.append(drone)
+            continue
         parts.append(one)
         fixed.append((drone, one.drones[0].trajectory))
-    return parts, kept
+    if not close:
+        return STEP_HOLD, parts, kept
+    held = [(p.drones[0].id, p.drones[0].trajectory) for p in parts]
+    rest = _one_by_one(world, close, kept, list(others) + held, states, attempt, True, {},
+                       out_of_time, horizon_s)
+    if rest is None or isinstance(rest, str):
+        return None
+    step, planned, _ = rest
+    return (max(step, STEP_HOLD, key=_GRAVITY.index) if parts else step), parts + planned, kept
 
 
 def _stops(world: Scenario, state: Pose2D) -> Iterator[Curve]:

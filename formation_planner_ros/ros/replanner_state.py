@@ -50,8 +50,11 @@ MAX_CLOCK_RATE = 100.0
 #: 16 and 92 ms p90; those that end unavoidable 146 ms p50 (they start again).
 QUICK_LADDER_S = 0.15
 #: Wall time [s] the reflex (the drones flying into a zone brake and hold) may take
-#: after a failed full replan (about 1 ms a drone).
-REFLEX_S = 0.02
+#: after a failed full replan: about 1 ms a drone that stops, 5-100 ms one too close to
+#: stop (it is planned: priority, evasive, unavoidable; in ROS mission 9 at 4x: 66 ms
+#: (37 warm) on the core API, 101-109 ms in the node, where the executor's threads
+#: share the interpreter).
+REFLEX_S = 0.15
 #: Wall time [s] from planning's end to the publication (the audit, the Path bytes)
 #: expected before one was measured.
 FIRST_POST_LATENCY_S = 0.03
@@ -278,9 +281,9 @@ class ReplannerState:
         the replan to the publication; ``ladder`` the ladder phase that
         planned (``None``: the full replan; ``'again'``: ``ladder_latency_s``
         [s] from its start to the publication); ``post_s`` [s] the time from
-        planning's end to the publication. A reflex (``'reflex'``: the drones
-        flying into a zone brake and hold) asks for a replan at once
-        (:attr:`refine`). With ``mission_clock: first_plan`` the first plan
+        planning's end to the publication. A reflex (``'reflex'``) that holds
+        drones (they brake and hold short of their goals) asks for a replan
+        at once (:attr:`refine`). With ``mission_clock: first_plan`` the first plan
         starts the mission clock.
         """
         with self.lock:
@@ -293,8 +296,8 @@ class ReplannerState:
                 self._ladder_latencies.append(ladder_latency_s)
             if post_s is not None:
                 self._post_latencies.append(post_s)
-            if ladder == LADDER_REFLEX:
-                self.refine = True
+            if ladder == LADDER_REFLEX and plan is not None and plan.held:
+                self.refine = True          # the held drones are planned to their goals next
                 self._bump()
             self._stats['published'] += 1
             if self._mission_start_ns is None and \

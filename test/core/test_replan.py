@@ -227,6 +227,30 @@ def test_a_failed_full_replan_first_brakes_the_drone_flying_into_the_zone_then_r
         assert math.dist(again.flown[d.id].end_xy, d.goal) < 1e-6
 
 
+def test_in_the_reflex_a_drone_too_close_to_stop_is_planned_against_the_ones_that_stop():
+    """A drone that cannot stop short of the zone gets a plan; the others still brake."""
+    committed = first_plan()
+    state = committed.state('uav2', 50.0)
+    heading = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
+    # 15 m ahead at about 15 m/s: braking at max_accel_mps2 takes 22 m
+    centre = np.array([state.x, state.y]) + (15.0 + 150.0) * heading
+    world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(centre),
+                                                          150.0, 49.7),))
+
+    def no_full_plan(scenario, **kwargs):
+        if len(scenario.drones) == len(SCENARIO.drones):
+            return dataclasses.replace(plan(scenario, **kwargs), status=STATUS_FAILED,
+                                       failure='failed for the test', drones=())
+        return plan(scenario, **kwargs)
+
+    out = replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=no_full_plan,
+                 ladder_handover=lambda phase: LadderSlot(50.1, 99.9, 5.0))
+    assert out.ok and out.ladder == LADDER_REFLEX, (out.ladder, out.plan.failure)
+    assert 'uav2' not in out.plan.held and 'uav2' not in out.kept
+    assert out.plan.held, 'the drones that can stop, stop'
+    judge(out, world, committed, 50.1)
+
+
 def test_a_kept_flight_that_arrives_late_gives_the_arrival_up_or_is_replanned():
     """A kept flight an earlier plan let arrive after T gives T up, where T may go."""
     committed = first_plan()
