@@ -67,8 +67,12 @@ phases, each with its handover and the wall time to meet it:
   (:data:`LADDER_AGAIN`) from a later handover with the rest of the
   replan's budget.
 
-A phase that ran out of time gives no plan, never a graver one: its answer
-is used only when every attempt in it ran to its end.
+A phase cut short by time gives no plan, never a graver one (a drone
+crossing a zone it had no time to find a way around): its answer is used
+only when no attempt in it was skipped or ran out of time and it ended
+within its budget (on time for its handover). Only the last
+phase answers with what it found in the replan's budget, as the ladder did
+before (better than the committed flight into the zone).
 
 Strike zones (but for step 6) and ``d_min`` are never given up. The result
 is never less safe than the committed plan: when every step fails, the
@@ -522,7 +526,8 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     failure: Optional[Plan] = None
     seen: List[Plan] = []           # every failed attempt (what may be worth relaxing)
 
-    phase_deadline: Optional[float] = None      # the quick ladder's, when it runs
+    phase_deadline: Optional[float] = None      # the ladder phase's, when it runs
+    cut = False         # an attempt of the phase was skipped or ran out of time
 
     def limit() -> Optional[float]:
         """Return the instant (perf_counter [s]) the current attempts must end by."""
@@ -539,9 +544,10 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                 leads: Optional[Mapping[str, object]] = None,
                 swerve: Optional[Accelerating] = None) -> Optional[Plan]:
         """Plan ``which``; with a ``swerve`` (one drone) from where the swerve ends."""
-        nonlocal failure
+        nonlocal failure, cut
         end = limit()
         if end is not None and perf_counter() > end:
+            cut = True
             return None
         if step not in tried:
             tried.append(step)
@@ -561,6 +567,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
             raise TypeError(f'the planner returned {type(result).__name__}, not a Plan')
         if result.ok:
             return result
+        cut = cut or result.failure_code == FAIL_TIMEOUT
         seen.append(result)
         if failure is None or failure.failure_code in (FAIL_TIMEOUT,):
             failure = result
@@ -601,8 +608,9 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
 
     def hand_over_at(slot: LadderSlot) -> None:
         """Plan the ladder from ``slot``'s handover: where the drones will be then."""
-        nonlocal handover_s, horizon_s, others, failure
+        nonlocal handover_s, horizon_s, others, failure, cut
         handover_s, horizon_s, states0, others0, failure = at_full
+        cut = False
         delay = max(slot.handover_s - handover_s, 0.0)
         states.update(states0)
         others = list(others0)
@@ -659,11 +667,13 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
 
     def reflex() -> Optional[Replan]:
         """Return the plan in which the drones flying into a zone brake and hold, or None."""
+        nonlocal cut
         end = limit()
         if end is not None and perf_counter() > end:
+            cut = True
             return None             # a part of the replan's budget, as every step
         found = _reflex(scenario, committed, handover_s, names, states, others,
-                        tuple(poses or {}), attempt, out_of_time, horizon_s)
+                        tuple(poses or {}), attempt, horizon_s)
         if found is None:
             return None
         step, parts, kept = found
@@ -683,14 +693,21 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                               else perf_counter() + max(slot.budget_s, 0.0))
             out = reflex() if phase == LADDER_REFLEX else ladder()
             on_time = phase_deadline is None or perf_counter() <= phase_deadline
-            cut = phase_deadline is not None and not on_time
+            cut = cut or not on_time        # late for its handover, too
             phase_deadline = None
-            if out is not None and on_time:
+            # a phase cut short answers only as the last one (better than flying into a zone)
+            if out is not None and (not cut or phase == LADDER_AGAIN):
                 return dataclasses.replace(out, ladder=phase)
             if phase == LADDER_REFLEX:
                 continue
             if not cut or (deadline is not None and perf_counter() > deadline):
                 break       # it ran to its end: again would find the same
+        handover_s, horizon_s, states0, _, _ = at_full   # the failure's: as the full replan's
+        states.update(states0)
+        if cut and failure is not None and failure.failure_code != FAIL_TIMEOUT:
+            failure = dataclasses.replace(
+                failure, failure_code=FAIL_TIMEOUT,
+                failure=f'planning time budget exceeded in the ladder ({failure.failure})')
     final = failure if failure is not None else Plan(
         scenario=scenario.name, status=STATUS_FAILED, seed=seed, planning_time_s=0.0,
         failure='planning time budget exceeded before the first replan attempt',
@@ -703,7 +720,6 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
 def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
             names: Sequence[str], states: Mapping[str, Pose2D],
             others: Sequence[Tuple[str, Curve]], off_plan: Sequence[str], attempt,
-            out_of_time: Callable[[], bool] = lambda: False,
             horizon_s: Optional[float] = None
             ) -> Optional[Tuple[str, List[Plan], Dict[str, Curve]]]:
     """
@@ -715,7 +731,8 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     against them, one at a time (:func:`_one_by_one`: priority, evasive,
     unavoidable); the others keep their flights. ``None`` when no drone
     flies into a zone, when one finds nothing, or when another one may not
-    keep its flight (off its plan, its goal moved).
+    keep its flight (off its plan, its goal moved, or it arrives after
+    ``horizon_s`` [s] and ``relax`` keeps the arrival).
     """
     if committed is None or any(d not in committed.curves for d in names) or \
             any(d in off_plan for d in names):
@@ -725,6 +742,8 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     if not into or any(d not in into for d in touched(world, committed, handover_s)):
         return None
     kept = {d: rests[d] for d in names if d not in into}
+    if RELAX_ARRIVAL not in world.planner.relax and _arrive_late(kept, horizon_s):
+        return None                 # a kept flight would arrive after T
     fixed = list(kept.items()) + list(others)
     parts: List[Plan] = []
     close: List[str] = []
@@ -739,7 +758,7 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
         return STEP_HOLD, parts, kept
     held = [(p.drones[0].id, p.drones[0].trajectory) for p in parts]
     rest = _one_by_one(world, close, kept, list(others) + held, states, attempt, True, {},
-                       out_of_time, horizon_s)
+                       horizon_s=horizon_s)
     if rest is None or isinstance(rest, str):
         return None
     step, planned, _ = rest
@@ -825,8 +844,9 @@ def _hold_one(world: Scenario, drone: str, state: Optional[Pose2D],
     """
     Return the plan of one drone that brakes to a stop outside every zone and holds, or None.
 
-    The first of :func:`_stops` that keeps out of every strike zone and
-    ``d_min`` from the ``fixed`` flights (while it holds, until they arrive).
+    The first of :func:`_stops` that keeps out of every strike zone, inside
+    the area, and ``d_min`` from the ``fixed`` flights (while it holds,
+    until they arrive).
     """
     if state is None:
         return None
@@ -840,6 +860,8 @@ def _hold_one(world: Scenario, drone: str, state: Optional[Pose2D],
         if len(strike) and (gap[:, ~caught].min(initial=math.inf) <= 0.0
                             or gap[-1].min() <= 0.0):
             continue
+        if world.bounds is not None and not all(world.bounds.contains(q) for q in xy):
+            continue                # and inside the area
         end = max([t[-1]] + [c.arrival_s for _, c in fixed])
         later = np.append(t, np.arange(t[-1], end + CHECK_DT_S, CHECK_DT_S))
         here = stop(later)

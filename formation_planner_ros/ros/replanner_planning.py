@@ -15,7 +15,7 @@ Nothing is published unless the lifecycle node is active. It holds no
 planning logic of its own.
 """
 
-from typing import Dict, Optional, Tuple
+from typing import Dict, List, Optional, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from formation_planner_ros.core.model import Pose2D
@@ -27,7 +27,6 @@ from formation_planner_ros.ros.conversions import plan_to_diagnostic_status
 from formation_planner_ros.ros.flight_messages import flight_to_path_bytes
 from formation_planner_ros.ros.params import ReplannerSettings, scenario_from_settings
 from formation_planner_ros.ros.plan_worker import Outcome
-from formation_planner_ros.ros.replanner_state import REFLEX_S
 from formation_planner_ros.safety import safety_gate
 
 #: Name of the DiagnosticStatus of each replan.
@@ -95,10 +94,14 @@ class PlanningMixin:
                  'other_drones': len(others)}
         ladder_steady_ns: Dict[str, int] = {}
 
-        def ladder_handover(phase: str) -> LadderSlot:
+        reflex_refused: List[str] = []      # the audit refused a reflex: plan without one
+
+        def ladder_handover(phase: str) -> Optional[LadderSlot]:
             """Return the ladder phase's handover (its expected latency from now) and budget."""
+            if phase == LADDER_REFLEX and reflex_refused:
+                return None
             ladder_steady_ns[phase] = self._steady.now().nanoseconds
-            latency, budget = {LADDER_REFLEX: (inputs.reflex_s, REFLEX_S),
+            latency, budget = {LADDER_REFLEX: (inputs.reflex_s, inputs.reflex_budget_s),
                                LADDER_QUICK: (inputs.quick_ladder_s, inputs.quick_budget_s),
                                LADDER_AGAIN: (inputs.ladder_latency_s, None)}[phase]
             later = self.get_clock().now().nanoseconds * 1e-9 + latency
@@ -107,26 +110,34 @@ class PlanningMixin:
         try:
             scenario = scenario_from_settings(settings, inputs.starts, inputs.goals,
                                               inputs.threats)
-            out = replan_in_flight(
-                scenario, inputs.committed, handover_s,
-                poses=measured_states(inputs.committed, inputs.poses, now_s,
-                                      inputs.latency_s, settings.tracking_tolerance_m),
-                seed=settings.seed, horizon_s=horizon, time_budget_s=settings.plan_timeout_s,
-                others=others, plan_fn=self._planner, measured_s=now_s,
-                ladder_handover=ladder_handover)
-            planned_steady_ns = self._steady.now().nanoseconds
+            poses = measured_states(inputs.committed, inputs.poses, now_s, inputs.latency_s,
+                                    settings.tracking_tolerance_m)
+            while True:
+                out = replan_in_flight(
+                    scenario, inputs.committed, handover_s, poses=poses, seed=settings.seed,
+                    horizon_s=horizon, time_budget_s=settings.plan_timeout_s, others=others,
+                    plan_fn=self._planner, measured_s=now_s, ladder_handover=ladder_handover)
+                planned_steady_ns = self._steady.now().nanoseconds
+                delay = out.handover_s - handover_s          # the ladder handed over later
+                samples = ({n: (t - delay, xy) for n, (t, xy) in other_samples.items()}
+                           if delay > 0.0 else other_samples)
+                violations, audit = (safety_gate(
+                    out.plan, scenario, out.states,
+                    horizon if out.horizon_s is None else out.horizon_s, others=samples)
+                    if out.plan.ok else ([], ''))
+                if not (violations and out.ladder == LADDER_REFLEX):
+                    break
+                # never the reason to keep a plan that flies into the zone: try the ladder
+                reflex_refused.extend(violations[:3])
+                self.get_logger().warn('reflex refused by the independent audit '
+                                       f'({"; ".join(reflex_refused)}): planning without it')
+                extra['reflex_refused'] = '; '.join(reflex_refused)
             result = out.plan
-            delay = out.handover_s - handover_s          # the ladder handed over later
             if out.ladder is not None:
                 extra['ladder'] = out.ladder
             if delay > 0.0:
                 extra.update(handover_in_s=out.handover_s - now_s, handover_delayed_s=delay,
                              horizon_s=out.horizon_s)
-                other_samples = {n: (t - delay, xy) for n, (t, xy) in other_samples.items()}
-            violations, audit = (safety_gate(result, scenario, out.states,
-                                             horizon if out.horizon_s is None else out.horizon_s,
-                                             others=other_samples)
-                                 if result.ok else ([], ''))
             # Path messages only for a plan that passed the gate.
             paths = (self._path_messages(out, settings, started_ns)
                      if result.ok and not violations else None)

@@ -83,6 +83,7 @@ class ReplanInputs:
     quick_ladder_s: float = 0.0          # ... from a failed full replan on [s]
     quick_budget_s: float = 0.0          # wall time the quick ladder may plan [s]
     reflex_s: float = 0.0                # ... the reflex's handover from its start on [s]
+    reflex_budget_s: float = 0.0         # wall time the reflex may plan [s]
 
 
 @dataclass(frozen=True)
@@ -328,11 +329,13 @@ class ReplannerState:
         Return the quick ladder's time [s] of the node clock to its handover, and its budget.
 
         The budget [s] (wall time) is :data:`QUICK_LADDER_S` less the time
-        after planning (:data:`LATENCY_FACTOR` x the longest recent one).
+        after planning (:data:`LATENCY_FACTOR` x the longest recent one), but
+        at least half of it (a slow audit makes the quick ladder late, not
+        useless).
         """
         with self.lock:
             return (QUICK_LADDER_S * self.clock_rate(),
-                    max(QUICK_LADDER_S - self.post_latency_s(), 0.0))
+                    max(QUICK_LADDER_S - self.post_latency_s(), 0.5 * QUICK_LADDER_S))
 
     def reflex(self) -> Tuple[float, float]:
         """
@@ -472,7 +475,7 @@ class ReplannerState:
             self.refine = False
             poses = {d: self._poses[d] for d in settings.drones if d in self._poses}
             quick_s, quick_budget_s = self.quick_ladder()
-            reflex_s, _ = self.reflex()
+            reflex_s, reflex_budget_s = self.reflex()
             return ReplanInputs(
                 generation=self._generation,
                 threats=tuple(self._threats[k] for k in sorted(self._threats)),
@@ -483,4 +486,5 @@ class ReplannerState:
                 mission_start_ns=self._mission_start_ns, stale=tuple(sorted(self._stale)),
                 committed=self.committed, latency_s=self.latency_s(),
                 ladder_latency_s=self.ladder_latency_s(),
-                quick_ladder_s=quick_s, quick_budget_s=quick_budget_s, reflex_s=reflex_s)
+                quick_ladder_s=quick_s, quick_budget_s=quick_budget_s, reflex_s=reflex_s,
+                reflex_budget_s=reflex_budget_s)

@@ -9,13 +9,14 @@ handover, the zones, d_min; and the independent safety gate judges the plan.
 import dataclasses
 import math
 import pathlib
+import time
 
 from formation_planner_ros.core import load_scenario
 from formation_planner_ros.core.curves import Accelerating, Shifted, Spliced, Straight
 from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
-from formation_planner_ros.core.model import RELAX_ARRIVAL, STRIKE, Threat
+from formation_planner_ros.core.model import Pose2D, RELAX_ARRIVAL, STRIKE, Threat
 from formation_planner_ros.core.planner import plan
-from formation_planner_ros.core.replan import _keep_one, ahead as ahead_of
+from formation_planner_ros.core.replan import _hold_one, _keep_one, ahead as ahead_of
 from formation_planner_ros.core.replan import (
     BRAKE_SHARES, Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LadderSlot, replan,
     STEP_EVASIVE, STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE, touched)
@@ -181,8 +182,20 @@ def test_a_quick_ladder_out_of_time_starts_again_from_a_later_handover():
     quick = replan(world, committed, 50.0, seed=4, horizon_s=100.0,
                    ladder_handover=slots(60.0))
     assert calls == [LADDER_REFLEX, LADDER_QUICK] and quick.ladder == LADDER_QUICK
-    assert quick.handover_s == 50.2 and quick.step == out.step
+    assert quick.handover_s == 50.2
     judge(quick, world, committed, 50.2)
+    # a quick answer that comes after its budget is late for its handover: again
+    calls.clear()
+
+    def slow(scenario, **kwargs):
+        if len(scenario.drones) < len(SCENARIO.drones):
+            time.sleep(0.06)        # every ladder attempt ends past the 0.05 s budget
+        return plan(scenario, **kwargs)
+
+    late = replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=slow,
+                  ladder_handover=slots(0.05))
+    assert calls == [LADDER_REFLEX, LADDER_QUICK, LADDER_AGAIN] and late.ok
+    assert late.ladder == LADDER_AGAIN and late.handover_s == 50.9
 
 
 def test_a_failed_full_replan_first_brakes_the_drone_flying_into_the_zone_then_refines():
@@ -214,6 +227,8 @@ def test_a_failed_full_replan_first_brakes_the_drone_flying_into_the_zone_then_r
     assert 'uav2' in into and sorted(out.plan.held) == sorted(into)
     assert sorted(out.kept) == sorted(set(out.flown) - set(into))
     judge(out, world, committed, 50.1)          # audited, continuous, out of the zone
+    states = {d.id: committed.state(d.id, 50.1) for d in world.drones}
+    assert safety_gate(out.plan, world, states, 99.9)[0] == []      # and on time
     stop = out.flown['uav2']
     t = np.array([stop.arrival_s + 20.0])
     assert math.hypot(*stop.velocity(t)[0]) < 1e-6      # it stopped and holds
@@ -249,6 +264,21 @@ def test_in_the_reflex_a_drone_too_close_to_stop_is_planned_against_the_ones_tha
     assert 'uav2' not in out.plan.held and 'uav2' not in out.kept
     assert out.plan.held, 'the drones that can stop, stop'
     judge(out, world, committed, 50.1)
+    states = {d.id: committed.state(d.id, 50.1) for d in world.drones}
+    assert safety_gate(out.plan, world, states, 99.9)[0] == []
+
+
+def test_a_hold_stops_inside_the_area():
+    """A drone near the area's edge brakes to a stop inside it, or finds no hold."""
+    one = dataclasses.replace(SCENARIO, drones=SCENARIO.drones[:1], threats=())
+    x_max = one.bounds.x_max
+    # flying east at 15 m/s: it needs 22.5 m to stop
+    assert _hold_one(one, 'uav1', Pose2D(x_max - 5.0, 1000.0, 0.0, 15.0), []) is None
+    state = Pose2D(x_max - 40.0, 1000.0, 0.0, 15.0)
+    held = _hold_one(one, 'uav1', state, [])
+    _, xy = held.drones[0].trajectory.sample(0.05)
+    assert x_max - 20.0 < xy[:, 0].max() <= x_max
+    assert safety_gate(held, one, {'uav1': state}, 1e9)[0] == []
 
 
 def test_a_kept_flight_that_arrives_late_gives_the_arrival_up_or_is_replanned():

@@ -23,7 +23,7 @@ from formation_planner_ros.evaluation.rig import (
 from formation_planner_ros.evaluation.ros_harness import spin_until
 from formation_planner_ros.ros.conversions import diagnostic_values, path_to_arrays, time_to_ns
 from formation_planner_ros.ros.replanner import DIAG_INPUT, DIAG_PLAN
-from formation_planner_ros.ros.replanner_state import FIRST_LADDER_LATENCY_S, QUICK_LADDER_S
+from formation_planner_ros.ros.replanner_state import FIRST_LADDER_LATENCY_S
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
@@ -239,11 +239,12 @@ def test_a_zone_too_close_for_the_full_replan_gets_a_degraded_plan_handed_over_l
         assert values['step'] in LADDER_STEPS, values
         # it gives nothing up here: no relaxation, nothing unavoidable
         assert status.level == DiagnosticStatus.OK and not values.get('unavoidable'), values
-        # the ladder hands over as late as it is expected to take (wall clock: rate 1): the
-        # quick one in QUICK_LADDER_S, the one that starts again in FIRST_LADDER_LATENCY_S
+        # off their plans, the drones get no reflex: the ladder plans them, and one that
+        # starts again hands over as late as it is expected to take (wall clock: rate 1)
+        assert values['ladder'] in (LADDER_QUICK, LADDER_AGAIN), values
         latency = float(values['handover_in_s'])
-        expected_s = {LADDER_QUICK: QUICK_LADDER_S, LADDER_AGAIN: FIRST_LADDER_LATENCY_S}
-        assert latency >= expected_s[values['ladder']] - 1e-6, values
+        if values['ladder'] == LADDER_AGAIN:
+            assert latency >= FIRST_LADDER_LATENCY_S - 1e-6, values
         state = rig.replanner.planned_from['uav1']
         expected = ahead(Pose2D(x, y, HEADING, CLOSE_SPEED_MPS), latency)
         assert (state.x, state.y) == (pytest.approx(expected.x), pytest.approx(expected.y))
