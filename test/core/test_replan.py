@@ -70,6 +70,23 @@ def judge(out, world, committed, handover):
     return states
 
 
+def zone_ahead(committed, drone, at_s, edge_m, radius_m=150.0):
+    """Return the scenario with a zone popping up ``edge_m`` [m] straight ahead of ``drone``."""
+    state = committed.state(drone, at_s)
+    heading = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
+    centre = np.array([state.x, state.y]) + (edge_m + radius_m) * heading
+    return dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(centre),
+                                                         radius_m, at_s - 0.3),))
+
+
+def no_full_plan(scenario, **kwargs):
+    """Plan as the planner does, but fail a plan of all four drones (a hard pop-up's)."""
+    if len(scenario.drones) == len(SCENARIO.drones):
+        return dataclasses.replace(plan(scenario, **kwargs), status=STATUS_FAILED,
+                                   failure='failed for the test', drones=())
+    return plan(scenario, **kwargs)
+
+
 def test_a_pop_up_across_a_path_is_avoided_with_a_continuous_handover():
     committed = first_plan()
     centre = ahead(committed, 'uav1', 30.0, 400.0)
@@ -135,11 +152,7 @@ def test_the_ladder_hands_over_later_when_the_caller_says_it_takes_longer():
         calls.append(phase)
         return None if phase == LADDER_REFLEX else LadderSlot(50.4, 99.5)
 
-    state = committed.state('uav2', 50.0)
-    heading = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
-    centre = np.array([state.x, state.y]) + (35.0 + 150.0) * heading
-    world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(centre),
-                                                          150.0, 49.7),))
+    world = zone_ahead(committed, 'uav2', 50.0, 35.0)
     out = replan(world, committed, 50.0, seed=4, horizon_s=100.0, ladder_handover=later)
     assert calls == [LADDER_REFLEX, LADDER_QUICK] and out.ladder == LADDER_QUICK
     assert out.step != STEP_FULL
@@ -157,11 +170,7 @@ def test_the_ladder_hands_over_later_when_the_caller_says_it_takes_longer():
 def test_a_quick_ladder_out_of_time_starts_again_from_a_later_handover():
     """The quick ladder's answer counts only on time; out of time, it plans again from later."""
     committed = first_plan()
-    state = committed.state('uav2', 50.0)
-    heading = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
-    centre = np.array([state.x, state.y]) + (35.0 + 150.0) * heading
-    world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(centre),
-                                                          150.0, 49.7),))
+    world = zone_ahead(committed, 'uav2', 50.0, 35.0)
     calls = []
 
     def slots(budget_s):
@@ -201,18 +210,7 @@ def test_a_quick_ladder_out_of_time_starts_again_from_a_later_handover():
 def test_a_failed_full_replan_first_brakes_the_drone_flying_into_the_zone_then_refines():
     """The reflex: the drone bound for the zone brakes and holds at once; then it is planned."""
     committed = first_plan()
-    state = committed.state('uav2', 50.0)
-    heading = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
-    centre = np.array([state.x, state.y]) + (60.0 + 150.0) * heading
-    world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(centre),
-                                                          150.0, 49.7),))
-
-    def no_full_plan(scenario, **kwargs):
-        """Plan as the planner does, but fail a plan of all four drones (a hard pop-up's)."""
-        if len(scenario.drones) == len(SCENARIO.drones):
-            return dataclasses.replace(plan(scenario, **kwargs), status=STATUS_FAILED,
-                                       failure='failed for the test', drones=())
-        return plan(scenario, **kwargs)
+    world = zone_ahead(committed, 'uav2', 50.0, 60.0)
 
     calls = []
 
@@ -245,18 +243,8 @@ def test_a_failed_full_replan_first_brakes_the_drone_flying_into_the_zone_then_r
 def test_in_the_reflex_a_drone_too_close_to_stop_is_planned_against_the_ones_that_stop():
     """A drone that cannot stop short of the zone gets a plan; the others still brake."""
     committed = first_plan()
-    state = committed.state('uav2', 50.0)
-    heading = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
     # 15 m ahead at about 15 m/s: braking at max_accel_mps2 takes 22 m
-    centre = np.array([state.x, state.y]) + (15.0 + 150.0) * heading
-    world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(centre),
-                                                          150.0, 49.7),))
-
-    def no_full_plan(scenario, **kwargs):
-        if len(scenario.drones) == len(SCENARIO.drones):
-            return dataclasses.replace(plan(scenario, **kwargs), status=STATUS_FAILED,
-                                       failure='failed for the test', drones=())
-        return plan(scenario, **kwargs)
+    world = zone_ahead(committed, 'uav2', 50.0, 15.0)
 
     out = replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=no_full_plan,
                  ladder_handover=lambda phase: LadderSlot(50.1, 99.9, 5.0))
@@ -288,13 +276,6 @@ def test_a_kept_flight_that_arrives_late_gives_the_arrival_up_or_is_replanned():
     world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(centre),
                                                           40.0, 40.0),))
     left = committed.rest('uav1', 40.3).arrival_s - 5.0    # the kept flights arrive later
-
-    def no_full_plan(scenario, **kwargs):
-        """Plan as the planner does, but fail a plan of all four drones (a hard pop-up's)."""
-        if len(scenario.drones) == len(SCENARIO.drones):
-            return dataclasses.replace(plan(scenario, **kwargs), status=STATUS_FAILED,
-                                       failure='failed for the test', drones=())
-        return plan(scenario, **kwargs)
 
     out = replan(world, committed, 40.3, seed=3, horizon_s=left, plan_fn=no_full_plan)
     assert out.ok and out.kept, (out.step, out.plan.failure)
@@ -329,11 +310,7 @@ def test_a_drone_that_keeps_a_late_flight_at_the_hold_step_gives_the_arrival_up(
 def test_at_a_later_handover_measured_drones_fly_on_and_others_move_with_the_clock():
     """A drone off its plan is flown straight on to the later handover and never kept."""
     committed = first_plan()
-    state = committed.state('uav2', 50.0)
-    heading = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
-    centre = np.array([state.x, state.y]) + (35.0 + 150.0) * heading
-    world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(centre),
-                                                          150.0, 49.7),))
+    world = zone_ahead(committed, 'uav2', 50.0, 35.0)
     off = committed.state('uav4', 50.0)
     measured = dataclasses.replace(off, x=off.x - 30.0)       # 30 m off its plan
     # another formation's drone: far away, on the handover's clock
