@@ -8,6 +8,8 @@ counter-clockwise from +x), times in seconds [s].
 from dataclasses import dataclass, field
 from typing import Optional, Tuple
 
+import numpy as np
+
 STRIKE = 'strike'
 DETECTION = 'detection'
 THREAT_KINDS = (STRIKE, DETECTION)
@@ -86,6 +88,13 @@ class Bounds:
         x, y = point
         return (self.x_min + margin <= x <= self.x_max - margin
                 and self.y_min + margin <= y <= self.y_max - margin)
+
+    def contains_all(self, xy: np.ndarray, margin: float = 0.0) -> bool:
+        """Return True when every point of ``xy`` (n, 2) [m] lies inside (see :meth:`contains`)."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        return bool(np.all((xy[:, 0] >= self.x_min + margin) & (xy[:, 0] <= self.x_max - margin)
+                           & (xy[:, 1] >= self.y_min + margin)
+                           & (xy[:, 1] <= self.y_max - margin)))
 
 
 @dataclass(frozen=True)

@@ -122,6 +122,10 @@ SWERVE_ON_S = 5.0            # ... with this long straight on after it kept clea
 CHECK_DT_S = 0.1
 #: Sampling of the check whether a new threat set touches a committed flight [s].
 TOUCH_DT_S = 0.02
+#: A committed flight that enters a strike zone within this much flight [s] of the
+#: handover asks for the reflex before the full replan (about 5 s of braking room at
+#: cruise speed and 5 m/s^2, plus the time a full replan and its ladder take).
+URGENT_S = 5.0
 
 
 @dataclass(frozen=True)
@@ -208,6 +212,8 @@ class LadderSlot:
 
 #: The ladder phases a ``ladder_handover`` callback is asked for (see the module docstring).
 LADDER_REFLEX, LADDER_QUICK, LADDER_AGAIN = 'reflex', 'quick', 'again'
+#: The reflex asked for before the full replan, when a drone flies into a zone soon.
+LADDER_URGENT = 'urgent'
 
 
 def ahead(pose: Pose2D, seconds: float) -> Pose2D:
@@ -425,7 +431,7 @@ def _swerves(world: Scenario, state: Pose2D) -> List[Accelerating]:
             xy = np.vstack([xy, xy[-1] + np.linspace(0.0, SWERVE_ON_S, 50)[:, None] * end_v])
             gap = (float(geometry.points_clearance_each(xy, strike).min()) if len(strike)
                    else math.inf)
-            inside = world.bounds is None or all(world.bounds.contains(q) for q in xy)
+            inside = world.bounds is None or world.bounds.contains_all(xy)
             if gap > SWERVE_CLEARANCE_M and inside:
                 found.append((-gap, len(found), swerve))
     return [c for _, _, c in sorted(found)[:SWERVE_TRIES]]
@@ -598,12 +604,6 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                       tuple(sorted(kept)), tuple(d for d in names if d not in kept), states,
                       horizon_s)
 
-    full = attempt(STEP_FULL, scenario, names, others)
-    if full is not None:
-        return finish(STEP_FULL, full, {})
-    if failure is not None and failure.failure_code == FAIL_INPUT:
-        return Replan(failure, handover_s, handover_s, {}, STEP_FULL, tuple(tried),
-                      states=states, horizon_s=horizon_s)
     at_full = (handover_s, horizon_s, dict(states), list(others), failure)
 
     def hand_over_at(slot: LadderSlot) -> None:
@@ -622,6 +622,18 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                     states[d] = committed.state(d, slot.handover_s)
             others = [(n, Shifted(c, delay)) for n, c in others0]
             horizon_s, handover_s = slot.horizon_s, float(slot.handover_s)
+
+    def run_phase(phase: str, slot: LadderSlot, run: Callable[[], Optional[Replan]]
+                  ) -> Optional[Replan]:
+        """Return what ``run`` planned from ``slot``, as the phase's (``cut``: cut short)."""
+        nonlocal phase_deadline, cut
+        hand_over_at(slot)
+        phase_deadline = (None if slot.budget_s is None
+                          else perf_counter() + max(slot.budget_s, 0.0))
+        out = run()
+        cut = cut or (phase_deadline is not None and perf_counter() > phase_deadline)
+        phase_deadline = None       # late for its handover is cut short, too
+        return None if out is None else dataclasses.replace(out, ladder=phase)
 
     def out_of_time() -> bool:
         """Return True past the deadline, or when every attempt so far ran out of time."""
@@ -665,20 +677,41 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                 return finish(step, merged, kept)
         return None
 
-    def reflex() -> Optional[Replan]:
+    def reflex(urgent: bool = False) -> Optional[Replan]:
         """Return the plan in which the drones flying into a zone brake and hold, or None."""
         nonlocal cut
         end = limit()
         if end is not None and perf_counter() > end:
             cut = True
             return None             # a part of the replan's budget, as every step
+        def past() -> bool:
+            end = limit()
+            return end is not None and perf_counter() > end
+
         found = _reflex(scenario, committed, handover_s, names, states, others,
-                        tuple(poses or {}), attempt, horizon_s)
+                        tuple(poses or {}), attempt, horizon_s, urgent, past)
         if found is None:
             return None
         step, parts, kept = found
         return finish(step, _merge(scenario, parts, kept, started, horizon_s), kept)
 
+    urgent = (ladder_handover(LADDER_URGENT) if ladder_handover is not None
+              and _urgent(scenario, committed, handover_s, names) else None)
+    if urgent is not None:
+        out = run_phase(LADDER_URGENT, urgent, lambda: reflex(urgent=True))
+        if out is not None and not cut:
+            return out
+        handover_s, horizon_s, states0, others, _ = at_full     # as if it had not run
+        states.update(states0)
+        failure, cut = None, False
+        seen.clear()
+    full = attempt(STEP_FULL, scenario, names, others)
+    if full is not None:
+        return finish(STEP_FULL, full, {})
+    if failure is not None and failure.failure_code == FAIL_INPUT:
+        return Replan(failure, handover_s, handover_s, {}, STEP_FULL, tuple(tried),
+                      states=states, horizon_s=horizon_s)
+    at_full = (handover_s, horizon_s, dict(states), list(others), failure)
     if ladder_handover is None:
         out = ladder()
         if out is not None:
@@ -688,16 +721,10 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
             slot = ladder_handover(phase)
             if slot is None:
                 continue
-            hand_over_at(slot)
-            phase_deadline = (None if slot.budget_s is None
-                              else perf_counter() + max(slot.budget_s, 0.0))
-            out = reflex() if phase == LADDER_REFLEX else ladder()
-            on_time = phase_deadline is None or perf_counter() <= phase_deadline
-            cut = cut or not on_time        # late for its handover, too
-            phase_deadline = None
+            out = run_phase(phase, slot, reflex if phase == LADDER_REFLEX else ladder)
             # a phase cut short answers only as the last one (better than flying into a zone)
             if out is not None and (not cut or phase == LADDER_AGAIN):
-                return dataclasses.replace(out, ladder=phase)
+                return out
             if phase == LADDER_REFLEX:
                 continue
             if not cut or (deadline is not None and perf_counter() > deadline):
@@ -720,7 +747,8 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
 def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
             names: Sequence[str], states: Mapping[str, Pose2D],
             others: Sequence[Tuple[str, Curve]], off_plan: Sequence[str], attempt,
-            horizon_s: Optional[float] = None
+            horizon_s: Optional[float] = None, urgent: bool = False,
+            out_of_time: Callable[[], bool] = lambda: False
             ) -> Optional[Tuple[str, List[Plan], Dict[str, Curve]]]:
     """
     Return ``(step, plans, kept curves)`` of the reflex: the drones flying into a zone stop.
@@ -729,10 +757,17 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     strike zone brakes to a stop outside every zone (:func:`_hold_one`,
     nearest the zones first); one too close to stop outside is planned
     against them, one at a time (:func:`_one_by_one`: priority, evasive,
-    unavoidable); the others keep their flights. ``None`` when no drone
-    flies into a zone, when one finds nothing, or when another one may not
-    keep its flight (off its plan, its goal moved, or it arrives after
-    ``horizon_s`` [s] and ``relax`` keeps the arrival).
+    unavoidable), or when ``urgent`` (no planning, before the full replan)
+    crosses on the soonest way out and stops beyond it
+    (:func:`_through_one`); the others keep their flights. When ``urgent``
+    a drone inside a zone whose flight leaves it and keeps out keeps that
+    flight for now (:func:`_out_on_its_flight`), and the reflex answers
+    only when a drone outside every zone stops outside them (the one thing
+    the full replan's time would cost). ``None`` when no
+    drone flies into a zone, when one finds nothing, or when another one
+    may not keep its flight (off its plan, its goal moved, or it arrives
+    after ``horizon_s`` [s] and ``relax`` keeps the arrival), and when
+    ``out_of_time`` says so before a drone.
     """
     if committed is None or any(d not in committed.curves for d in names) or \
             any(d in off_plan for d in names):
@@ -747,14 +782,30 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     fixed = list(kept.items()) + list(others)
     parts: List[Plan] = []
     close: List[str] = []
+    saved = False           # a drone outside every zone stops outside them
     for drone in sorted(into, key=lambda d: _zone_distance(world, states.get(d))):
-        one = _hold_one(world, drone, states.get(drone), fixed)
+        if out_of_time():
+            return None
+        one = urgent and _out_on_its_flight(world, drone, rests[drone], horizon_s)
+        if not one:
+            one = _hold_one(world, drone, states.get(drone), fixed)
+            saved = saved or (one is not None and not one.drones[0].caught_in)
         if one is None:
             close.append(drone)
             continue
         parts.append(one)
         fixed.append((drone, one.drones[0].trajectory))
+    if urgent and not saved:
+        return None             # nothing the full replan's time would cost
     if not close:
+        return STEP_HOLD, parts, kept
+    if urgent:
+        for drone in close:
+            one = None if out_of_time() else _through_one(world, drone, states.get(drone), fixed)
+            if one is None:
+                return None
+            parts.append(one)
+            fixed.append((drone, one.drones[0].trajectory))
         return STEP_HOLD, parts, kept
     held = [(p.drones[0].id, p.drones[0].trajectory) for p in parts]
     rest = _one_by_one(world, close, kept, list(others) + held, states, attempt, True, {},
@@ -763,6 +814,22 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
         return None
     step, planned, _ = rest
     return (max(step, STEP_HOLD, key=_GRAVITY.index) if parts else step), parts + planned, kept
+
+
+def _urgent(world: Scenario, committed: Optional[Committed], handover_s: float,
+            names: Sequence[str]) -> bool:
+    """Return True when a drone outside every strike zone flies into one within URGENT_S."""
+    strike = geometry.circles_array(world.strike_zones)
+    if committed is None or not len(strike):
+        return False
+    t = np.arange(0.0, URGENT_S + CHECK_DT_S, CHECK_DT_S)
+    for d in names:
+        if d in committed.curves:
+            inside = geometry.points_clearance_each(committed.rest(d, handover_s)(t),
+                                                    strike) < 0.0
+            if not inside[0].any() and inside.any():
+                return True
+    return False
 
 
 def _stops(world: Scenario, state: Pose2D) -> Iterator[Curve]:
@@ -860,13 +927,7 @@ def _hold_one(world: Scenario, drone: str, state: Optional[Pose2D],
         if len(strike) and (gap[:, ~caught].min(initial=math.inf) <= 0.0
                             or gap[-1].min() <= 0.0):
             continue
-        if world.bounds is not None and not all(world.bounds.contains(q) for q in xy):
-            continue                # and inside the area
-        end = max([t[-1]] + [c.arrival_s for _, c in fixed])
-        later = np.append(t, np.arange(t[-1], end + CHECK_DT_S, CHECK_DT_S))
-        here = stop(later)
-        if any(np.hypot(*(c(later) - here).T).min() < world.min_separation_m
-               for _, c in fixed):
+        if not _holds_clear(world, stop, t, xy, fixed):
             continue
         length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
         note = (f'{drone}: no safe plan reaches its goal; it brakes to a stop at '
@@ -878,6 +939,92 @@ def _hold_one(world: Scenario, drone: str, state: Optional[Pose2D],
                     method=world.planner.method, warnings=(note,), relaxed=(RELAX_GOAL,),
                     held=(drone,))
     return None
+
+
+def _out_on_its_flight(world: Scenario, drone: str, rest: Curve,
+                       horizon_s: Optional[float]) -> Optional[Plan]:
+    """
+    Return the plan of a drone inside a zone that keeps its flight ``rest``, or None.
+
+    Only when ``rest`` leaves every zone it starts in, never enters one
+    after, and arrives within ``horizon_s`` [s]: the zones are named as the
+    ones it is caught in (the audit checks them as ways out).
+    """
+    strike = geometry.circles_array(world.strike_zones)
+    _, xy = rest.sample(CHECK_DT_S)
+    inside = geometry.points_clearance_each(xy, strike) < 0.0
+    caught = inside[0]
+    if not caught.any() or inside[:, ~caught].any() or _arrive_late({drone: rest}, horizon_s):
+        return None
+    anywhere = np.asarray(inside.any(axis=1))
+    out = int(np.argmin(anywhere))
+    if out == 0 or anywhere[out:].any():
+        return None
+    ids = tuple(world.strike_zones[k].id for k in np.nonzero(caught)[0])
+    step = np.hypot(*np.diff(xy, axis=0).T)
+    note = (f'{drone}: inside strike zone {", ".join(ids)}; keeps its flight, which leaves '
+            f'it after {step[:out].sum():.1f} m, until the next plan')
+    return Plan(scenario=world.name, status=STATUS_OK, seed=0, planning_time_s=0.0,
+                drones=(DronePlan(drone, xy[[0, -1]], rest, float(step.sum()), 0.0,
+                                  float(step.sum()), caught_in=ids),),
+                method=world.planner.method, warnings=(note,))
+
+
+def _holds_clear(world: Scenario, stop: Curve, t: np.ndarray, xy: np.ndarray,
+                 fixed: Sequence[Tuple[str, Curve]]) -> bool:
+    """Return True when ``stop`` (sampled ``t``, ``xy``) keeps in the area, d_min off ``fixed``."""
+    if world.bounds is not None and not world.bounds.contains_all(xy):
+        return False
+    end = max([t[-1]] + [c.arrival_s for _, c in fixed])
+    later = np.append(t, np.arange(t[-1], end + CHECK_DT_S, CHECK_DT_S))
+    here = stop(later)
+    return not any(np.hypot(*(c(later) - here).T).min() < world.min_separation_m
+                   for _, c in fixed)
+
+
+def _through_one(world: Scenario, drone: str, state: Optional[Pose2D],
+                 fixed: Sequence[Tuple[str, Curve]]) -> Optional[Plan]:
+    """
+    Return the plan of a drone too close to stop outside: through, then a stop and a hold.
+
+    It flies the soonest way out (:func:`~.escape.way_out`: the turn and
+    straight with the least length inside zones) at its fastest and stops
+    at its end, outside every zone, inside the area and ``d_min`` from the
+    ``fixed`` flights; the zones it enters are named unavoidable. ``None``
+    when there is no such way.
+    """
+    if state is None or state.heading_rad is None or not state.speed_mps:
+        return None
+    strike = geometry.circles_array(world.strike_zones)
+    here = np.array([state.x, state.y])
+    limits = Limits.of(world)
+    lead = way_out(here, state.heading_rad, state.speed_mps, strike,
+                   ESCAPE_CLEARANCE_FACTOR * world.planner.safety_margin_m, world.bounds, limits)
+    if lead is None:
+        return None
+    try:
+        stop = fastest(lead.path, limits, state.speed_mps, 0.0).timed()
+    except ProfileError:
+        return None
+    t, xy = stop.sample(0.05)
+    gap = geometry.points_clearance_each(xy, strike)
+    if gap[-1].min() <= 0.0 or not _holds_clear(world, stop, t, xy, fixed):
+        return None
+    caught = gap[0] < 0.0
+    entered = (gap < 0.0).any(axis=0) & ~caught
+    ids = [z.id for z in world.strike_zones]
+    length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+    inside_m = float(np.hypot(*np.diff(xy, axis=0).T)[(gap[1:] < 0.0).any(axis=1)].sum())
+    names = ', '.join(ids[k] for k in np.nonzero(entered | caught)[0])
+    note = (f'{drone}: cannot stop outside strike zone {names} at {state.speed_mps:.1f} m/s; '
+            f'crosses it on the soonest way out ({inside_m:.1f} m inside), brakes to a stop at '
+            f'({xy[-1][0]:.1f}, {xy[-1][1]:.1f}) and holds there')
+    return Plan(scenario=world.name, status=STATUS_OK, seed=0, planning_time_s=0.0,
+                drones=(DronePlan(drone, xy[[0, -1]], stop, length, 0.0, length,
+                                  caught_in=tuple(ids[k] for k in np.nonzero(caught)[0]),
+                                  unavoidable=tuple(ids[k] for k in np.nonzero(entered)[0])),),
+                method=world.planner.method, warnings=(note,), relaxed=(RELAX_GOAL,),
+                held=(drone,))
 
 
 def _given_up(scenario: Scenario, world: Scenario) -> Tuple[str, ...]:

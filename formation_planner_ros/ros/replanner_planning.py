@@ -20,8 +20,8 @@ from typing import Dict, List, Optional, Tuple
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from formation_planner_ros.core.model import Pose2D
 from formation_planner_ros.core.replan import (
-    Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LadderSlot, measured_states, Replan,
-    replan as replan_in_flight)
+    Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LADDER_URGENT, LadderSlot,
+    measured_states, Replan, replan as replan_in_flight)
 from formation_planner_ros.core.result import FAIL_INTERNAL, FAIL_TIMEOUT, Plan
 from formation_planner_ros.ros.conversions import plan_to_diagnostic_status
 from formation_planner_ros.ros.flight_messages import flight_to_path_bytes
@@ -98,10 +98,11 @@ class PlanningMixin:
 
         def ladder_handover(phase: str) -> Optional[LadderSlot]:
             """Return the ladder phase's handover (its expected latency from now) and budget."""
-            if phase == LADDER_REFLEX and reflex_refused:
+            if phase in (LADDER_REFLEX, LADDER_URGENT) and reflex_refused:
                 return None
             ladder_steady_ns[phase] = self._steady.now().nanoseconds
-            latency, budget = {LADDER_REFLEX: (inputs.reflex_s, inputs.reflex_budget_s),
+            latency, budget = {LADDER_URGENT: (inputs.urgent_s, inputs.urgent_budget_s),
+                               LADDER_REFLEX: (inputs.reflex_s, inputs.reflex_budget_s),
                                LADDER_QUICK: (inputs.quick_ladder_s, inputs.quick_budget_s),
                                LADDER_AGAIN: (inputs.ladder_latency_s, None)}[phase]
             later = self.get_clock().now().nanoseconds * 1e-9 + latency
@@ -125,7 +126,7 @@ class PlanningMixin:
                     out.plan, scenario, out.states,
                     horizon if out.horizon_s is None else out.horizon_s, others=samples)
                     if out.plan.ok else ([], ''))
-                if not (violations and out.ladder == LADDER_REFLEX):
+                if not (violations and out.ladder in (LADDER_REFLEX, LADDER_URGENT)):
                     break
                 # never the reason to keep a plan that flies into the zone: try the ladder
                 reflex_refused.extend(violations[:3])
