@@ -92,6 +92,7 @@ from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import (
     Pose2D, RELAX_ARRIVAL, RELAX_BOUNDS, RELAX_GOAL, RELAX_LENGTH, Scenario, STRIKE)
 from formation_planner_ros.core.planner import ESCAPE_CLEARANCE_FACTOR, plan
+from formation_planner_ros.core.reach import proven_unavoidable
 from formation_planner_ros.core.result import (
     DronePlan, FAIL_INPUT, FAIL_NO_ROUTE, FAIL_PATH_LENGTH, FAIL_TIMEOUT, Plan, STATUS_FAILED,
     STATUS_OK)
@@ -606,15 +607,23 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
 
     at_full = (handover_s, horizon_s, dict(states), list(others), failure)
 
-    def hand_over_at(slot: LadderSlot) -> None:
-        """Plan the ladder from ``slot``'s handover: where the drones will be then."""
+    def hand_over_at(slot: LadderSlot, earlier: bool = False) -> None:
+        """
+        Plan the ladder from ``slot``'s handover: where the drones will be then.
+
+        Never before ``handover_s``, unless ``earlier`` and every drone is
+        read off its committed flight (no ``poses``, no ``others``).
+        """
         nonlocal handover_s, horizon_s, others, failure, cut
         handover_s, horizon_s, states0, others0, failure = at_full
         cut = False
-        delay = max(slot.handover_s - handover_s, 0.0)
+        delay = slot.handover_s - handover_s
+        if delay < 0.0 and not (earlier and committed is not None and not poses
+                                and not others0):
+            delay = 0.0
         states.update(states0)
         others = list(others0)
-        if delay > 0.0:
+        if delay != 0.0:
             for d in names:
                 if d in (poses or {}):
                     states[d] = ahead(states0[d], delay)
@@ -627,7 +636,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                   ) -> Optional[Replan]:
         """Return what ``run`` planned from ``slot``, as the phase's (``cut``: cut short)."""
         nonlocal phase_deadline, cut
-        hand_over_at(slot)
+        hand_over_at(slot, earlier=phase == LADDER_URGENT)
         phase_deadline = (None if slot.budget_s is None
                           else perf_counter() + max(slot.budget_s, 0.0))
         out = run()
@@ -757,9 +766,10 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     strike zone brakes to a stop outside every zone (:func:`_hold_one`,
     nearest the zones first); one too close to stop outside is planned
     against them, one at a time (:func:`_one_by_one`: priority, evasive,
-    unavoidable), or when ``urgent`` (no planning, before the full replan)
-    crosses on the soonest way out and stops beyond it
-    (:func:`_through_one`); the others keep their flights. When ``urgent``
+    unavoidable), or when ``urgent`` and no flight from its state keeps out
+    (:func:`~.reach.proven_unavoidable`) crosses on the soonest way out and
+    stops beyond it (:func:`_through_one`); the others keep their flights.
+    When ``urgent``
     a drone inside a zone whose flight leaves it and keeps out keeps that
     flight for now (:func:`_out_on_its_flight`), and the reflex answers
     only when a drone outside every zone stops outside them (the one thing
@@ -800,13 +810,25 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     if not close:
         return STEP_HOLD, parts, kept
     if urgent:
-        for drone in close:
-            one = None if out_of_time() else _through_one(world, drone, states.get(drone), fixed)
+        # no flight keeps a proven one out: it crosses where it is shortest; the rest plan
+        strike = [t for t in world.threats if t.kind == STRIKE]
+        for drone in list(close):
+            state = states.get(drone)
+            if state is None or out_of_time():
+                return None
+            v = (state.speed_mps or 0.0) * np.array([math.cos(state.heading_rad or 0.0),
+                                                     math.sin(state.heading_rad or 0.0)])
+            if not proven_unavoidable(np.array([state.x, state.y]), v, strike,
+                                      world.max_accel_mps2):
+                continue
+            one = _through_one(world, drone, state, fixed)
             if one is None:
                 return None
+            close.remove(drone)
             parts.append(one)
             fixed.append((drone, one.drones[0].trajectory))
-        return STEP_HOLD, parts, kept
+        if not close:
+            return STEP_HOLD, parts, kept
     held = [(p.drones[0].id, p.drones[0].trajectory) for p in parts]
     rest = _one_by_one(world, close, kept, list(others) + held, states, attempt, True, {},
                        horizon_s=horizon_s)

@@ -21,11 +21,16 @@ path it receives, and judges the mission on the flown tracks:
   acceleration, so it is at most the curve's largest acceleration; a jump
   in velocity anywhere in the path (its splice included) shows up in it;
 - the reaction time from a pop-up to new paths of every drone [s, wall];
-- zones entered after they popped up (and whether entering was proven
-  unavoidable from the state the drone was in when the new paths arrived,
-  against the zones popped up by then, see
-  :func:`.closed_loop.proven_unavoidable`), ``d_min`` between drones, and
-  every drone at its goal.
+- zones entered after they popped up, and whether entering was proven
+  unavoidable (:func:`~formation_planner_ros.core.reach.proven_unavoidable`)
+  as on the core API's missions: a drone can react
+  :data:`HANDOVER_LATENCY_S` after a pop-up at the earliest (the least
+  handover a replan may have); an entry before that instant of its zone's
+  pop-up could not be helped, a later one is proven from the drone's state
+  at that instant of its zone's or a later pop-up (before the entry),
+  against the zones popped up by then. The judge does not ask when the
+  paths came: a slow replanner gains nothing;
+- ``d_min`` between drones, and every drone at its goal.
 """
 
 from dataclasses import dataclass, field
@@ -37,7 +42,8 @@ from typing import Dict, List, Optional, Tuple
 
 from formation_planner_ros.core import load_scenario, Scenario
 from formation_planner_ros.core.model import Threat
-from formation_planner_ros.evaluation.closed_loop import proven_unavoidable, zone_across
+from formation_planner_ros.core.reach import proven_unavoidable
+from formation_planner_ros.evaluation.closed_loop import zone_across
 from formation_planner_ros.evaluation.demo import heading_to_goal, node_command
 from formation_planner_ros.evaluation.package_files import scenario_file
 from formation_planner_ros.evaluation.ros_harness import (
@@ -232,6 +238,29 @@ def _popup(rng, kind: str, probe: Probe, drones, n: int, scenario: Scenario
     return zone_across(rng, kind, xy, scenario, f'strike/{n}', now)
 
 
+def entry_proven(track: np.ndarray, entry_s: float, zone: Threat, popups: List[Threat],
+                 max_accel: float) -> bool:
+    """
+    Return True when a drone's entry into ``zone`` at ``entry_s`` [s] was proven unavoidable.
+
+    ``track`` holds rows ``t`` [s], ``x``, ``y`` [m] of the flown poses;
+    ``popups`` every zone popped up, ``max_accel`` [m/s^2] the drone's
+    bound (see the module docstring).
+    """
+    if entry_s <= zone.appear_s + HANDOVER_LATENCY_S:
+        return True             # before the drone could react
+    for pop in popups:          # this one's replan, and every later one's before the entry
+        react = pop.appear_s + HANDOVER_LATENCY_S
+        if pop.appear_s < zone.appear_s or react > entry_s:
+            continue
+        k = min(max(int(np.searchsorted(track[:, 0], react)), 1), len(track) - 1)
+        v = (track[k, 1:] - track[k - 1, 1:]) / max(track[k, 0] - track[k - 1, 0], 1e-6)
+        known = [z for z in popups if z.appear_s <= pop.appear_s]
+        if proven_unavoidable(track[k, 1:], v, known, max_accel):
+            return True
+    return False
+
+
 def _judge(mission: RosMission, probe: Probe, scenario: Scenario) -> None:
     tracks = {d: np.array(p) for d, p in probe.poses.items() if p}
     goals = {d.id: d.goal for d in scenario.drones}
@@ -243,17 +272,9 @@ def _judge(mission: RosMission, probe: Probe, scenario: Scenario) -> None:
             after = tr[:, 0] >= zone.appear_s
             if not np.any(after & (depth > 0.0)):
                 continue
-            received = [w for w, path in probe.paths[d] if path.t[0] >= zone.appear_s]
-            react = min((p.t[0] for _, p in probe.paths[d] if p.t[0] >= zone.appear_s),
-                        default=zone.appear_s)
-            before = (tr[:, 0] >= zone.appear_s) & (tr[:, 0] <= react)
-            k = int(np.searchsorted(tr[:, 0], react))
-            k = min(max(k, 1), len(tr) - 1)
-            v = (tr[k, 1:] - tr[k - 1, 1:]) / max(tr[k, 0] - tr[k - 1, 0], 1e-6)
-            known = [z for z in mission.popups if z.appear_s <= react]
-            proof = bool(np.any(before & (depth > 0.0))) or (received and proven_unavoidable(
-                tr[k, 1:], v, known, scenario.max_accel_mps2))
-            mission.entered.append((d, zone.id, float(depth[after].max()), bool(proof)))
+            entry_s = float(tr[after & (depth > 0.0), 0][0])
+            proof = entry_proven(tr, entry_s, zone, mission.popups, scenario.max_accel_mps2)
+            mission.entered.append((d, zone.id, float(depth[after].max()), proof))
     names = list(tracks)
     for i in range(len(names)):
         for j in range(i + 1, len(names)):

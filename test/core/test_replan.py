@@ -16,14 +16,14 @@ from formation_planner_ros.core.curves import Accelerating, Shifted, Spliced, St
 from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import Pose2D, RELAX_ARRIVAL, STRIKE, Threat
 from formation_planner_ros.core.planner import plan
+from formation_planner_ros.core.reach import disc_covered, proven_unavoidable
 from formation_planner_ros.core.replan import _hold_one, _keep_one, ahead as ahead_of
 from formation_planner_ros.core.replan import (
     BRAKE_SHARES, Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LADDER_URGENT,
     LadderSlot, replan, STEP_EVASIVE, STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE, touched)
 from formation_planner_ros.core.result import STATUS_FAILED
 from formation_planner_ros.core.speed_profile import Limits
-from formation_planner_ros.evaluation.closed_loop import (
-    disc_covered, proven_unavoidable, run_mission)
+from formation_planner_ros.evaluation.closed_loop import run_mission
 from formation_planner_ros.safety import safety_gate
 from hypothesis import given, settings, strategies as st
 import numpy as np

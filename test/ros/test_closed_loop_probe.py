@@ -1,8 +1,10 @@
-"""The closed-loop probe's handover measures on received paths (no ROS graph needed)."""
+"""The closed-loop probe's measures on received paths and flown tracks (no ROS graph needed)."""
 
+import dataclasses
 import math
 
-from formation_planner_ros.evaluation.closed_loop_ros import _Timed
+from formation_planner_ros.core.model import STRIKE, Threat
+from formation_planner_ros.evaluation.closed_loop_ros import _Timed, entry_proven
 import numpy as np
 import pytest
 
@@ -60,3 +62,21 @@ def test_a_path_with_a_repeated_stamp_is_read_with_its_last_pose():
     assert list(path.t) == [0.0, 0.5, 1.0, 1.5, 2.0]
     assert path.max_accel_mps2() == pytest.approx(0.0, abs=1e-9)
     np.testing.assert_allclose(path.velocity(0.7), [SPEED_MPS, 0.0], atol=1e-9)
+
+
+@pytest.mark.parametrize('edge_m, proven', [(3.0, True), (12.0, True), (40.0, False)])
+def test_an_entry_is_proven_unavoidable_only_where_braking_could_not_keep_out(edge_m, proven):
+    """A drone flying on into a large zone: within 0.3 s of it, or short of braking room."""
+    t = np.arange(0.0, 20.0, 0.1)
+    track = np.column_stack([t, SPEED_MPS * t, np.zeros_like(t)])     # on at 15 m/s
+    appear_s, radius = 5.0, 300.0
+    edge_x = SPEED_MPS * appear_s + edge_m
+    zone = Threat('strike/0', STRIKE, (edge_x + radius, 0.0), radius, appear_s)
+    entry_s = float(t[track[:, 1] > edge_x][0])
+    # braking from 15 m/s at 5 m/s^2 takes 22.5 m: 12 m short 0.3 s on is 7.5 m short
+    assert entry_proven(track, entry_s, zone, [zone], 5.0) is proven
+    # a pop-up elsewhere 0.5 s before the entry is a replan it is judged from too: 3 m short
+    later = Threat('strike/1', STRIKE, (0.0, 500.0), 30.0, entry_s - 0.5)
+    assert entry_proven(track, entry_s, zone, [zone, later], 5.0)
+    too_late = dataclasses.replace(later, appear_s=entry_s - 0.2)   # its replan: after it
+    assert entry_proven(track, entry_s, zone, [zone, too_late], 5.0) is proven
