@@ -67,6 +67,19 @@ phases, each with its handover and the wall time to meet it:
   (:data:`LADDER_AGAIN`) from a later handover with the rest of the
   replan's budget.
 
+Before all of it, when a drone outside every strike zone flies into one
+within :data:`URGENT_S` of flight (a zone popped up close ahead), the
+caller is asked for an *urgent* reflex (:data:`LADDER_URGENT`): the reflex
+without any planning, before the full replan, from a handover that may be
+earlier than ``handover_s`` (it takes milliseconds, the full replan tens of
+them: at 15 m/s each 0.1 s is 1.5 m of braking room). A drone too close to
+stop crosses on the soonest way out and stops beyond it only when no flight
+from its state keeps out (:func:`~.reach.proven_unavoidable`); one inside a
+zone whose flight leaves it keeps that flight for now. It answers only when
+a drone outside every zone stops outside them (else the full replan's time
+costs nothing) and within its budget; the caller publishes it and replans
+at once from it, as after the reflex.
+
 A phase cut short by time gives no plan, never a graver one (a drone
 crossing a zone it had no time to find a way around): its answer is used
 only when no attempt in it was skipped or ran out of time and it ended
@@ -131,10 +144,16 @@ URGENT_S = 5.0
 
 @dataclass(frozen=True)
 class Committed:
-    """What the drones fly now: a curve per drone, its time 0 at ``start_s`` [s]."""
+    """
+    What the drones fly now: a curve per drone, its time 0 at ``start_s`` [s].
+
+    ``crosses`` names, per drone, the strike zones its flight was planned to
+    cross (unavoidable, or caught inside: :attr:`Replan.crosses`).
+    """
 
     curves: Mapping[str, Curve]
     start_s: float
+    crosses: Mapping[str, Tuple[str, ...]] = dataclasses.field(default_factory=dict)
 
     def state(self, drone: str, at_s: float) -> Pose2D:
         """Return the drone's state at mission time ``at_s`` [s] on its curve."""
@@ -153,7 +172,7 @@ class Committed:
     def rebase(self, at_s: float) -> 'Committed':
         """Return the same flights from ``at_s`` [s] on (what is behind is dropped)."""
         return Committed({d: tail(c, at_s - self.start_s) for d, c in self.curves.items()},
-                         at_s)
+                         at_s, self.crosses)
 
     def drift_m(self, drone: str, at_s: float, pose: Pose2D) -> float:
         """Return how far [m] ``pose`` is from where the drone should be at ``at_s`` [s]."""
@@ -172,10 +191,13 @@ class Replan:
     ``step`` names the ladder step that gave the plan, ``tried`` every step
     tried, ``kept`` the drones that keep their committed flight;
     ``states`` are the drones' states at the handover and ``horizon_s`` [s]
-    the time to the goals the plan had from there; ``ladder`` the phase that
-    gave the plan (:data:`LADDER_REFLEX`, :data:`LADDER_QUICK`,
-    :data:`LADDER_AGAIN`; ``None``: no ladder, or the caller gave no
-    ``ladder_handover``).
+    the time to the goals the plan had from there; ``crosses`` the strike
+    zones each drone's flight crosses as planned (it was caught inside, or
+    named them unavoidable; a kept drone: its committed flight's), for
+    :class:`Committed`; ``ladder`` the phase that
+    gave the plan (:data:`LADDER_URGENT`, :data:`LADDER_REFLEX`,
+    :data:`LADDER_QUICK`, :data:`LADDER_AGAIN`; ``None``: no ladder, or the
+    caller gave no ``ladder_handover``).
     """
 
     plan: Plan
@@ -189,6 +211,7 @@ class Replan:
     states: Mapping[str, Pose2D] = dataclasses.field(default_factory=dict)
     horizon_s: Optional[float] = None
     ladder: Optional[str] = None
+    crosses: Mapping[str, Tuple[str, ...]] = dataclasses.field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -511,7 +534,9 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     planned from its pose flies that straight line up to the handover.
     ``plan_fn`` plans one step (default
     :func:`~formation_planner_ros.core.planner.plan`). ``ladder_handover``,
-    called when the full replan failed with :data:`LADDER_REFLEX`, then
+    called with :data:`LADDER_URGENT` before the full replan when a drone
+    flies into a zone soon (see the module docstring), and when the full
+    replan failed with :data:`LADDER_REFLEX`, then
     :data:`LADDER_QUICK` (and :data:`LADDER_AGAIN` when the quick ladder
     ran out of its time), returns the :class:`LadderSlot` of that phase, or
     ``None`` to skip it (the caller knows how its mission clock counts);
@@ -601,9 +626,12 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
             else:
                 flown[d.id] = Spliced(committed.curves[d.id], d.trajectory,
                                       handover_s - committed.start_s)
+        crosses = {d.id: ((committed.crosses.get(d.id, ()) if committed is not None else ())
+                          if d.id in kept else tuple(d.caught_in) + tuple(d.unavoidable))
+                   for d in result.drones}
         return Replan(result, handover_s, start, flown, step, tuple(tried),
                       tuple(sorted(kept)), tuple(d for d in names if d not in kept), states,
-                      horizon_s)
+                      horizon_s, crosses={d: z for d, z in crosses.items() if z})
 
     at_full = (handover_s, horizon_s, dict(states), list(others), failure)
 
@@ -840,16 +868,23 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
 
 def _urgent(world: Scenario, committed: Optional[Committed], handover_s: float,
             names: Sequence[str]) -> bool:
-    """Return True when a drone outside every strike zone flies into one within URGENT_S."""
+    """
+    Return True when a drone outside every strike zone flies into one within URGENT_S.
+
+    A zone its flight was planned to cross (``Committed.crosses``) does not
+    count: the replan that planned it knew it.
+    """
     strike = geometry.circles_array(world.strike_zones)
     if committed is None or not len(strike):
         return False
+    ids = np.array([z.id for z in world.strike_zones])
     t = np.arange(0.0, URGENT_S + CHECK_DT_S, CHECK_DT_S)
     for d in names:
         if d in committed.curves:
             inside = geometry.points_clearance_each(committed.rest(d, handover_s)(t),
                                                     strike) < 0.0
-            if not inside[0].any() and inside.any():
+            new = ~np.isin(ids, committed.crosses.get(d, ()))
+            if not inside[0].any() and inside[:, new].any():
                 return True
     return False
 

@@ -178,7 +178,7 @@ def run_mission(base: Scenario, seed: int, kind: str, popups: int = 4,
             worst_v, worst_x = max(worst_v, dv), max(worst_x, dx)
         result.handovers.append(Handover(handover, outcome.step, outcome.plan.planning_time_s,
                                          worst_v, worst_x, outcome.plan.relaxed))
-        committed = Committed(outcome.flown, committed.start_s)
+        committed = Committed(outcome.flown, committed.start_s, outcome.crosses)
     _judge(result, base, committed, zones, latency_s)
     result.zones = [z for z in zones if z.kind == STRIKE]
     result.flown = dict(committed.curves)

@@ -158,7 +158,7 @@ class PlanningMixin:
             published_ns = self.get_clock().now().nanoseconds
             published_steady_ns = self._steady.now().nanoseconds
             wall_ns = published_steady_ns - steady_ns
-            committed = Committed(out.flown, out.start_s).rebase(now_s)
+            committed = Committed(out.flown, out.start_s, out.crosses).rebase(now_s)
             late_s = published_ns * 1e-9 - out.handover_s
             ladder_s = (None if out.ladder not in ladder_steady_ns else
                         (published_steady_ns - ladder_steady_ns[out.ladder]) * 1e-9)

@@ -293,6 +293,12 @@ def test_a_drone_flying_into_a_zone_soon_brakes_before_the_full_replan_then_refi
                  ladder_handover=lambda phase: calls.append(phase) or LadderSlot(
                      50.1, 99.9, 0.0 if phase == LADDER_URGENT else None))
     assert calls[0] == LADDER_URGENT and cut.ok and cut.ladder != LADDER_URGENT
+    # nor a zone the committed flights were planned to cross (an unavoidable crossing)
+    calls.clear()
+    planned = Committed(committed.curves, committed.start_s,
+                        {d: ('pop',) for d in committed.curves})
+    replan(world, planned, 50.0, seed=4, horizon_s=100.0, ladder_handover=slot)
+    assert LADDER_URGENT not in calls
     # a zone far ahead is no reason for it
     calls.clear()
     far = zone_ahead(committed, 'uav2', 50.0, 300.0, 60.0)
@@ -307,7 +313,7 @@ def test_in_the_urgent_reflex_a_drone_too_close_to_stop_crosses_by_the_soonest_w
     out = replan(world, committed, 50.0, seed=4, horizon_s=100.0,
                  ladder_handover=lambda phase: LadderSlot(50.1, 99.9, 1.0))
     assert out.ok and out.ladder == LADDER_URGENT, (out.ladder, out.plan.failure)
-    assert out.plan.drone('uav2').unavoidable == ('pop',)
+    assert out.plan.drone('uav2').unavoidable == ('pop',) and out.crosses['uav2'] == ('pop',)
     assert any('uav2: cannot stop outside strike zone pop' in w for w in out.plan.warnings)
     assert len(out.plan.held) >= 2, 'a drone that can stop outside stops'
     judge(out, world, committed, 50.1)

@@ -1,9 +1,11 @@
 """
-The replanner in flight, over real rclpy and DDS: the mission clock and Odometry input.
+The replanner in flight, over real rclpy and DDS: mission clock, urgent reflex, Odometry.
 
 - The mission clock (what ``horizon_s`` counts from) starts with the first
   motion of a drone (``mission_clock: first_motion``) or with ``~/start``
   (``service``): drones that wait on the ground keep the full horizon.
+- A zone popping up just ahead of a drone brakes it before any planning (the
+  urgent reflex), and the node plans from there at once.
 - With ``pose_input: odometry`` the node takes ``/<drone>/odom``
   (nav_msgs/Odometry, speed from its body-frame twist): a replan starts from
   that state; a bad Odometry is rejected with a WARN naming the topic.
@@ -17,7 +19,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from formation_planner_ros.core.model import Pose2D, STRIKE, Threat
-from formation_planner_ros.core.replan import ahead, LADDER_AGAIN, LADDER_QUICK
+from formation_planner_ros.core.replan import ahead, LADDER_AGAIN, LADDER_QUICK, LADDER_URGENT
 from formation_planner_ros.evaluation.rig import (
     DRONES, FaultyPlanner, min_distance, ON_PATH, Rig, STARTS, TIMEOUT_S)
 from formation_planner_ros.evaluation.ros_harness import spin_until
@@ -287,3 +289,35 @@ def test_a_failed_full_replan_brakes_the_drones_bound_for_the_zone_at_once_then_
             assert min_distance(path, ON_PATH.center) >= ON_PATH.radius, drone
             _, xy, _ = path_to_arrays(path)
             assert math.dist(xy[-1], rig.replanner.settings.goal_of(drone)) < 1.0, drone
+
+
+def test_a_zone_popping_up_just_ahead_brakes_the_drone_before_any_planning_then_refines(
+        ros_context):
+    """The urgent reflex: the drone about to fly into the zone holds first, then is planned."""
+    with Rig(ros_context) as rig:
+        first = rig.wait_paths(1)
+        t, xy, _ = path_to_arrays(first['uav1'])
+        along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+        k = int(np.searchsorted(along, 25.0))        # about 2 s of flight from the start
+        heading = np.arctan2(*(xy[k + 1] - xy[k])[::-1])
+        radius = 15.0
+        centre = xy[k] + radius * np.array([math.cos(heading), math.sin(heading)])
+        zone = Threat('ahead', STRIKE, (float(centre[0]), float(centre[1])), radius)
+        count, mark = rig.publications(), rig.mark()
+        rig.publish_threats([zone])
+
+        def plan_statuses():
+            return [diagnostic_values(s) for s in rig.statuses(DIAG_PLAN, mark)
+                    if 'step' in diagnostic_values(s)]
+
+        assert spin_until(rig.executor, lambda: len(plan_statuses()) >= 2, TIMEOUT_S)
+        urgent, refined = plan_statuses()[:2]
+        assert (urgent['step'], urgent['ladder']) == ('hold', LADDER_URGENT), urgent
+        assert 'uav1' not in urgent['kept'].split(', '), urgent
+        assert refined['trigger'] == 'refine' and refined['step'] != 'hold', refined
+        assert refined.get('ladder') != LADDER_URGENT, refined
+        paths = rig.wait_paths(count + 2)
+        for drone, path in paths.items():
+            assert min_distance(path, zone.center) >= zone.radius, drone
+            _, end, _ = path_to_arrays(path)
+            assert math.dist(end[-1], rig.replanner.settings.goal_of(drone)) < 1.0, drone
