@@ -136,6 +136,10 @@ SWERVE_ON_S = 5.0            # ... with this long straight on after it kept clea
 CHECK_DT_S = 0.1
 #: Sampling of the check whether a new threat set touches a committed flight [s].
 TOUCH_DT_S = 0.02
+#: The braked turns a drone that cannot keep out of a zone may cross it by in the urgent
+#: reflex: off the heading [rad], after braking to these shares of its speed [-].
+THROUGH_TURNS = tuple(math.radians(a) for a in (120.0, 150.0))
+THROUGH_SHARES = (0.25, 0.03)
 #: A committed flight that enters a strike zone within this much flight [s] of the
 #: handover asks for the reflex before the full replan (about 5 s of braking room at
 #: cruise speed and 5 m/s^2, plus the time a full replan and its ladder take).
@@ -717,14 +721,14 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     def reflex(urgent: bool = False) -> Optional[Replan]:
         """Return the plan in which the drones flying into a zone brake and hold, or None."""
         nonlocal cut
-        end = limit()
-        if end is not None and perf_counter() > end:
-            cut = True
-            return None             # a part of the replan's budget, as every step
+
         def past() -> bool:
             end = limit()
             return end is not None and perf_counter() > end
 
+        if past():
+            cut = True
+            return None             # a part of the replan's budget, as every step
         found = _reflex(scenario, committed, handover_s, names, states, others,
                         tuple(poses or {}), attempt, horizon_s, urgent, past)
         if found is None:
@@ -797,14 +801,13 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     unavoidable), or when ``urgent`` and no flight from its state keeps out
     (:func:`~.reach.proven_unavoidable`) crosses on the soonest way out and
     stops beyond it (:func:`_through_one`); the others keep their flights.
-    When ``urgent``
-    a drone inside a zone whose flight leaves it and keeps out keeps that
-    flight for now (:func:`_out_on_its_flight`), and the reflex answers
-    only when a drone outside every zone stops outside them (the one thing
-    the full replan's time would cost). ``None`` when no
-    drone flies into a zone, when one finds nothing, or when another one
-    may not keep its flight (off its plan, its goal moved, or it arrives
-    after ``horizon_s`` [s] and ``relax`` keeps the arrival), and when
+    When ``urgent``, a drone inside a zone whose flight leaves it and keeps
+    out keeps that flight for now (:func:`_out_on_its_flight`), and the
+    reflex answers only when a drone outside every zone stops outside them
+    (the one thing the full replan's time would cost). ``None`` when no
+    drone flies into a zone, when one finds nothing, when another one may
+    not keep its flight (off its plan, its goal moved, or it arrives after
+    ``horizon_s`` [s] and ``relax`` keeps the arrival), or when
     ``out_of_time`` says so before a drone.
     """
     if committed is None or any(d not in committed.curves for d in names) or \
@@ -824,8 +827,8 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     for drone in sorted(into, key=lambda d: _zone_distance(world, states.get(d))):
         if out_of_time():
             return None
-        one = urgent and _out_on_its_flight(world, drone, rests[drone], horizon_s)
-        if not one:
+        one = _out_on_its_flight(world, drone, rests[drone], horizon_s) if urgent else None
+        if one is None:
             one = _hold_one(world, drone, states.get(drone), fixed)
             saved = saved or (one is not None and not one.drones[0].caught_in)
         if one is None:
@@ -1044,9 +1047,11 @@ def _through_one(world: Scenario, drone: str, state: Optional[Pose2D],
     """
     Return the plan of a drone too close to stop outside: through, then a stop and a hold.
 
-    It flies the soonest way out (:func:`~.escape.way_out`: the turn and
-    straight with the least length inside zones) at its fastest and stops
-    at its end, outside every zone, inside the area and ``d_min`` from the
+    It flies the lead-in with the least length inside zones of the soonest
+    way out (:func:`~.escape.way_out`: a turn at its speed, then straight)
+    and the braked turns (:data:`THROUGH_TURNS` off its heading, braking to
+    :data:`THROUGH_SHARES` of its speed first) at its fastest and stops at its
+    end, outside every zone, inside the area and ``d_min`` from the
     ``fixed`` flights; the zones it enters are named unavoidable. ``None``
     when there is no such way.
     """
@@ -1055,10 +1060,15 @@ def _through_one(world: Scenario, drone: str, state: Optional[Pose2D],
     strike = geometry.circles_array(world.strike_zones)
     here = np.array([state.x, state.y])
     limits = Limits.of(world)
-    lead = way_out(here, state.heading_rad, state.speed_mps, strike,
-                   ESCAPE_CLEARANCE_FACTOR * world.planner.safety_margin_m, world.bounds, limits)
-    if lead is None:
+    clearance = ESCAPE_CLEARANCE_FACTOR * world.planner.safety_margin_m
+    turns = [BrakeTurn(state.heading_rad + side * turn, share) for turn in THROUGH_TURNS
+             for side in (1.0, -1.0) for share in THROUGH_SHARES]
+    leads = [way_out(here, state.heading_rad, state.speed_mps, strike, clearance, world.bounds,
+                     limits, psi) for psi in [None] + turns]
+    found = [lead for lead in leads if lead is not None]
+    if not found:
         return None
+    lead = min(found, key=lambda c: (c.entered_m, c.inside_m, c.length_m))
     try:
         stop = fastest(lead.path, limits, state.speed_mps, 0.0).timed()
     except ProfileError:

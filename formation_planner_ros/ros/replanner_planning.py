@@ -136,9 +136,10 @@ class PlanningMixin:
             result = out.plan
             if out.ladder is not None:
                 extra['ladder'] = out.ladder
+            if delay != 0.0:      # the ladder handed over later (the urgent reflex: earlier)
+                extra.update(handover_in_s=out.handover_s - now_s, horizon_s=out.horizon_s)
             if delay > 0.0:
-                extra.update(handover_in_s=out.handover_s - now_s, handover_delayed_s=delay,
-                             horizon_s=out.horizon_s)
+                extra['handover_delayed_s'] = delay
             # Path messages only for a plan that passed the gate.
             paths = (self._path_messages(out, settings, started_ns)
                      if result.ok and not violations else None)
