@@ -286,6 +286,9 @@ class FaultyPlanner:
         if mode == 'half-blind':   # sees only some threats (the zone a drone is caught in)
             seen = tuple(t for t in scenario.threats if t.id in self.visible_ids)
             return core.plan(dataclasses.replace(scenario, threats=seen), **kwargs)
+        if mode == 'fail':      # no plan at all (only the reflexes and holds answer)
+            return dataclasses.replace(core.plan(scenario, **kwargs), status=STATUS_FAILED,
+                                       drones=(), failure='no plan (injected)')
         if mode == 'no-full' and len(scenario.drones) == len(DRONES):
             # a hard pop-up's: no plan of the whole formation (the ladder plans fewer drones)
             failed = core.plan(scenario, **kwargs)

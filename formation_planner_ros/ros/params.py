@@ -110,8 +110,9 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
        'A drone whose last pose is older than this (steady time) is reported stale and '
        'planned from that last pose; 0 = never stale.', 's', 0.0, 3600.0),
     _P('retry_period_s', 1.0, Type.DOUBLE,
-       'After a planner fault (exception, hang, refused plan) or a timeout, the same state '
-       'is planned again this much later (steady time).', 's', 0.01, 3600.0),
+       'After a planner fault (exception, hang, refused plan) or a timeout, and while the '
+       'last plan holds drones short of their goals, the same state is planned again this '
+       'much later (steady time).', 's', 0.01, 3600.0),
     _P('max_speed_mps', MAX_SPEED_MPS, Type.DOUBLE,
        'Top speed of the drones: every published path keeps it.', 'm/s', 0.0, 1000.0,
        low_open=True),

@@ -180,7 +180,8 @@ class PlanningMixin:
             if not self._worker.is_current(token):
                 return None, 'abandoned by the watchdog: result discarded'
             text = f'planning failed: {result.failure}; keeping the last plan'
-            if result.failure_code in (FAIL_TIMEOUT, FAIL_INTERNAL):
+            held = self._state.last_plan is not None and self._state.last_plan.held
+            if result.failure_code in (FAIL_TIMEOUT, FAIL_INTERNAL) or held:
                 self._worker.schedule_retry(settings.retry_period_s)
                 text += f' (retry in {settings.retry_period_s:g} s)'
             self.get_logger().error(f'{text} ({trigger})')
@@ -217,6 +218,8 @@ class PlanningMixin:
             self._state.published(result, now_ns, committed, latency_s, states,
                                   ladder_latency_s, ladder, post_s)
             self._worker.cancel_retry()   # a fresh safe plan: no retry of an old fault
+            if result.held:     # drones hover short of their goals: plan them again later
+                self._worker.schedule_retry(self._state.settings.retry_period_s)
         return True
 
     def _report_fault(self, text: str, extra: Dict[str, object],

@@ -5,7 +5,8 @@ The replanner in flight, over real rclpy and DDS: mission clock, urgent reflex, 
   motion of a drone (``mission_clock: first_motion``) or with ``~/start``
   (``service``): drones that wait on the ground keep the full horizon.
 - A zone popping up just ahead of a drone brakes it before any planning (the
-  urgent reflex), and the node plans from there at once.
+  urgent reflex), and the node plans from there at once; drones that hold
+  are planned again every ``retry_period_s`` until they fly to their goals.
 - With ``pose_input: odometry`` the node takes ``/<drone>/odom``
   (nav_msgs/Odometry, speed from its body-frame twist): a replan starts from
   that state; a bad Odometry is rejected with a WARN naming the topic.
@@ -291,24 +292,32 @@ def test_a_failed_full_replan_brakes_the_drones_bound_for_the_zone_at_once_then_
             assert math.dist(xy[-1], rig.replanner.settings.goal_of(drone)) < 1.0, drone
 
 
+def _zone_just_ahead(path) -> Threat:
+    """Return a zone of radius 15 m across ``path`` about 2 s of flight from its start."""
+    _, xy, _ = path_to_arrays(path)
+    along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    k = int(np.searchsorted(along, 25.0))
+    heading = np.arctan2(*(xy[k + 1] - xy[k])[::-1])
+    radius = 15.0
+    centre = xy[k] + radius * np.array([math.cos(heading), math.sin(heading)])
+    return Threat('ahead', STRIKE, (float(centre[0]), float(centre[1])), radius)
+
+
+def _plan_statuses(rig: Rig, mark) -> list:
+    return [diagnostic_values(s) for s in rig.statuses(DIAG_PLAN, mark)
+            if 'step' in diagnostic_values(s)]
+
+
 def test_a_zone_popping_up_just_ahead_brakes_the_drone_before_any_planning_then_refines(
         ros_context):
     """The urgent reflex: the drone about to fly into the zone holds first, then is planned."""
     with Rig(ros_context) as rig:
-        first = rig.wait_paths(1)
-        t, xy, _ = path_to_arrays(first['uav1'])
-        along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-        k = int(np.searchsorted(along, 25.0))        # about 2 s of flight from the start
-        heading = np.arctan2(*(xy[k + 1] - xy[k])[::-1])
-        radius = 15.0
-        centre = xy[k] + radius * np.array([math.cos(heading), math.sin(heading)])
-        zone = Threat('ahead', STRIKE, (float(centre[0]), float(centre[1])), radius)
+        zone = _zone_just_ahead(rig.wait_paths(1)['uav1'])
         count, mark = rig.publications(), rig.mark()
         rig.publish_threats([zone])
 
         def plan_statuses():
-            return [diagnostic_values(s) for s in rig.statuses(DIAG_PLAN, mark)
-                    if 'step' in diagnostic_values(s)]
+            return _plan_statuses(rig, mark)
 
         assert spin_until(rig.executor, lambda: len(plan_statuses()) >= 2, TIMEOUT_S)
         urgent, refined = plan_statuses()[:2]
@@ -321,3 +330,27 @@ def test_a_zone_popping_up_just_ahead_brakes_the_drone_before_any_planning_then_
             assert min_distance(path, zone.center) >= zone.radius, drone
             _, end, _ = path_to_arrays(path)
             assert math.dist(end[-1], rig.replanner.settings.goal_of(drone)) < 1.0, drone
+
+
+def test_drones_that_hold_are_planned_again_until_they_fly_to_their_goals(ros_context):
+    """A plan that leaves drones hovering is retried every retry_period_s, not left as is."""
+    planner = FaultyPlanner()
+    with Rig(ros_context, planner=planner,
+             overrides=[Parameter('retry_period_s', value=0.3)]) as rig:
+        zone = _zone_just_ahead(rig.wait_paths(1)['uav1'])
+        planner.mode = 'fail'           # only the reflexes and the holds answer
+        mark = rig.mark()
+        rig.publish_threats([zone])
+        assert spin_until(rig.executor, lambda: any(
+            s.get('ladder') == LADDER_URGENT for s in _plan_statuses(rig, mark)), TIMEOUT_S)
+        assert spin_until(rig.executor, lambda: len(rig.statuses(DIAG_PLAN, mark)) >= 3,
+                          TIMEOUT_S), 'the held drones are planned again, and again'
+        planner.mode = 'ok'
+        count = rig.publications()
+        assert spin_until(rig.executor, lambda: any(
+            s.get('step') not in (None, 'hold') and s.get('trigger') != 'refine'
+            for s in _plan_statuses(rig, mark)), TIMEOUT_S)
+        for drone, path in rig.wait_paths(count + 1).items():
+            _, xy, _ = path_to_arrays(path)
+            assert math.dist(xy[-1], rig.replanner.settings.goal_of(drone)) < 1.0, drone
+            assert min_distance(path, zone.center) >= zone.radius, drone
