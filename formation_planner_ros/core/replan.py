@@ -178,6 +178,12 @@ class Committed:
         return Committed({d: tail(c, at_s - self.start_s) for d, c in self.curves.items()},
                          at_s, self.crosses)
 
+    def short_of(self, goals: Mapping[str, Tuple[float, float]],
+                 tolerance_m: float = 1.0) -> List[str]:
+        """Return the drones whose flight ends farther than ``tolerance_m`` [m] from its goal."""
+        return sorted(d for d, c in self.curves.items()
+                      if d in goals and math.dist(c.end_xy, goals[d]) > tolerance_m)
+
     def drift_m(self, drone: str, at_s: float, pose: Pose2D) -> float:
         """Return how far [m] ``pose`` is from where the drone should be at ``at_s`` [s]."""
         xy = self.curves[drone](np.array([at_s - self.start_s]))[0]

@@ -163,10 +163,17 @@ class PlanningMixin:
             late_s = published_ns * 1e-9 - out.handover_s
             ladder_s = (None if out.ladder not in ladder_steady_ns else
                         (published_steady_ns - ladder_steady_ns[out.ladder]) * 1e-9)
+            short = committed.short_of({d.id: d.goal for d in scenario.drones})
             if not self._publish_paths(paths, result, token, published_ns, committed,
                                        wall_ns * 1e-9, out.states, ladder_s, out.ladder,
-                                       (published_steady_ns - planned_steady_ns) * 1e-9):
+                                       (published_steady_ns - planned_steady_ns) * 1e-9,
+                                       bool(short)):
                 return None, 'abandoned by the watchdog or deactivated: result discarded'
+            if set(short) - set(result.held):
+                self.get_logger().warn(
+                    f'paths of {", ".join(sorted(set(short) - set(result.held)))} end short of '
+                    f'their goals though the plan holds no such drone ({out.step}, ladder '
+                    f'{out.ladder}): planning them again in {settings.retry_period_s:g} s')
             if late_s > 0.0:
                 extra['handover_late_s'] = late_s    # the drones passed the handover already
                 self.get_logger().warn(
@@ -180,7 +187,10 @@ class PlanningMixin:
             if not self._worker.is_current(token):
                 return None, 'abandoned by the watchdog: result discarded'
             text = f'planning failed: {result.failure}; keeping the last plan'
-            held = self._state.last_plan is not None and self._state.last_plan.held
+            with self._state.lock:
+                committed = self._state.committed
+            held = committed is not None and bool(committed.short_of(
+                {d: g for d, g in inputs.goals.items() if g is not None}))
             if result.failure_code in (FAIL_TIMEOUT, FAIL_INTERNAL) or held:
                 self._worker.schedule_retry(settings.retry_period_s)
                 text += f' (retry in {settings.retry_period_s:g} s)'
@@ -206,8 +216,14 @@ class PlanningMixin:
                        now_ns: int, committed: Committed, latency_s: float,
                        states: Dict[str, Pose2D],
                        ladder_latency_s: Optional[float] = None,
-                       ladder: Optional[str] = None, post_s: Optional[float] = None) -> bool:
-        """Publish the paths unless the worker ``token`` was abandoned; return True if so."""
+                       ladder: Optional[str] = None, post_s: Optional[float] = None,
+                       short: bool = False) -> bool:
+        """
+        Publish the paths unless the worker ``token`` was abandoned; return True if so.
+
+        ``short``: a drone's flight ends short of its goal (it holds), so the
+        state is planned again after ``retry_period_s``.
+        """
         with self._state.lock:
             # Published under the lock: neither the watchdog nor a deactivation
             # can come between the check and the publication.
@@ -218,7 +234,7 @@ class PlanningMixin:
             self._state.published(result, now_ns, committed, latency_s, states,
                                   ladder_latency_s, ladder, post_s)
             self._worker.cancel_retry()   # a fresh safe plan: no retry of an old fault
-            if result.held:     # drones hover short of their goals: plan them again later
+            if short:           # drones hover short of their goals: plan them again later
                 self._worker.schedule_retry(self._state.settings.retry_period_s)
         return True
 

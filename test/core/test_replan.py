@@ -599,3 +599,16 @@ def test_closed_loop_missions_quick(kind):
         assert not [e for e in r.entries if e.after_failed_replan]
         if kind == 'far':
             assert r.safe
+
+
+def test_a_committed_flight_short_of_its_goal_is_named():
+    """What the node plans again until it flies on: every flight that ends short of its goal."""
+    committed = first_plan()
+    goals = {d.id: d.goal for d in SCENARIO.drones}
+    assert committed.short_of(goals) == []
+    world = zone_ahead(committed, 'uav2', 50.0, 40.0)
+    out = replan(world, committed, 50.0, seed=4, horizon_s=100.0,
+                 ladder_handover=lambda phase: LadderSlot(50.1, 99.9, 1.0))
+    assert out.ladder == LADDER_URGENT
+    held = Committed(out.flown, out.start_s).rebase(60.0)
+    assert held.short_of(goals) == sorted(out.plan.held) and 'uav2' in held.short_of(goals)
