@@ -40,7 +40,8 @@ first, and says which step gave the plan (``Replan.step``):
    no feasible direction) brakes to a stop outside every zone (straight,
    or after a swerve) and holds there, short of its goal (``RELAX_GOAL``,
    ``Plan.held``), in the last step 2-6 pass; the others are planned as
-   before. A hovering drone is replanned again at the next change.
+   before. A hovering drone is replanned again at the next change (the
+   node also retries every ``retry_period_s`` while one holds).
 
 Steps 2-7 cost more time than the full replan. When the caller says how
 late they may hand over (``ladder_handover``, a :class:`LadderSlot`), they
@@ -236,12 +237,16 @@ class LadderSlot:
 
     ``horizon_s`` [s] (``None``: the scenario's); ``budget_s`` [s] is the
     wall time the ladder may plan to be on time for the handover (``None``:
-    the rest of the replan's budget).
+    the rest of the replan's budget). ``fallback_s`` [s] (the urgent reflex
+    only) is when the reflex after a failed full replan would hand over: a
+    drone that can still stop outside the zones from there does not need
+    the urgent one.
     """
 
     handover_s: float
     horizon_s: Optional[float]
     budget_s: Optional[float] = None
+    fallback_s: Optional[float] = None
 
 
 #: The ladder phases a ``ladder_handover`` callback is asked for (see the module docstring).
@@ -724,7 +729,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                 return finish(step, merged, kept)
         return None
 
-    def reflex(urgent: bool = False) -> Optional[Replan]:
+    def reflex(urgent: bool = False, fallback_s: Optional[float] = None) -> Optional[Replan]:
         """Return the plan in which the drones flying into a zone brake and hold, or None."""
         nonlocal cut
 
@@ -736,7 +741,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
             cut = True
             return None             # a part of the replan's budget, as every step
         found = _reflex(scenario, committed, handover_s, names, states, others,
-                        tuple(poses or {}), attempt, horizon_s, urgent, past)
+                        tuple(poses or {}), attempt, horizon_s, urgent, past, fallback_s)
         if found is None:
             return None
         step, parts, kept = found
@@ -745,7 +750,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     urgent = (ladder_handover(LADDER_URGENT) if ladder_handover is not None
               and _urgent(scenario, committed, handover_s, names) else None)
     if urgent is not None:
-        out = run_phase(LADDER_URGENT, urgent, lambda: reflex(urgent=True))
+        out = run_phase(LADDER_URGENT, urgent, lambda: reflex(True, urgent.fallback_s))
         if out is not None and not cut:
             return out
         handover_s, horizon_s, states0, others, _ = at_full     # as if it had not run
@@ -795,7 +800,8 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
             names: Sequence[str], states: Mapping[str, Pose2D],
             others: Sequence[Tuple[str, Curve]], off_plan: Sequence[str], attempt,
             horizon_s: Optional[float] = None, urgent: bool = False,
-            out_of_time: Callable[[], bool] = lambda: False
+            out_of_time: Callable[[], bool] = lambda: False,
+            fallback_s: Optional[float] = None
             ) -> Optional[Tuple[str, List[Plan], Dict[str, Curve]]]:
     """
     Return ``(step, plans, kept curves)`` of the reflex: the drones flying into a zone stop.
@@ -810,7 +816,8 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     When ``urgent``, a drone inside a zone whose flight leaves it and keeps
     out keeps that flight for now (:func:`_out_on_its_flight`), and the
     reflex answers only when a drone outside every zone stops outside them
-    (the one thing the full replan's time would cost). ``None`` when no
+    and could not from ``fallback_s`` [s] on (the one thing the full
+    replan's time would cost). ``None`` when no
     drone flies into a zone, when one finds nothing, when another one may
     not keep its flight (off its plan, its goal moved, or it arrives after
     ``horizon_s`` [s] and ``relax`` keeps the arrival), or when
@@ -836,7 +843,9 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
         one = _out_on_its_flight(world, drone, rests[drone], horizon_s) if urgent else None
         if one is None:
             one = _hold_one(world, drone, states.get(drone), fixed)
-            saved = saved or (one is not None and not one.drones[0].caught_in)
+            saved = saved or (one is not None and not one.drones[0].caught_in and (
+                fallback_s is None or _hold_one(world, drone, committed.state(drone, fallback_s),
+                                                fixed) is None))
         if one is None:
             close.append(drone)
             continue

@@ -30,7 +30,8 @@ path it receives, and judges the mission on the flown tracks:
   at that instant of its zone's or a later pop-up (before the entry),
   against the zones popped up by then. The judge does not ask when the
   paths came: a slow replanner gains nothing;
-- ``d_min`` between drones, and every drone at its goal.
+- ``d_min`` between drones, and every drone at its goal (within
+  :data:`ARRIVAL_M`, by :data:`ARRIVAL_SLACK_S` after ``T``).
 """
 
 from dataclasses import dataclass, field
@@ -63,6 +64,10 @@ from scipy.interpolate import CubicSpline
 import yaml
 
 ARRIVAL_M = 2.0
+#: A mission ends when every drone is at its goal, at the latest this long after T [s]:
+#: a degraded replan may give the arrival by T up (drones that braked and held, then
+#: flew on, arrived up to 44 s after T on the core API).
+ARRIVAL_SLACK_S = 60.0
 #: Poses every 0.1 s (the default is 0.5 s): fine enough that the poses resolve the
 #: velocity of the curve they sample to about 0.1 m/s in a turn at the limit [s].
 PATH_DT_S = 0.1
@@ -293,7 +298,7 @@ def run_ros_mission(seed: int, kind: str, popups: int = 3, time_scale: float = 4
     scenario = type(scenario)(**{**scenario.__dict__, 'threats': ()})
     drones = [d.id for d in scenario.drones]
     rng = np.random.default_rng(np.random.SeedSequence([seed, 41 if kind == 'far' else 43]))
-    end_s = until_s if until_s is not None else scenario.horizon_s + 30.0
+    end_s = until_s if until_s is not None else scenario.horizon_s + ARRIVAL_SLACK_S
     times = sorted(rng.uniform(8.0, min(0.6 * scenario.horizon_s, 0.7 * end_s), popups))
     domain = ros_domain_id('closed-loop') if domain_id is None else domain_id
     out = FilePath(log_dir or tempfile.mkdtemp(prefix='closed_loop_ros_'))

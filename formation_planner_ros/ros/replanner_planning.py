@@ -105,8 +105,12 @@ class PlanningMixin:
                                LADDER_REFLEX: (inputs.reflex_s, inputs.reflex_budget_s),
                                LADDER_QUICK: (inputs.quick_ladder_s, inputs.quick_budget_s),
                                LADDER_AGAIN: (inputs.ladder_latency_s, None)}[phase]
-            later = self.get_clock().now().nanoseconds * 1e-9 + latency
-            return LadderSlot(later, horizon_at(later), budget)
+            now = self.get_clock().now().nanoseconds * 1e-9
+            later = now + latency
+            # the urgent reflex: the reflex after a failed full replan would come then
+            fallback = (now + inputs.latency_s + inputs.reflex_s if phase == LADDER_URGENT
+                        else None)
+            return LadderSlot(later, horizon_at(later), budget, fallback)
 
         try:
             scenario = scenario_from_settings(settings, inputs.starts, inputs.goals,

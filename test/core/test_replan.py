@@ -293,6 +293,12 @@ def test_a_drone_flying_into_a_zone_soon_brakes_before_the_full_replan_then_refi
                  ladder_handover=lambda phase: calls.append(phase) or LadderSlot(
                      50.1, 99.9, 0.0 if phase == LADDER_URGENT else None))
     assert calls[0] == LADDER_URGENT and cut.ok and cut.ladder != LADDER_URGENT
+    # nor a drone that can still stop outside when a reflex after the full replan would come
+    calls.clear()
+    later = replan(world, committed, 50.0, seed=4, horizon_s=100.0,
+                   ladder_handover=lambda phase: calls.append(phase) or LadderSlot(
+                       50.1, 99.9, 1.0, 50.6 if phase == LADDER_URGENT else None))
+    assert calls[0] == LADDER_URGENT and later.ok and later.ladder != LADDER_URGENT
     # nor a zone the committed flights were planned to cross (an unavoidable crossing)
     calls.clear()
     planned = Committed(committed.curves, committed.start_s,
