@@ -74,12 +74,15 @@ caller is asked for an *urgent* reflex (:data:`LADDER_URGENT`): the reflex
 without any planning, before the full replan, from a handover that may be
 earlier than ``handover_s`` (it takes milliseconds, the full replan tens of
 them: at 15 m/s each 0.1 s is 1.5 m of braking room). A drone too close to
-stop crosses on the soonest way out and stops beyond it only when no flight
+stop crosses on the lead-in with the least length inside (a braked turn or
+the way out) and stops beyond it only when no flight
 from its state keeps out (:func:`~.reach.proven_unavoidable`); one inside a
 zone whose flight leaves it keeps that flight for now. It answers only when
-a drone outside every zone stops outside them (else the full replan's time
-costs nothing) and within its budget; the caller publishes it and replans
-at once from it, as after the reflex.
+a drone outside every zone stops outside them and could not from
+``LadderSlot.fallback_s`` on (when the reflex after a failed full replan
+would hand over; else the full replan's time costs nothing), and within
+its budget; the caller publishes it and replans at once from it, as after
+the reflex.
 
 A phase cut short by time gives no plan, never a graver one (a drone
 crossing a zone it had no time to find a way around): its answer is used
@@ -811,7 +814,7 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     nearest the zones first); one too close to stop outside is planned
     against them, one at a time (:func:`_one_by_one`: priority, evasive,
     unavoidable), or when ``urgent`` and no flight from its state keeps out
-    (:func:`~.reach.proven_unavoidable`) crosses on the soonest way out and
+    (:func:`~.reach.proven_unavoidable`) crosses where it is shortest and
     stops beyond it (:func:`_through_one`); the others keep their flights.
     When ``urgent``, a drone inside a zone whose flight leaves it and keeps
     out keeps that flight for now (:func:`_out_on_its_flight`), and the
@@ -1099,7 +1102,7 @@ def _through_one(world: Scenario, drone: str, state: Optional[Pose2D],
     inside_m = float(np.hypot(*np.diff(xy, axis=0).T)[(gap[1:] < 0.0).any(axis=1)].sum())
     names = ', '.join(ids[k] for k in np.nonzero(entered | caught)[0])
     note = (f'{drone}: cannot stop outside strike zone {names} at {state.speed_mps:.1f} m/s; '
-            f'crosses it on the soonest way out ({inside_m:.1f} m inside), brakes to a stop at '
+            f'crosses it where it is shortest ({inside_m:.1f} m inside), brakes to a stop at '
             f'({xy[-1][0]:.1f}, {xy[-1][1]:.1f}) and holds there')
     return Plan(scenario=world.name, status=STATUS_OK, seed=0, planning_time_s=0.0,
                 drones=(DronePlan(drone, xy[[0, -1]], stop, length, 0.0, length,
