@@ -68,6 +68,22 @@ phases, each with its handover and the wall time to meet it:
   (:data:`LADDER_AGAIN`) from a later handover with the rest of the
   replan's budget.
 
+Before all of it, when a drone outside every strike zone flies into one
+within :data:`URGENT_S` of flight (a zone popped up close ahead), the
+caller is asked for an *urgent* reflex (:data:`LADDER_URGENT`): the reflex
+without any planning, before the full replan, from a handover that may be
+earlier than ``handover_s`` (it takes milliseconds, the full replan tens of
+them: at 15 m/s each 0.1 s is 1.5 m of braking room). A drone too close to
+stop crosses on the lead-in with the least length inside (a braked turn or
+the way out) and stops beyond it only when no flight
+from its state keeps out (:func:`~.reach.proven_unavoidable`); one inside a
+zone whose flight leaves it keeps that flight for now. It answers only when
+a drone outside every zone stops outside them and could not from
+``LadderSlot.fallback_s`` on (when the reflex after a failed full replan
+would hand over; else the full replan's time costs nothing), and within
+its budget; the caller publishes it and replans at once from it, as after
+the reflex.
+
 A phase cut short by time gives no plan, never a graver one (a drone
 crossing a zone it had no time to find a way around): its answer is used
 only when no attempt in it was skipped or ran out of time and it ended
@@ -93,6 +109,7 @@ from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import (
     Pose2D, RELAX_ARRIVAL, RELAX_BOUNDS, RELAX_GOAL, RELAX_LENGTH, Scenario, STRIKE)
 from formation_planner_ros.core.planner import ESCAPE_CLEARANCE_FACTOR, plan
+from formation_planner_ros.core.reach import proven_unavoidable
 from formation_planner_ros.core.result import (
     DronePlan, FAIL_INPUT, FAIL_NO_ROUTE, FAIL_PATH_LENGTH, FAIL_TIMEOUT, Plan, STATUS_FAILED,
     STATUS_OK)
@@ -123,14 +140,28 @@ SWERVE_ON_S = 5.0            # ... with this long straight on after it kept clea
 CHECK_DT_S = 0.1
 #: Sampling of the check whether a new threat set touches a committed flight [s].
 TOUCH_DT_S = 0.02
+#: The braked turns a drone that cannot keep out of a zone may cross it by in the urgent
+#: reflex: off the heading [rad], after braking to these shares of its speed [-].
+THROUGH_TURNS = tuple(math.radians(a) for a in (120.0, 150.0))
+THROUGH_SHARES = (0.25, 0.03)
+#: A committed flight that enters a strike zone within this much flight [s] of the
+#: handover asks for the reflex before the full replan (about 5 s of braking room at
+#: cruise speed and 5 m/s^2, plus the time a full replan and its ladder take).
+URGENT_S = 5.0
 
 
 @dataclass(frozen=True)
 class Committed:
-    """What the drones fly now: a curve per drone, its time 0 at ``start_s`` [s]."""
+    """
+    What the drones fly now: a curve per drone, its time 0 at ``start_s`` [s].
+
+    ``crosses`` names, per drone, the strike zones its flight was planned to
+    cross (unavoidable, or caught inside: :attr:`Replan.crosses`).
+    """
 
     curves: Mapping[str, Curve]
     start_s: float
+    crosses: Mapping[str, Tuple[str, ...]] = dataclasses.field(default_factory=dict)
 
     def state(self, drone: str, at_s: float) -> Pose2D:
         """Return the drone's state at mission time ``at_s`` [s] on its curve."""
@@ -149,7 +180,7 @@ class Committed:
     def rebase(self, at_s: float) -> 'Committed':
         """Return the same flights from ``at_s`` [s] on (what is behind is dropped)."""
         return Committed({d: tail(c, at_s - self.start_s) for d, c in self.curves.items()},
-                         at_s)
+                         at_s, self.crosses)
 
     def short_of(self, goals: Mapping[str, Tuple[float, float]],
                  tolerance_m: float = 1.0) -> List[str]:
@@ -174,10 +205,13 @@ class Replan:
     ``step`` names the ladder step that gave the plan, ``tried`` every step
     tried, ``kept`` the drones that keep their committed flight;
     ``states`` are the drones' states at the handover and ``horizon_s`` [s]
-    the time to the goals the plan had from there; ``ladder`` the phase that
-    gave the plan (:data:`LADDER_REFLEX`, :data:`LADDER_QUICK`,
-    :data:`LADDER_AGAIN`; ``None``: no ladder, or the caller gave no
-    ``ladder_handover``).
+    the time to the goals the plan had from there; ``crosses`` the strike
+    zones each drone's flight crosses as planned (it was caught inside, or
+    named them unavoidable; a kept drone: its committed flight's), for
+    :class:`Committed`; ``ladder`` the phase that
+    gave the plan (:data:`LADDER_URGENT`, :data:`LADDER_REFLEX`,
+    :data:`LADDER_QUICK`, :data:`LADDER_AGAIN`; ``None``: no ladder, or the
+    caller gave no ``ladder_handover``).
     """
 
     plan: Plan
@@ -191,6 +225,7 @@ class Replan:
     states: Mapping[str, Pose2D] = dataclasses.field(default_factory=dict)
     horizon_s: Optional[float] = None
     ladder: Optional[str] = None
+    crosses: Mapping[str, Tuple[str, ...]] = dataclasses.field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -205,16 +240,22 @@ class LadderSlot:
 
     ``horizon_s`` [s] (``None``: the scenario's); ``budget_s`` [s] is the
     wall time the ladder may plan to be on time for the handover (``None``:
-    the rest of the replan's budget).
+    the rest of the replan's budget). ``fallback_s`` [s] (the urgent reflex
+    only) is when the reflex after a failed full replan would hand over: a
+    drone that can still stop outside the zones from there does not need
+    the urgent one.
     """
 
     handover_s: float
     horizon_s: Optional[float]
     budget_s: Optional[float] = None
+    fallback_s: Optional[float] = None
 
 
 #: The ladder phases a ``ladder_handover`` callback is asked for (see the module docstring).
 LADDER_REFLEX, LADDER_QUICK, LADDER_AGAIN = 'reflex', 'quick', 'again'
+#: The reflex asked for before the full replan, when a drone flies into a zone soon.
+LADDER_URGENT = 'urgent'
 
 
 def ahead(pose: Pose2D, seconds: float) -> Pose2D:
@@ -511,7 +552,9 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     planned from its pose flies that straight line up to the handover.
     ``plan_fn`` plans one step (default
     :func:`~formation_planner_ros.core.planner.plan`). ``ladder_handover``,
-    called when the full replan failed with :data:`LADDER_REFLEX`, then
+    called with :data:`LADDER_URGENT` before the full replan when a drone
+    flies into a zone soon (see the module docstring), and when the full
+    replan failed with :data:`LADDER_REFLEX`, then
     :data:`LADDER_QUICK` (and :data:`LADDER_AGAIN` when the quick ladder
     ran out of its time), returns the :class:`LadderSlot` of that phase, or
     ``None`` to skip it (the caller knows how its mission clock counts);
@@ -601,27 +644,32 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
             else:
                 flown[d.id] = Spliced(committed.curves[d.id], d.trajectory,
                                       handover_s - committed.start_s)
+        crosses = {d.id: ((committed.crosses.get(d.id, ()) if committed is not None else ())
+                          if d.id in kept else tuple(d.caught_in) + tuple(d.unavoidable))
+                   for d in result.drones}
         return Replan(result, handover_s, start, flown, step, tuple(tried),
                       tuple(sorted(kept)), tuple(d for d in names if d not in kept), states,
-                      horizon_s)
+                      horizon_s, crosses={d: z for d, z in crosses.items() if z})
 
-    full = attempt(STEP_FULL, scenario, names, others)
-    if full is not None:
-        return finish(STEP_FULL, full, {})
-    if failure is not None and failure.failure_code == FAIL_INPUT:
-        return Replan(failure, handover_s, handover_s, {}, STEP_FULL, tuple(tried),
-                      states=states, horizon_s=horizon_s)
     at_full = (handover_s, horizon_s, dict(states), list(others), failure)
 
-    def hand_over_at(slot: LadderSlot) -> None:
-        """Plan the ladder from ``slot``'s handover: where the drones will be then."""
+    def hand_over_at(slot: LadderSlot, earlier: bool = False) -> None:
+        """
+        Plan the ladder from ``slot``'s handover: where the drones will be then.
+
+        Never before ``handover_s``, unless ``earlier`` and every drone is
+        read off its committed flight (no ``poses``, no ``others``).
+        """
         nonlocal handover_s, horizon_s, others, failure, cut
         handover_s, horizon_s, states0, others0, failure = at_full
         cut = False
-        delay = max(slot.handover_s - handover_s, 0.0)
+        delay = slot.handover_s - handover_s
+        if delay < 0.0 and not (earlier and committed is not None and not poses
+                                and not others0):
+            delay = 0.0
         states.update(states0)
         others = list(others0)
-        if delay > 0.0:
+        if delay != 0.0:
             for d in names:
                 if d in (poses or {}):
                     states[d] = ahead(states0[d], delay)
@@ -629,6 +677,18 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                     states[d] = committed.state(d, slot.handover_s)
             others = [(n, Shifted(c, delay)) for n, c in others0]
             horizon_s, handover_s = slot.horizon_s, float(slot.handover_s)
+
+    def run_phase(phase: str, slot: LadderSlot, run: Callable[[], Optional[Replan]]
+                  ) -> Optional[Replan]:
+        """Return what ``run`` planned from ``slot``, as the phase's (``cut``: cut short)."""
+        nonlocal phase_deadline, cut
+        hand_over_at(slot, earlier=phase == LADDER_URGENT)
+        phase_deadline = (None if slot.budget_s is None
+                          else perf_counter() + max(slot.budget_s, 0.0))
+        out = run()
+        cut = cut or (phase_deadline is not None and perf_counter() > phase_deadline)
+        phase_deadline = None       # late for its handover is cut short, too
+        return None if out is None else dataclasses.replace(out, ladder=phase)
 
     def out_of_time() -> bool:
         """Return True past the deadline, or when every attempt so far ran out of time."""
@@ -672,20 +732,41 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                 return finish(step, merged, kept)
         return None
 
-    def reflex() -> Optional[Replan]:
+    def reflex(urgent: bool = False, fallback_s: Optional[float] = None) -> Optional[Replan]:
         """Return the plan in which the drones flying into a zone brake and hold, or None."""
         nonlocal cut
-        end = limit()
-        if end is not None and perf_counter() > end:
+
+        def past() -> bool:
+            end = limit()
+            return end is not None and perf_counter() > end
+
+        if past():
             cut = True
             return None             # a part of the replan's budget, as every step
         found = _reflex(scenario, committed, handover_s, names, states, others,
-                        tuple(poses or {}), attempt, horizon_s)
+                        tuple(poses or {}), attempt, horizon_s, urgent, past, fallback_s)
         if found is None:
             return None
         step, parts, kept = found
         return finish(step, _merge(scenario, parts, kept, started, horizon_s), kept)
 
+    urgent = (ladder_handover(LADDER_URGENT) if ladder_handover is not None
+              and _urgent(scenario, committed, handover_s, names) else None)
+    if urgent is not None:
+        out = run_phase(LADDER_URGENT, urgent, lambda: reflex(True, urgent.fallback_s))
+        if out is not None and not cut:
+            return out
+        handover_s, horizon_s, states0, others, _ = at_full     # as if it had not run
+        states.update(states0)
+        failure, cut = None, False
+        seen.clear()
+    full = attempt(STEP_FULL, scenario, names, others)
+    if full is not None:
+        return finish(STEP_FULL, full, {})
+    if failure is not None and failure.failure_code == FAIL_INPUT:
+        return Replan(failure, handover_s, handover_s, {}, STEP_FULL, tuple(tried),
+                      states=states, horizon_s=horizon_s)
+    at_full = (handover_s, horizon_s, dict(states), list(others), failure)
     if ladder_handover is None:
         out = ladder()
         if out is not None:
@@ -695,16 +776,10 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
             slot = ladder_handover(phase)
             if slot is None:
                 continue
-            hand_over_at(slot)
-            phase_deadline = (None if slot.budget_s is None
-                              else perf_counter() + max(slot.budget_s, 0.0))
-            out = reflex() if phase == LADDER_REFLEX else ladder()
-            on_time = phase_deadline is None or perf_counter() <= phase_deadline
-            cut = cut or not on_time        # late for its handover, too
-            phase_deadline = None
+            out = run_phase(phase, slot, reflex if phase == LADDER_REFLEX else ladder)
             # a phase cut short answers only as the last one (better than flying into a zone)
             if out is not None and (not cut or phase == LADDER_AGAIN):
-                return dataclasses.replace(out, ladder=phase)
+                return out
             if phase == LADDER_REFLEX:
                 continue
             if not cut or (deadline is not None and perf_counter() > deadline):
@@ -727,7 +802,9 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
 def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
             names: Sequence[str], states: Mapping[str, Pose2D],
             others: Sequence[Tuple[str, Curve]], off_plan: Sequence[str], attempt,
-            horizon_s: Optional[float] = None
+            horizon_s: Optional[float] = None, urgent: bool = False,
+            out_of_time: Callable[[], bool] = lambda: False,
+            fallback_s: Optional[float] = None
             ) -> Optional[Tuple[str, List[Plan], Dict[str, Curve]]]:
     """
     Return ``(step, plans, kept curves)`` of the reflex: the drones flying into a zone stop.
@@ -736,10 +813,18 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     strike zone brakes to a stop outside every zone (:func:`_hold_one`,
     nearest the zones first); one too close to stop outside is planned
     against them, one at a time (:func:`_one_by_one`: priority, evasive,
-    unavoidable); the others keep their flights. ``None`` when no drone
-    flies into a zone, when one finds nothing, or when another one may not
-    keep its flight (off its plan, its goal moved, or it arrives after
-    ``horizon_s`` [s] and ``relax`` keeps the arrival).
+    unavoidable), or when ``urgent`` and no flight from its state keeps out
+    (:func:`~.reach.proven_unavoidable`) crosses where it is shortest and
+    stops beyond it (:func:`_through_one`); the others keep their flights.
+    When ``urgent``, a drone inside a zone whose flight leaves it and keeps
+    out keeps that flight for now (:func:`_out_on_its_flight`), and the
+    reflex answers only when a drone outside every zone stops outside them
+    and could not from ``fallback_s`` [s] on (the one thing the full
+    replan's time would cost). ``None`` when no
+    drone flies into a zone, when one finds nothing, when another one may
+    not keep its flight (off its plan, its goal moved, or it arrives after
+    ``horizon_s`` [s] and ``relax`` keeps the arrival), or when
+    ``out_of_time`` says so before a drone.
     """
     if committed is None or any(d not in committed.curves for d in names) or \
             any(d in off_plan for d in names):
@@ -754,15 +839,45 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     fixed = list(kept.items()) + list(others)
     parts: List[Plan] = []
     close: List[str] = []
+    saved = False           # a drone outside every zone stops outside them
     for drone in sorted(into, key=lambda d: _zone_distance(world, states.get(d))):
-        one = _hold_one(world, drone, states.get(drone), fixed)
+        if out_of_time():
+            return None
+        one = _out_on_its_flight(world, drone, rests[drone], horizon_s) if urgent else None
+        if one is None:
+            one = _hold_one(world, drone, states.get(drone), fixed)
+            saved = saved or (one is not None and not one.drones[0].caught_in and (
+                fallback_s is None or _hold_one(world, drone, committed.state(drone, fallback_s),
+                                                fixed) is None))
         if one is None:
             close.append(drone)
             continue
         parts.append(one)
         fixed.append((drone, one.drones[0].trajectory))
+    if urgent and not saved:
+        return None             # nothing the full replan's time would cost
     if not close:
         return STEP_HOLD, parts, kept
+    if urgent:
+        # no flight keeps a proven one out: it crosses where it is shortest; the rest plan
+        strike = [t for t in world.threats if t.kind == STRIKE]
+        for drone in list(close):
+            state = states.get(drone)
+            if state is None or out_of_time():
+                return None
+            v = (state.speed_mps or 0.0) * np.array([math.cos(state.heading_rad or 0.0),
+                                                     math.sin(state.heading_rad or 0.0)])
+            if not proven_unavoidable(np.array([state.x, state.y]), v, strike,
+                                      world.max_accel_mps2):
+                continue
+            one = _through_one(world, drone, state, fixed)
+            if one is None:
+                return None
+            close.remove(drone)
+            parts.append(one)
+            fixed.append((drone, one.drones[0].trajectory))
+        if not close:
+            return STEP_HOLD, parts, kept
     held = [(p.drones[0].id, p.drones[0].trajectory) for p in parts]
     rest = _one_by_one(world, close, kept, list(others) + held, states, attempt, True, {},
                        horizon_s=horizon_s)
@@ -770,6 +885,29 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
         return None
     step, planned, _ = rest
     return (max(step, STEP_HOLD, key=_GRAVITY.index) if parts else step), parts + planned, kept
+
+
+def _urgent(world: Scenario, committed: Optional[Committed], handover_s: float,
+            names: Sequence[str]) -> bool:
+    """
+    Return True when a drone outside every strike zone flies into one within URGENT_S.
+
+    A zone its flight was planned to cross (``Committed.crosses``) does not
+    count: the replan that planned it knew it.
+    """
+    strike = geometry.circles_array(world.strike_zones)
+    if committed is None or not len(strike):
+        return False
+    ids = np.array([z.id for z in world.strike_zones])
+    t = np.arange(0.0, URGENT_S + CHECK_DT_S, CHECK_DT_S)
+    for d in names:
+        if d in committed.curves:
+            inside = geometry.points_clearance_each(committed.rest(d, handover_s)(t),
+                                                    strike) < 0.0
+            new = ~np.isin(ids, committed.crosses.get(d, ()))
+            if not inside[0].any() and inside[:, new].any():
+                return True
+    return False
 
 
 def _stops(world: Scenario, state: Pose2D) -> Iterator[Curve]:
@@ -867,13 +1005,7 @@ def _hold_one(world: Scenario, drone: str, state: Optional[Pose2D],
         if len(strike) and (gap[:, ~caught].min(initial=math.inf) <= 0.0
                             or gap[-1].min() <= 0.0):
             continue
-        if world.bounds is not None and not world.bounds.contains_all(xy):
-            continue                # and inside the area
-        end = max([t[-1]] + [c.arrival_s for _, c in fixed])
-        later = np.append(t, np.arange(t[-1], end + CHECK_DT_S, CHECK_DT_S))
-        here = stop(later)
-        if any(np.hypot(*(c(later) - here).T).min() < world.min_separation_m
-               for _, c in fixed):
+        if not _holds_clear(world, stop, t, xy, fixed):
             continue
         length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
         note = (f'{drone}: no safe plan reaches its goal; it brakes to a stop at '
@@ -885,6 +1017,99 @@ def _hold_one(world: Scenario, drone: str, state: Optional[Pose2D],
                     method=world.planner.method, warnings=(note,), relaxed=(RELAX_GOAL,),
                     held=(drone,))
     return None
+
+
+def _out_on_its_flight(world: Scenario, drone: str, rest: Curve,
+                       horizon_s: Optional[float]) -> Optional[Plan]:
+    """
+    Return the plan of a drone inside a zone that keeps its flight ``rest``, or None.
+
+    Only when ``rest`` leaves every zone it starts in, never enters one
+    after, and arrives within ``horizon_s`` [s]: the zones are named as the
+    ones it is caught in (the audit checks them as ways out).
+    """
+    strike = geometry.circles_array(world.strike_zones)
+    _, xy = rest.sample(CHECK_DT_S)
+    inside = geometry.points_clearance_each(xy, strike) < 0.0
+    caught = inside[0]
+    if not caught.any() or inside[:, ~caught].any() or _arrive_late({drone: rest}, horizon_s):
+        return None
+    anywhere = np.asarray(inside.any(axis=1))
+    out = int(np.argmin(anywhere))
+    if out == 0 or anywhere[out:].any():
+        return None
+    ids = tuple(world.strike_zones[k].id for k in np.nonzero(caught)[0])
+    step = np.hypot(*np.diff(xy, axis=0).T)
+    note = (f'{drone}: inside strike zone {", ".join(ids)}; keeps its flight, which leaves '
+            f'it after {step[:out].sum():.1f} m, until the next plan')
+    return Plan(scenario=world.name, status=STATUS_OK, seed=0, planning_time_s=0.0,
+                drones=(DronePlan(drone, xy[[0, -1]], rest, float(step.sum()), 0.0,
+                                  float(step.sum()), caught_in=ids),),
+                method=world.planner.method, warnings=(note,))
+
+
+def _holds_clear(world: Scenario, stop: Curve, t: np.ndarray, xy: np.ndarray,
+                 fixed: Sequence[Tuple[str, Curve]]) -> bool:
+    """Return True when ``stop`` (sampled ``t``, ``xy``) keeps in the area, d_min off ``fixed``."""
+    if world.bounds is not None and not world.bounds.contains_all(xy):
+        return False
+    end = max([t[-1]] + [c.arrival_s for _, c in fixed])
+    later = np.append(t, np.arange(t[-1], end + CHECK_DT_S, CHECK_DT_S))
+    here = stop(later)
+    return not any(np.hypot(*(c(later) - here).T).min() < world.min_separation_m
+                   for _, c in fixed)
+
+
+def _through_one(world: Scenario, drone: str, state: Optional[Pose2D],
+                 fixed: Sequence[Tuple[str, Curve]]) -> Optional[Plan]:
+    """
+    Return the plan of a drone too close to stop outside: through, then a stop and a hold.
+
+    It flies the lead-in with the least length inside zones of the soonest
+    way out (:func:`~.escape.way_out`: a turn at its speed, then straight)
+    and the braked turns (:data:`THROUGH_TURNS` off its heading, braking to
+    :data:`THROUGH_SHARES` of its speed first) at its fastest and stops at its
+    end, outside every zone, inside the area and ``d_min`` from the
+    ``fixed`` flights; the zones it enters are named unavoidable. ``None``
+    when there is no such way.
+    """
+    if state is None or state.heading_rad is None or not state.speed_mps:
+        return None
+    strike = geometry.circles_array(world.strike_zones)
+    here = np.array([state.x, state.y])
+    limits = Limits.of(world)
+    clearance = ESCAPE_CLEARANCE_FACTOR * world.planner.safety_margin_m
+    turns = [BrakeTurn(state.heading_rad + side * turn, share) for turn in THROUGH_TURNS
+             for side in (1.0, -1.0) for share in THROUGH_SHARES]
+    leads = [way_out(here, state.heading_rad, state.speed_mps, strike, clearance, world.bounds,
+                     limits, psi) for psi in [None] + turns]
+    found = [lead for lead in leads if lead is not None]
+    if not found:
+        return None
+    lead = min(found, key=lambda c: (c.entered_m, c.inside_m, c.length_m))
+    try:
+        stop = fastest(lead.path, limits, state.speed_mps, 0.0).timed()
+    except ProfileError:
+        return None
+    t, xy = stop.sample(0.05)
+    gap = geometry.points_clearance_each(xy, strike)
+    if gap[-1].min() <= 0.0 or not _holds_clear(world, stop, t, xy, fixed):
+        return None
+    caught = gap[0] < 0.0
+    entered = (gap < 0.0).any(axis=0) & ~caught
+    ids = [z.id for z in world.strike_zones]
+    length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+    inside_m = float(np.hypot(*np.diff(xy, axis=0).T)[(gap[1:] < 0.0).any(axis=1)].sum())
+    names = ', '.join(ids[k] for k in np.nonzero(entered | caught)[0])
+    note = (f'{drone}: cannot stop outside strike zone {names} at {state.speed_mps:.1f} m/s; '
+            f'crosses it where it is shortest ({inside_m:.1f} m inside), brakes to a stop at '
+            f'({xy[-1][0]:.1f}, {xy[-1][1]:.1f}) and holds there')
+    return Plan(scenario=world.name, status=STATUS_OK, seed=0, planning_time_s=0.0,
+                drones=(DronePlan(drone, xy[[0, -1]], stop, length, 0.0, length,
+                                  caught_in=tuple(ids[k] for k in np.nonzero(caught)[0]),
+                                  unavoidable=tuple(ids[k] for k in np.nonzero(entered)[0])),),
+                method=world.planner.method, warnings=(note,), relaxed=(RELAX_GOAL,),
+                held=(drone,))
 
 
 def _given_up(scenario: Scenario, world: Scenario) -> Tuple[str, ...]:

@@ -22,7 +22,7 @@ path it receives, and judges the mission on the flown tracks:
   in velocity anywhere in the path (its splice included) shows up in it;
 - the reaction time from a pop-up to new paths of every drone [s, wall];
 - zones entered after they popped up, and whether entering was proven
-  unavoidable (:func:`.closed_loop.proven_unavoidable`)
+  unavoidable (:func:`~formation_planner_ros.core.reach.proven_unavoidable`)
   as on the core API's missions: a drone can react
   :data:`HANDOVER_LATENCY_S` after a pop-up at the earliest (the least
   handover a replan may have); an entry before that instant of its zone's
@@ -43,7 +43,8 @@ from typing import Dict, List, Optional, Tuple
 
 from formation_planner_ros.core import load_scenario, Scenario
 from formation_planner_ros.core.model import Threat
-from formation_planner_ros.evaluation.closed_loop import proven_unavoidable, zone_across
+from formation_planner_ros.core.reach import proven_unavoidable
+from formation_planner_ros.evaluation.closed_loop import zone_across
 from formation_planner_ros.evaluation.demo import heading_to_goal, node_command
 from formation_planner_ros.evaluation.package_files import scenario_file
 from formation_planner_ros.evaluation.ros_harness import (

@@ -110,9 +110,9 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
        'A drone whose last pose is older than this (steady time) is reported stale and '
        'planned from that last pose; 0 = never stale.', 's', 0.0, 3600.0),
     _P('retry_period_s', 1.0, Type.DOUBLE,
-       'After a planner fault (exception, hang, refused plan) or a timeout, and while a '
-       'published path ends short of its goal (a drone holds), the same state is planned '
-       'again this much later (steady time).', 's', 0.01, 3600.0),
+       'After a planner fault (exception, hang, refused plan) or a timeout, and while the '
+       'last plan holds drones short of their goals, the same state is planned again this '
+       'much later (steady time).', 's', 0.01, 3600.0),
     _P('max_speed_mps', MAX_SPEED_MPS, Type.DOUBLE,
        'Top speed of the drones: every published path keeps it.', 'm/s', 0.0, 1000.0,
        low_open=True),
@@ -129,10 +129,12 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
        f'{", ".join(RELAXATIONS)} (strike zones and d_min never).'),
     _P('handover_latency_s', 0.3, Type.DOUBLE,
        'Least time (wall clock) from the start of a replan to the handover instant it '
-       'plans from; 1.5 x the slowest of the recent replans when longer (the ladder after '
-       'a failed full replan hands over later, never before the full one would have: a '
-       'reflex about 0.2 s after it starts, then the quick ladder 0.15 s after it starts, or by '
-       'its own recent latencies when it has to start again; docs/CLOSED_LOOP.md). With '
+       'plans from; 1.5 x the slowest of the recent replans when longer (the urgent reflex '
+       'before the full replan hands over about 0.1 s after it starts, earlier if it can; '
+       'the ladder after a failed full replan hands over later, never before the full one '
+       'would have: a reflex about 0.2 s after it starts, then the quick ladder 0.15 s after '
+       'it starts, or by its own recent latencies when it has to start again; '
+       'docs/CLOSED_LOOP.md). With '
        'simulated time it is scaled by how fast the node clock runs.', 's', 0.0, 60.0),
     _P('tracking_tolerance_m', 10.0, Type.DOUBLE,
        'A drone farther than this from its committed path is replanned from its measured '

@@ -20,8 +20,8 @@ from typing import Dict, List, Optional, Tuple
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from formation_planner_ros.core.model import Pose2D
 from formation_planner_ros.core.replan import (
-    Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LadderSlot, measured_states, Replan,
-    replan as replan_in_flight)
+    Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LADDER_URGENT, LadderSlot,
+    measured_states, Replan, replan as replan_in_flight)
 from formation_planner_ros.core.result import FAIL_INTERNAL, FAIL_TIMEOUT, Plan
 from formation_planner_ros.ros.conversions import plan_to_diagnostic_status
 from formation_planner_ros.ros.flight_messages import flight_to_path_bytes
@@ -98,14 +98,19 @@ class PlanningMixin:
 
         def ladder_handover(phase: str) -> Optional[LadderSlot]:
             """Return the ladder phase's handover (its expected latency from now) and budget."""
-            if phase == LADDER_REFLEX and reflex_refused:
+            if phase in (LADDER_REFLEX, LADDER_URGENT) and reflex_refused:
                 return None
             ladder_steady_ns[phase] = self._steady.now().nanoseconds
-            latency, budget = {LADDER_REFLEX: (inputs.reflex_s, inputs.reflex_budget_s),
+            latency, budget = {LADDER_URGENT: (inputs.urgent_s, inputs.urgent_budget_s),
+                               LADDER_REFLEX: (inputs.reflex_s, inputs.reflex_budget_s),
                                LADDER_QUICK: (inputs.quick_ladder_s, inputs.quick_budget_s),
                                LADDER_AGAIN: (inputs.ladder_latency_s, None)}[phase]
-            later = self.get_clock().now().nanoseconds * 1e-9 + latency
-            return LadderSlot(later, horizon_at(later), budget)
+            now = self.get_clock().now().nanoseconds * 1e-9
+            later = now + latency
+            # the urgent reflex: the reflex after a failed full replan would come then
+            fallback = (now + inputs.latency_s + inputs.reflex_s if phase == LADDER_URGENT
+                        else None)
+            return LadderSlot(later, horizon_at(later), budget, fallback)
 
         try:
             scenario = scenario_from_settings(settings, inputs.starts, inputs.goals,
@@ -125,7 +130,7 @@ class PlanningMixin:
                     out.plan, scenario, out.states,
                     horizon if out.horizon_s is None else out.horizon_s, others=samples)
                     if out.plan.ok else ([], ''))
-                if not (violations and out.ladder == LADDER_REFLEX):
+                if not (violations and out.ladder in (LADDER_REFLEX, LADDER_URGENT)):
                     break
                 # never the reason to keep a plan that flies into the zone: try the ladder
                 reflex_refused.extend(violations[:3])
@@ -135,9 +140,10 @@ class PlanningMixin:
             result = out.plan
             if out.ladder is not None:
                 extra['ladder'] = out.ladder
+            if delay != 0.0:      # the ladder handed over later (the urgent reflex: earlier)
+                extra.update(handover_in_s=out.handover_s - now_s, horizon_s=out.horizon_s)
             if delay > 0.0:
-                extra.update(handover_in_s=out.handover_s - now_s, handover_delayed_s=delay,
-                             horizon_s=out.horizon_s)
+                extra['handover_delayed_s'] = delay
             # Path messages only for a plan that passed the gate.
             paths = (self._path_messages(out, settings, started_ns)
                      if result.ok and not violations else None)
@@ -157,7 +163,7 @@ class PlanningMixin:
             published_ns = self.get_clock().now().nanoseconds
             published_steady_ns = self._steady.now().nanoseconds
             wall_ns = published_steady_ns - steady_ns
-            committed = Committed(out.flown, out.start_s).rebase(now_s)
+            committed = Committed(out.flown, out.start_s, out.crosses).rebase(now_s)
             late_s = published_ns * 1e-9 - out.handover_s
             ladder_s = (None if out.ladder not in ladder_steady_ns else
                         (published_steady_ns - ladder_steady_ns[out.ladder]) * 1e-9)

@@ -17,7 +17,8 @@ import threading
 from typing import Callable, Deque, Dict, List, Optional, Set, Tuple
 
 from formation_planner_ros.core.model import Pose2D, Threat
-from formation_planner_ros.core.replan import Committed, LADDER_AGAIN, LADDER_REFLEX
+from formation_planner_ros.core.replan import (
+    Committed, LADDER_AGAIN, LADDER_REFLEX, LADDER_URGENT)
 from formation_planner_ros.core.result import Plan
 from formation_planner_ros.ros.params import (
     MISSION_FIRST_MOTION, MISSION_FIRST_PLAN, ReplannerSettings)
@@ -55,6 +56,10 @@ QUICK_LADDER_S = 0.15
 #: (37 warm) on the core API, 101-109 ms in the node, where the executor's threads
 #: share the interpreter).
 REFLEX_S = 0.15
+#: Wall time [s] the urgent reflex (a drone flies into a zone within ``URGENT_S`` of
+#: flight: the reflex before the full replan, no planning) may take: 25 ms for the four
+#: drones of ROS mission 5's first pop-up on the core API (three in the zone already).
+URGENT_REFLEX_S = 0.06
 #: Wall time [s] from planning's end to the publication (the audit, the Path bytes)
 #: expected before one was measured.
 FIRST_POST_LATENCY_S = 0.03
@@ -84,6 +89,8 @@ class ReplanInputs:
     quick_budget_s: float = 0.0          # wall time the quick ladder may plan [s]
     reflex_s: float = 0.0                # ... the reflex's handover from its start on [s]
     reflex_budget_s: float = 0.0         # wall time the reflex may plan [s]
+    urgent_s: float = 0.0                # ... the urgent reflex's handover from its start [s]
+    urgent_budget_s: float = 0.0         # wall time the urgent reflex may take [s]
 
 
 @dataclass(frozen=True)
@@ -282,7 +289,7 @@ class ReplannerState:
         the replan to the publication; ``ladder`` the ladder phase that
         planned (``None``: the full replan; ``'again'``: ``ladder_latency_s``
         [s] from its start to the publication); ``post_s`` [s] the time from
-        planning's end to the publication. A reflex (``'reflex'``) that holds
+        planning's end to the publication. A reflex (``'reflex'``, ``'urgent'``) that holds
         drones (they brake and hold short of their goals) asks for a replan
         at once (:attr:`refine`). With ``mission_clock: first_plan`` the first plan
         starts the mission clock.
@@ -297,7 +304,7 @@ class ReplannerState:
                 self._ladder_latencies.append(ladder_latency_s)
             if post_s is not None:
                 self._post_latencies.append(post_s)
-            if ladder == LADDER_REFLEX and plan is not None and plan.held:
+            if ladder in (LADDER_REFLEX, LADDER_URGENT) and plan is not None and plan.held:
                 self.refine = True          # the held drones are planned to their goals next
                 self._bump()
             self._stats['published'] += 1
@@ -346,6 +353,12 @@ class ReplannerState:
         """
         with self.lock:
             return (REFLEX_S + self.post_latency_s()) * self.clock_rate(), REFLEX_S
+
+    def urgent_reflex(self) -> Tuple[float, float]:
+        """Return the urgent reflex's time [s] of the node clock to its handover, and budget."""
+        with self.lock:
+            return ((URGENT_REFLEX_S + self.post_latency_s()) * self.clock_rate(),
+                    URGENT_REFLEX_S)
 
     def mark_clocks(self, node_ns: int, steady_ns: int) -> None:
         """
@@ -476,6 +489,7 @@ class ReplannerState:
             poses = {d: self._poses[d] for d in settings.drones if d in self._poses}
             quick_s, quick_budget_s = self.quick_ladder()
             reflex_s, reflex_budget_s = self.reflex()
+            urgent_s, urgent_budget_s = self.urgent_reflex()
             return ReplanInputs(
                 generation=self._generation,
                 threats=tuple(self._threats[k] for k in sorted(self._threats)),
@@ -487,4 +501,5 @@ class ReplannerState:
                 committed=self.committed, latency_s=self.latency_s(),
                 ladder_latency_s=self.ladder_latency_s(),
                 quick_ladder_s=quick_s, quick_budget_s=quick_budget_s, reflex_s=reflex_s,
-                reflex_budget_s=reflex_budget_s)
+                reflex_budget_s=reflex_budget_s, urgent_s=urgent_s,
+                urgent_budget_s=urgent_budget_s)

@@ -16,14 +16,14 @@ from formation_planner_ros.core.curves import Accelerating, Shifted, Spliced, St
 from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import Pose2D, RELAX_ARRIVAL, STRIKE, Threat
 from formation_planner_ros.core.planner import plan
+from formation_planner_ros.core.reach import disc_covered, proven_unavoidable
 from formation_planner_ros.core.replan import _hold_one, _keep_one, ahead as ahead_of
 from formation_planner_ros.core.replan import (
-    BRAKE_SHARES, Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LadderSlot, replan,
-    STEP_EVASIVE, STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE, touched)
+    BRAKE_SHARES, Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LADDER_URGENT,
+    LadderSlot, replan, STEP_EVASIVE, STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE, touched)
 from formation_planner_ros.core.result import STATUS_FAILED
 from formation_planner_ros.core.speed_profile import Limits
-from formation_planner_ros.evaluation.closed_loop import (
-    disc_covered, proven_unavoidable, run_mission)
+from formation_planner_ros.evaluation.closed_loop import run_mission
 from formation_planner_ros.safety import safety_gate
 from hypothesis import given, settings, strategies as st
 import numpy as np
@@ -150,11 +150,11 @@ def test_the_ladder_hands_over_later_when_the_caller_says_it_takes_longer():
     def later(phase):
         """Hand the ladder over at 50.4 s; offer no reflex (a caller may skip a phase)."""
         calls.append(phase)
-        return None if phase == LADDER_REFLEX else LadderSlot(50.4, 99.5)
+        return None if phase in (LADDER_URGENT, LADDER_REFLEX) else LadderSlot(50.4, 99.5)
 
     world = zone_ahead(committed, 'uav2', 50.0, 35.0)
     out = replan(world, committed, 50.0, seed=4, horizon_s=100.0, ladder_handover=later)
-    assert calls == [LADDER_REFLEX, LADDER_QUICK] and out.ladder == LADDER_QUICK
+    assert calls == [LADDER_URGENT, LADDER_REFLEX, LADDER_QUICK] and out.ladder == LADDER_QUICK
     assert out.step != STEP_FULL
     assert out.handover_s == 50.4 and out.horizon_s == 99.5     # the caller's horizon
     states = judge(out, world, committed, 50.4)    # continuous at the later handover
@@ -163,7 +163,7 @@ def test_the_ladder_hands_over_later_when_the_caller_says_it_takes_longer():
     world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(far), 90.0,
                                                           30.0),))
     out = replan(world, committed, 30.3, seed=2, horizon_s=100.0, ladder_handover=later)
-    assert out.step == STEP_FULL and out.handover_s == 30.3 and len(calls) == 2
+    assert out.step == STEP_FULL and out.handover_s == 30.3 and len(calls) == 3
     assert out.ladder is None
 
 
@@ -175,22 +175,22 @@ def test_a_quick_ladder_out_of_time_starts_again_from_a_later_handover():
 
     def slots(budget_s):
         def slot(phase):
-            calls.append(phase)
-            if phase == LADDER_REFLEX:
+            if phase in (LADDER_URGENT, LADDER_REFLEX):
                 return None
+            calls.append(phase)
             return (LadderSlot(50.2, 99.7, budget_s) if phase == LADDER_QUICK
                     else LadderSlot(50.9, 99.0))
         return slot
 
     out = replan(world, committed, 50.0, seed=4, horizon_s=100.0, ladder_handover=slots(0.0))
-    assert calls == [LADDER_REFLEX, LADDER_QUICK, LADDER_AGAIN] and out.ok, out.plan.failure
+    assert calls == [LADDER_QUICK, LADDER_AGAIN] and out.ok, out.plan.failure
     assert out.ladder == LADDER_AGAIN and out.handover_s == 50.9 and out.horizon_s == 99.0
     states = judge(out, world, committed, 50.9)         # from the later state, continuous
     assert out.states['uav2'] == states['uav2']
     calls.clear()
     quick = replan(world, committed, 50.0, seed=4, horizon_s=100.0,
                    ladder_handover=slots(60.0))
-    assert calls == [LADDER_REFLEX, LADDER_QUICK] and quick.ladder == LADDER_QUICK
+    assert calls == [LADDER_QUICK] and quick.ladder == LADDER_QUICK
     assert quick.handover_s == 50.2
     judge(quick, world, committed, 50.2)
     # a quick answer that comes after its budget is late for its handover: again
@@ -203,7 +203,7 @@ def test_a_quick_ladder_out_of_time_starts_again_from_a_later_handover():
 
     late = replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=slow,
                   ladder_handover=slots(0.05))
-    assert calls == [LADDER_REFLEX, LADDER_QUICK, LADDER_AGAIN] and late.ok
+    assert calls == [LADDER_QUICK, LADDER_AGAIN] and late.ok
     assert late.ladder == LADDER_AGAIN and late.handover_s == 50.9
 
 
@@ -216,11 +216,12 @@ def test_a_failed_full_replan_first_brakes_the_drone_flying_into_the_zone_then_r
 
     def slot(phase):
         calls.append(phase)
-        return LadderSlot(50.1, 99.9, 1.0)
+        return None if phase == LADDER_URGENT else LadderSlot(50.1, 99.9, 1.0)
 
     out = replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=no_full_plan,
                  ladder_handover=slot)
-    assert calls == [LADDER_REFLEX] and out.ladder == LADDER_REFLEX and out.step == STEP_HOLD
+    assert calls == [LADDER_URGENT, LADDER_REFLEX] and out.ladder == LADDER_REFLEX
+    assert out.step == STEP_HOLD
     into = touched(world, committed, 50.1)          # the drones whose flight enters it
     assert 'uav2' in into and sorted(out.plan.held) == sorted(into)
     assert sorted(out.kept) == sorted(set(out.flown) - set(into))
@@ -247,13 +248,89 @@ def test_in_the_reflex_a_drone_too_close_to_stop_is_planned_against_the_ones_tha
     world = zone_ahead(committed, 'uav2', 50.0, 15.0)
 
     out = replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=no_full_plan,
-                 ladder_handover=lambda phase: LadderSlot(50.1, 99.9, 5.0))
+                 ladder_handover=lambda phase: (None if phase == LADDER_URGENT
+                                                else LadderSlot(50.1, 99.9, 5.0)))
     assert out.ok and out.ladder == LADDER_REFLEX, (out.ladder, out.plan.failure)
     assert 'uav2' not in out.plan.held and 'uav2' not in out.kept
     assert out.plan.held, 'the drones that can stop, stop'
     judge(out, world, committed, 50.1)
     states = {d.id: committed.state(d.id, 50.1) for d in world.drones}
     assert safety_gate(out.plan, world, states, 99.9)[0] == []
+
+
+def test_a_drone_flying_into_a_zone_soon_brakes_before_the_full_replan_then_refines():
+    """The urgent reflex: no planning before the drone bound for the zone brakes."""
+    committed = first_plan()
+    world = zone_ahead(committed, 'uav2', 50.0, 40.0)     # 3 s of flight to its edge
+    calls, planned = [], []
+
+    def slot(phase):
+        calls.append(phase)
+        return LadderSlot(50.1, 99.9, 1.0)
+
+    def counting(scenario, **kwargs):
+        planned.append(len(scenario.drones))
+        return plan(scenario, **kwargs)
+
+    out = replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=counting,
+                 ladder_handover=slot)
+    assert calls == [LADDER_URGENT] and out.ladder == LADDER_URGENT and planned == []
+    assert 'uav2' in out.plan.held and out.handover_s == 50.1
+    judge(out, world, committed, 50.1)
+    assert safety_gate(out.plan, world, out.states, 99.9)[0] == []
+    # the refinement plans everyone to the goals (no drone flies into the zone any more)
+    braking = Committed(out.flown, out.start_s)
+    again = replan(world, braking, 50.5, seed=5, horizon_s=99.5, plan_fn=counting,
+                   ladder_handover=slot)
+    assert again.ok and again.ladder in (None, LADDER_QUICK) and not again.plan.held
+    assert LADDER_URGENT not in calls[1:]       # nothing flies into the zone any more
+    judge(again, world, braking, again.handover_s)
+    for d in world.drones:
+        assert math.dist(again.flown[d.id].end_xy, d.goal) < 1e-6
+    # out of its budget, the urgent reflex gives nothing: the full replan plans as before
+    calls.clear()
+    cut = replan(world, committed, 50.0, seed=4, horizon_s=100.0,
+                 ladder_handover=lambda phase: calls.append(phase) or LadderSlot(
+                     50.1, 99.9, 0.0 if phase == LADDER_URGENT else None))
+    assert calls[0] == LADDER_URGENT and cut.ok and cut.ladder != LADDER_URGENT
+    # nor a drone that can still stop outside when a reflex after the full replan would come
+    calls.clear()
+    later = replan(world, committed, 50.0, seed=4, horizon_s=100.0,
+                   ladder_handover=lambda phase: calls.append(phase) or LadderSlot(
+                       50.1, 99.9, 1.0, 50.6 if phase == LADDER_URGENT else None))
+    assert calls[0] == LADDER_URGENT and later.ok and later.ladder != LADDER_URGENT
+    # nor a zone the committed flights were planned to cross (an unavoidable crossing)
+    calls.clear()
+    planned = Committed(committed.curves, committed.start_s,
+                        {d: ('pop',) for d in committed.curves})
+    replan(world, planned, 50.0, seed=4, horizon_s=100.0, ladder_handover=slot)
+    assert LADDER_URGENT not in calls
+    # a zone far ahead is no reason for it
+    calls.clear()
+    far = zone_ahead(committed, 'uav2', 50.0, 300.0, 60.0)
+    assert replan(far, committed, 50.0, seed=4, horizon_s=100.0,
+                  ladder_handover=slot).ok and calls == []
+
+
+def test_in_the_urgent_reflex_a_drone_too_close_to_stop_crosses_by_the_soonest_way_out():
+    """One too close to stop crosses where it is shortest and stops beyond; it says so."""
+    committed = first_plan()
+    world = zone_ahead(committed, 'uav2', 50.0, 12.0)   # braking takes about 22 m
+    out = replan(world, committed, 50.0, seed=4, horizon_s=100.0,
+                 ladder_handover=lambda phase: LadderSlot(50.1, 99.9, 1.0))
+    assert out.ok and out.ladder == LADDER_URGENT, (out.ladder, out.plan.failure)
+    assert out.plan.drone('uav2').unavoidable == ('pop',) and out.crosses['uav2'] == ('pop',)
+    assert any('uav2: cannot stop outside strike zone pop' in w for w in out.plan.warnings)
+    assert len(out.plan.held) >= 2, 'a drone that can stop outside stops'
+    judge(out, world, committed, 50.1)
+    assert safety_gate(out.plan, world, out.states, 99.9)[0] == []
+    stop = out.flown['uav2']
+    assert math.hypot(*stop.velocity(np.array([stop.arrival_s + 1.0]))[0]) < 1e-6
+    # it crossed the zone once, well short of the committed flight's way through it
+    pop = world.threats[0]
+    _, xy = stop.sample(0.05)
+    inside = np.hypot(*(xy - pop.center).T) < pop.radius
+    assert inside.any() and not inside[-1]
 
 
 def test_a_hold_stops_inside_the_area():
@@ -535,9 +612,9 @@ def test_a_committed_flight_short_of_its_goal_is_named():
     committed = first_plan()
     goals = {d.id: d.goal for d in SCENARIO.drones}
     assert committed.short_of(goals) == []
-    world = zone_ahead(committed, 'uav2', 50.0, 60.0)
-    out = replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=no_full_plan,
+    world = zone_ahead(committed, 'uav2', 50.0, 40.0)
+    out = replan(world, committed, 50.0, seed=4, horizon_s=100.0,
                  ladder_handover=lambda phase: LadderSlot(50.1, 99.9, 1.0))
-    assert out.ladder == LADDER_REFLEX and 'uav2' in out.plan.held
+    assert out.ladder == LADDER_URGENT
     held = Committed(out.flown, out.start_s).rebase(60.0)
-    assert held.short_of(goals) == sorted(out.plan.held)
+    assert held.short_of(goals) == sorted(out.plan.held) and 'uav2' in held.short_of(goals)
