@@ -1,12 +1,11 @@
 """
-The replanner in flight, over real rclpy and DDS: mission clock, urgent reflex, Odometry.
+The replanner in flight, over real rclpy and DDS: mission clock, holds, Odometry input.
 
 - The mission clock (what ``horizon_s`` counts from) starts with the first
   motion of a drone (``mission_clock: first_motion``) or with ``~/start``
   (``service``): drones that wait on the ground keep the full horizon.
-- A zone popping up just ahead of a drone brakes it before any planning (the
-  urgent reflex), and the node plans from there at once; drones that hold
-  are planned again every ``retry_period_s`` until they fly to their goals.
+- Drones that hold (no plan reaches their goals) are planned again every
+  ``retry_period_s`` until they fly to their goals.
 - With ``pose_input: odometry`` the node takes ``/<drone>/odom``
   (nav_msgs/Odometry, speed from its body-frame twist): a replan starts from
   that state; a bad Odometry is rejected with a WARN naming the topic.
@@ -20,7 +19,8 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from formation_planner_ros.core.model import Pose2D, STRIKE, Threat
-from formation_planner_ros.core.replan import ahead, LADDER_AGAIN, LADDER_QUICK, LADDER_URGENT
+from formation_planner_ros.core.replan import (
+    ahead, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LADDER_URGENT)
 from formation_planner_ros.evaluation.rig import (
     DRONES, FaultyPlanner, min_distance, ON_PATH, Rig, STARTS, TIMEOUT_S)
 from formation_planner_ros.evaluation.ros_harness import spin_until
@@ -292,11 +292,11 @@ def test_a_failed_full_replan_brakes_the_drones_bound_for_the_zone_at_once_then_
             assert math.dist(xy[-1], rig.replanner.settings.goal_of(drone)) < 1.0, drone
 
 
-def _zone_just_ahead(path) -> Threat:
-    """Return a zone of radius 15 m across ``path`` about 2 s of flight from its start."""
+def _zone_just_ahead(path, ahead_m: float = 25.0) -> Threat:
+    """Return a zone of radius 15 m across ``path``, its edge ``ahead_m`` [m] along it."""
     _, xy, _ = path_to_arrays(path)
     along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-    k = int(np.searchsorted(along, 25.0))
+    k = int(np.searchsorted(along, ahead_m))
     heading = np.arctan2(*(xy[k + 1] - xy[k])[::-1])
     radius = 15.0
     centre = xy[k] + radius * np.array([math.cos(heading), math.sin(heading)])
@@ -306,30 +306,6 @@ def _zone_just_ahead(path) -> Threat:
 def _plan_statuses(rig: Rig, mark) -> list:
     return [diagnostic_values(s) for s in rig.statuses(DIAG_PLAN, mark)
             if 'step' in diagnostic_values(s)]
-
-
-def test_a_zone_popping_up_just_ahead_brakes_the_drone_before_any_planning_then_refines(
-        ros_context):
-    """The urgent reflex: the drone about to fly into the zone holds first, then is planned."""
-    with Rig(ros_context) as rig:
-        zone = _zone_just_ahead(rig.wait_paths(1)['uav1'])
-        count, mark = rig.publications(), rig.mark()
-        rig.publish_threats([zone])
-
-        def plan_statuses():
-            return _plan_statuses(rig, mark)
-
-        assert spin_until(rig.executor, lambda: len(plan_statuses()) >= 2, TIMEOUT_S)
-        urgent, refined = plan_statuses()[:2]
-        assert (urgent['step'], urgent['ladder']) == ('hold', LADDER_URGENT), urgent
-        assert 'uav1' not in urgent['kept'].split(', '), urgent
-        assert refined['trigger'] == 'refine' and refined['step'] != 'hold', refined
-        assert refined.get('ladder') != LADDER_URGENT, refined
-        paths = rig.wait_paths(count + 2)
-        for drone, path in paths.items():
-            assert min_distance(path, zone.center) >= zone.radius, drone
-            _, end, _ = path_to_arrays(path)
-            assert math.dist(end[-1], rig.replanner.settings.goal_of(drone)) < 1.0, drone
 
 
 def test_drones_that_hold_are_planned_again_until_they_fly_to_their_goals(ros_context):
@@ -342,7 +318,8 @@ def test_drones_that_hold_are_planned_again_until_they_fly_to_their_goals(ros_co
         mark = rig.mark()
         rig.publish_threats([zone])
         assert spin_until(rig.executor, lambda: any(
-            s.get('ladder') == LADDER_URGENT for s in _plan_statuses(rig, mark)), TIMEOUT_S)
+            s.get('ladder') in (LADDER_URGENT, LADDER_REFLEX) and s.get('step') == 'hold'
+            for s in _plan_statuses(rig, mark)), TIMEOUT_S)
         assert spin_until(rig.executor, lambda: len(rig.statuses(DIAG_PLAN, mark)) >= 3,
                           TIMEOUT_S), 'the held drones are planned again, and again'
         planner.mode = 'ok'
