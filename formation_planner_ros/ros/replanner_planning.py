@@ -194,7 +194,7 @@ class PlanningMixin:
             with self._state.lock:
                 committed = self._state.committed
             held = committed is not None and bool(committed.short_of(
-                {d: g for d, g in inputs.goals.items() if g is not None}))
+                {d.id: d.goal for d in scenario.drones}))
             if result.failure_code in (FAIL_TIMEOUT, FAIL_INTERNAL) or held:
                 self._worker.schedule_retry(settings.retry_period_s)
                 text += f' (retry in {settings.retry_period_s:g} s)'

@@ -292,11 +292,11 @@ def test_a_failed_full_replan_brakes_the_drones_bound_for_the_zone_at_once_then_
             assert math.dist(xy[-1], rig.replanner.settings.goal_of(drone)) < 1.0, drone
 
 
-def _zone_just_ahead(path, ahead_m: float = 25.0) -> Threat:
-    """Return a zone of radius 15 m across ``path``, its edge ``ahead_m`` [m] along it."""
+def _zone_just_ahead(path) -> Threat:
+    """Return a zone of radius 15 m across ``path``, its edge 25 m along it."""
     _, xy, _ = path_to_arrays(path)
     along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-    k = int(np.searchsorted(along, ahead_m))
+    k = int(np.searchsorted(along, 25.0))
     heading = np.arctan2(*(xy[k + 1] - xy[k])[::-1])
     radius = 15.0
     centre = xy[k] + radius * np.array([math.cos(heading), math.sin(heading)])
