@@ -124,6 +124,8 @@ def table_lines(tables: Dict[str, Dict]) -> List[str]:
                          r['velocity_jump_mps']['p95'], r['velocity_jump_mps']['max'],
                          r['linear_velocity_jump_mps']['p95'],
                          r['linear_velocity_jump_mps']['max']))
+        for short in r.get('short', ()):
+            lines.append('ros short of its goal: ' + short)
         if 'path_accel_mps2_max' in r:
             lines.append('ros paths: largest acceleration any received path asks for %.2f '
                          'm/s^2 (max_accel_mps2 %.2f)'

@@ -93,6 +93,29 @@ class PathSwitch:
     linear_velocity_jump_mps: float
 
 
+@dataclass(frozen=True)
+class Short:
+    """A drone that did not reach its goal, and what its last received path asked of it."""
+
+    drone: str
+    seed: int
+    end_s: float              # the last pose's stamp [s]
+    distance_m: float         # from the last pose to the goal [m]
+    path_end_s: float         # the last received path's last stamp [s]
+    path_distance_m: float    # from that path's last pose to the goal [m]
+    paths: int                # paths received for the drone
+    path_received_s: float    # simulated time the last path arrived [s]
+
+    def reason(self) -> str:
+        """Return which of the planner, the timing or the flying left the drone short."""
+        if self.path_distance_m > ARRIVAL_M:
+            return 'its last path ends %.0f m from the goal' % self.path_distance_m
+        if self.path_end_s > self.end_s:
+            return 'its last path arrives at t=%.1f s, after the mission ended' % self.path_end_s
+        return 'its last path reaches the goal at t=%.1f s but the drone did not follow it' \
+            % self.path_end_s
+
+
 @dataclass
 class RosMission:
     """What one mission over ROS flew."""
@@ -108,6 +131,7 @@ class RosMission:
     wall_s: float = 0.0
     max_accel_mps2: float = math.inf
     path_accel_mps2: float = 0.0         # the most any received path asks for [m/s^2]
+    short: List['Short'] = field(default_factory=list)
 
     @property
     def safe_or_unavoidable(self) -> bool:
@@ -173,6 +197,7 @@ class Probe(Node):
         self.poses: Dict[str, List[Tuple[float, float, float]]] = {d: [] for d in drones}
         self.paths: Dict[str, List[Tuple[float, _Timed]]] = {d: [] for d in drones}
         self.switches: List[PathSwitch] = []
+        self.received_s: Dict[str, float] = {}
         self.path_accel_mps2 = 0.0
         self.threat_pub = self.create_publisher(type(threats_to_marker_array([], 'map')),
                                                 'threats', THREATS_QOS)
@@ -201,6 +226,7 @@ class Probe(Node):
                 float(np.hypot(*(new.velocity(now) - old.velocity(now)))),
                 float(np.hypot(*(new.linear_velocity(now) - old.linear_velocity(now))))))
         self.paths[drone].append((time.monotonic(), new))
+        self.received_s[drone] = now
 
 
 def _parameters(scenario: Scenario, time_scale: float, seed: int) -> Dict[str, dict]:
@@ -271,6 +297,14 @@ def _judge(mission: RosMission, probe: Probe, scenario: Scenario) -> None:
     goals = {d.id: d.goal for d in scenario.drones}
     mission.arrived = all(len(tr) and math.dist(tr[-1, 1:], goals[d]) <= ARRIVAL_M
                           for d, tr in tracks.items())
+    for d, tr in tracks.items():
+        gap = math.dist(tr[-1, 1:], goals[d])
+        if gap > ARRIVAL_M and probe.paths[d]:
+            last = probe.paths[d][-1][1]
+            mission.short.append(Short(
+                d, mission.seed, float(tr[-1, 0]), gap, float(last.t[-1]),
+                math.dist(last.xy[-1], goals[d]), len(probe.paths[d]),
+                probe.received_s.get(d, math.nan)))
     for d, tr in tracks.items():
         for zone in mission.popups:
             depth = zone.radius - np.hypot(tr[:, 1] - zone.center[0], tr[:, 2] - zone.center[1])
@@ -388,4 +422,7 @@ def summarise_ros(missions: List[RosMission]) -> Dict[str, object]:
         'max_accel_mps2': min((m.max_accel_mps2 for m in missions), default=math.inf),
         'reaction_wall_s': {'p50': float(np.median(react)), 'max': float(react.max())},
         'min_separation_m': min(m.min_separation_m for m in missions),
+        'short': [f'seed {s.seed} {s.drone}: {s.distance_m:.0f} m from its goal at '
+                  f't={s.end_s:.1f} s; {s.reason()} ({s.paths} paths, the last at '
+                  f't={s.path_received_s:.1f} s)' for m in missions for s in m.short],
     }

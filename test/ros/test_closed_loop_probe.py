@@ -4,7 +4,7 @@ import dataclasses
 import math
 
 from formation_planner_ros.core.model import STRIKE, Threat
-from formation_planner_ros.evaluation.closed_loop_ros import _Timed, entry_proven
+from formation_planner_ros.evaluation.closed_loop_ros import _Timed, entry_proven, Short
 import numpy as np
 import pytest
 
@@ -80,3 +80,14 @@ def test_an_entry_is_proven_unavoidable_only_where_braking_could_not_keep_out(ed
     assert entry_proven(track, entry_s, zone, [zone, later], 5.0)
     too_late = dataclasses.replace(later, appear_s=entry_s - 0.2)   # its replan: after it
     assert entry_proven(track, entry_s, zone, [zone, too_late], 5.0) is proven
+
+
+@pytest.mark.parametrize('path_distance_m, path_end_s, says', [
+    (1500.0, 120.0, 'ends 1500 m from the goal'),
+    (0.5, 230.0, 'after the mission ended'),
+    (0.5, 150.0, 'did not follow it')])
+def test_a_drone_short_of_its_goal_is_told_apart_by_its_last_path(path_distance_m, path_end_s,
+                                                                  says):
+    short = Short('uav3', 7, end_s=210.0, distance_m=1500.0, path_end_s=path_end_s,
+                  path_distance_m=path_distance_m, paths=9, path_received_s=61.0)
+    assert says in short.reason()
