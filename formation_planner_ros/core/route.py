@@ -40,6 +40,9 @@ CW = 1
 #: Tangent graphs kept by :func:`shared_graph` (the attempts of a replan, and the
 #: replans of one threat set, route around the same circles).
 GRAPH_CACHE_SIZE = 16
+#: the search looks first only at tangent points through which a route is at most
+#: these many times the straight distance, then the whole graph (exact at every step)
+SEARCH_BOUND_FACTORS = (1.05, 1.25)
 
 
 @dataclass(frozen=True, eq=False)
@@ -363,6 +366,7 @@ class TangentGraph:
         indptr = np.zeros(size + 1, dtype=np.int32)
         np.cumsum(counts, out=indptr[1:])
         self._g_indptr = indptr
+        self._g_rows = np.concatenate((rows[order], np.full(2 * k, size - 1))) // 2
         self._g_data = np.concatenate((self._g_data, np.zeros(2 * k)))
         self._g_indices = np.concatenate((self._g_indices, np.full(2 * k, size - 1, np.int32)))
 
@@ -517,10 +521,10 @@ class TangentGraph:
         s_e = np.flatnonzero(ok < 2 * k)
         g_e = np.flatnonzero(ok >= 2 * k)
         if len(s_e) and len(g_e):
-            dist, pred = self._search(graph_node[s_e], cost[s_e])
-            total = dist[graph_node[g_e]] + cost[g_e]
-            m = int(np.argmin(total))
-            if total[m] < best_cost:
+            found = self._search(graph_node[s_e], cost[s_e], graph_node[g_e], cost[g_e],
+                                 start, goal, best_cost)
+            if found is not None:
+                m, pred = found
                 m = g_e[m]
                 chain = self._chain(pred, graph_node[m])
                 e = s_e[int(np.flatnonzero(graph_node[s_e] == chain[0])[0])]
@@ -533,13 +537,28 @@ class TangentGraph:
             return None
         return _make_route(best, self.arc_step_rad, c)
 
-    def _search(self, targets: np.ndarray, costs: np.ndarray):
+    def _search(self, targets: np.ndarray, costs: np.ndarray, last: np.ndarray,
+                last_costs: np.ndarray, start: np.ndarray, goal: np.ndarray,
+                best_cost: float) -> Optional[Tuple[int, np.ndarray]]:
         """
-        Return distances [m] and predecessors of a Dijkstra from the query's start.
+        Return the shortest way from the query's start through the graph to its goal.
 
         The start is the last graph node; its edges to ``targets`` (cost
         ``costs`` [m], at most ``2 k``) are written into its row of a copy of
-        the graph's arrays for this query.
+        the graph's arrays for this query; from graph node ``last[m]`` the
+        goal is ``last_costs[m]`` [m] away. Returns ``(m, predecessors of a
+        shortest-path tree from the start)`` for the best ``m``, or None when
+        no way through the graph is shorter than ``best_cost`` [m].
+
+        The search is goal-directed: A* with the straight distance to the goal
+        as its heuristic ``h``, run as a Dijkstra on the reduced costs
+        ``w(u, v) - h(u) + h(v) >= 0`` (a tangent segment or an arc is never
+        shorter than the straight line), which reach a point at its route
+        length from the start plus ``h`` minus ``h(start)``. It first looks only
+        at points through which a route is at most ``SEARCH_BOUND_FACTORS[0]``
+        times the straight distance (and shorter than ``best_cost``): a way
+        found within that bound is the shortest, since every other one passes
+        a point beyond it. Only when none is found is the bound widened.
         """
         size = len(self._g_indptr) - 1
         lo = self._g_nnz
@@ -548,8 +567,24 @@ class TangentGraph:
         indices = self._g_indices.copy()
         data[lo:lo + len(costs)] = costs
         indices[lo:lo + len(costs)] = targets
-        graph = csr_matrix((data, indices, self._g_indptr), shape=(size, size))
-        return dijkstra(graph, directed=True, indices=size - 1, return_predecessors=True)
+        h = np.empty(self._n + 1)
+        h[:self._n] = np.hypot(self._n_xy[:, 0] - goal[0], self._n_xy[:, 1] - goal[1])
+        h_start = h[self._n] = math.hypot(goal[0] - start[0], goal[1] - start[1])
+        reduced = np.maximum(data - h[self._g_rows] + h[indices // 2], 0.0)
+        graph = csr_matrix((reduced, indices, self._g_indptr), shape=(size, size))
+        h_last = h[last // 2]
+        bounds = [min(best_cost, f * h_start) for f in SEARCH_BOUND_FACTORS]
+        for limit in sorted(set(bounds + [best_cost])):
+            dist, pred = dijkstra(graph, directed=True, indices=size - 1,
+                                  return_predecessors=True,
+                                  limit=limit - h_start + self._tol)
+            total = dist[last] + h_start - h_last + last_costs
+            m = int(np.argmin(total))
+            if total[m] <= limit:
+                return (m, pred) if total[m] < best_cost else None
+            if limit >= best_cost:
+                return None
+        return None
 
     def _chain(self, pred: np.ndarray, last: int) -> list:
         """Return the graph nodes of the search's shortest path from the start to ``last``."""
