@@ -90,8 +90,10 @@ class LineArcPath:
         return np.asarray(self.nodes[-1], dtype=float)
 
     def _piece(self, p) -> Tuple[np.ndarray, np.ndarray]:
-        p = np.clip(np.asarray(p, dtype=float), 0.0, self.total_length)
-        k = np.clip(np.searchsorted(self.p0, p, side='right') - 1, 0, len(self.p0) - 1)
+        # np.minimum/np.maximum: np.clip costs a few microseconds more per call
+        p = np.minimum(np.maximum(np.asarray(p, dtype=float), 0.0), self.total_length)
+        k = np.minimum(np.maximum(np.searchsorted(self.p0, p, side='right') - 1, 0),
+                       len(self.p0) - 1)
         return k, p - self.p0[k]
 
     def heading(self, p) -> np.ndarray:

@@ -121,6 +121,7 @@ class PairTable:
         self.pair_min = np.full((n, n), np.inf)
         self.pair_t = np.zeros((n, n))
         self.exact = np.zeros((n, n), dtype=bool)
+        self._short = np.zeros((n, n))      # shortfall [m] of every checked pair, both ways
         for k in range(min(n_moving, n)):
             self._update_row(k)
 
@@ -138,7 +139,8 @@ class PairTable:
         dr = np.diff(r, axis=1)
         r0 = r[:, :-1]
         denom = np.einsum('ijk,ijk->ij', dr, dr)
-        s = np.clip(-np.einsum('ijk,ijk->ij', r0, dr) / np.maximum(denom, 1e-300), 0.0, 1.0)
+        s = np.minimum(np.maximum(
+            -np.einsum('ijk,ijk->ij', r0, dr) / np.maximum(denom, 1e-300), 0.0), 1.0)
         closest = r0 + s[..., None] * dr
         dist = np.sqrt(np.einsum('ijk,ijk->ij', closest, closest))
         arg = np.argmin(dist, axis=1)
@@ -164,6 +166,9 @@ class PairTable:
 
     def _update_row(self, k: int) -> None:
         best, when, exact = self._row(k, self.xy[k])
+        short = self._short_row(k, best)
+        self._short[k, :] = short
+        self._short[:, k] = short
         self.exact[k, :] = exact
         self.exact[:, k] = exact
         self.pair_min[k, :] = best
@@ -171,15 +176,17 @@ class PairTable:
         self.pair_t[k, :] = when
         self.pair_t[:, k] = when
 
-    def _shortfall(self, pair_min: np.ndarray) -> np.ndarray:
-        short = np.maximum(0.0, self.required - pair_min)
-        np.fill_diagonal(short, 0.0)
-        short[self.n_moving:, self.n_moving:] = 0.0
-        return np.triu(short)
+    def _short_row(self, k: int, best: np.ndarray) -> np.ndarray:
+        """Return how far [m] row ``k``'s closest approaches ``best`` fall short."""
+        short = np.maximum(0.0, self.required - best)
+        short[k] = 0.0
+        if k >= self.n_moving:
+            short[self.n_moving:] = 0.0
+        return short
 
     def shortfall(self) -> np.ndarray:
         """Return how far [m] each pair's closest approach falls short (upper triangle)."""
-        return self._shortfall(self.pair_min)
+        return np.triu(self._short)
 
     def violation(self) -> float:
         """Return the summed shortfall of all checked pairs [m]."""
@@ -193,10 +200,11 @@ class PairTable:
         """
         best, _, _ = self._row(k, curve(self.t))
         self.last_row = best
-        pair_min = self.pair_min.copy()
-        pair_min[k, :] = best
-        pair_min[:, k] = best
-        return float(self._shortfall(pair_min).sum())
+        short = self._short.copy()
+        row = self._short_row(k, best)
+        short[k, :] = row
+        short[:, k] = row
+        return float(np.triu(short).sum())
 
     def replace(self, k: int, curve: Curve) -> None:
         """Let row ``k`` fly ``curve`` from now on."""
