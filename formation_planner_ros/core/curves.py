@@ -22,8 +22,9 @@ replan's handover); :class:`Shifted` is a curve seen from a later start
 """
 
 from dataclasses import dataclass, field
-from typing import Any, Tuple
+from typing import Any, List, Optional, Sequence, Tuple
 
+from formation_planner_ros.core.line_arc import LineArcPath
 import numpy as np
 from scipy.interpolate import PPoly
 
@@ -192,8 +193,10 @@ class TimedPath(KnotCurve):
 
     def state_at(self, t) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return ``(p [m], p' [m/s], p'' [m/s^2])`` at times ``t`` [s] (clamped)."""
-        t = np.clip(np.asarray(t, dtype=float), 0.0, self.arrival_s)
-        k = np.clip(np.searchsorted(self.grid_t, t, side='right') - 1, 0, len(self.grid_t) - 2)
+        # np.minimum/np.maximum: np.clip costs a few microseconds more per call
+        t = np.minimum(np.maximum(np.asarray(t, dtype=float), 0.0), self.arrival_s)
+        k = np.minimum(np.maximum(np.searchsorted(self.grid_t, t, side='right') - 1, 0),
+                       len(self.grid_t) - 2)
         tau = t - self.grid_t[k]
         v0 = self.grid_v[k]
         a = self.grid_a[k]
@@ -455,14 +458,16 @@ def tail(curve: Curve, offset_s: float) -> Curve:
     return Shifted(curve, offset_s) if offset_s != 0.0 else curve
 
 
-def travel_headings(curve: Curve, t: np.ndarray, xy: np.ndarray) -> np.ndarray:
+def travel_headings(curve: Curve, t: np.ndarray, xy: np.ndarray,
+                    velocity: Optional[np.ndarray] = None) -> np.ndarray:
     """
     Return the direction of travel [rad] at samples ``t`` [s], ``xy`` [m] of ``curve``.
 
+    ``velocity`` [m/s] is the curve's at ``t`` when the caller has it.
     Where the drone stands still the heading of its last motion is held
     (before any motion: the direction of its first move, else 0).
     """
-    v = np.asarray(curve.velocity(t), dtype=float)
+    v = np.asarray(curve.velocity(t) if velocity is None else velocity, dtype=float)
     still = np.hypot(v[:, 0], v[:, 1]) < STILL_SPEED_MPS
     if np.any(still) and len(xy) > 1:
         diff = np.diff(xy, axis=0)
@@ -474,3 +479,128 @@ def travel_headings(curve: Curve, t: np.ndarray, xy: np.ndarray) -> np.ndarray:
         index = np.maximum.accumulate(np.where(~still, np.arange(len(yaw)), -1))
         yaw = np.where(index >= 0, yaw[np.maximum(index, 0)], 0.0)
     return yaw
+
+
+def motions(curves: Sequence[Curve], times: Sequence[np.ndarray]
+            ) -> List[Tuple[np.ndarray, np.ndarray]]:
+    """
+    Return ``(positions [m], velocities [m/s])`` of each of ``curves`` at its ``times`` [s].
+
+    The numbers are those of each curve's :meth:`Curve.kinematics`, bit for
+    bit; every :class:`TimedPath` on a :class:`.line_arc.LineArcPath` (also
+    inside :class:`Spliced` curves) is evaluated in one vectorised pass with
+    the others, so that many drones cost little more than one.
+    """
+    out: List[Any] = []
+    batch: List[Tuple[Any, np.ndarray, Any]] = []   # (TimedPath, its times, where to)
+    for curve, t in zip(curves, times):
+        flat = np.asarray(t, dtype=float).reshape(-1)
+        if _batched(curve):
+            out.append(len(batch))          # its values are a slice of the batch's
+            batch.append((curve, flat, None))
+            continue
+        xy, velocity = np.zeros((len(flat), 2)), np.zeros((len(flat), 2))
+        still = np.zeros(len(flat), dtype=bool)
+        leaves: list = []
+        _leaves(curve, flat, np.arange(len(flat)), still, leaves)
+        for leaf, t_leaf, where in leaves:
+            if _batched(leaf):
+                batch.append((leaf, t_leaf, (where, xy, velocity)))
+            else:
+                xy[where], velocity[where], _ = leaf.kinematics(t_leaf)
+        out.append((xy, velocity, still))
+    xy_all, velocity_all, bounds = _timed_paths(batch)
+    for (_, _, target), lo, hi in zip(batch, bounds[:-1], bounds[1:]):
+        if target is not None:
+            where, xy, velocity = target
+            xy[where] = xy_all[lo:hi]
+            velocity[where] = velocity_all[lo:hi]
+    result = []
+    for item in out:
+        if isinstance(item, int):
+            lo, hi = bounds[item], bounds[item + 1]
+            result.append((xy_all[lo:hi], velocity_all[lo:hi]))
+        else:
+            xy, velocity, still = item
+            velocity[still] = 0.0
+            result.append((xy, velocity))
+    return result
+
+
+def _batched(curve: Curve) -> bool:
+    """Return True for the curves :func:`motions` evaluates together."""
+    return isinstance(curve, TimedPath) and isinstance(curve.geometry, LineArcPath)
+
+
+def _leaves(curve: Curve, t: np.ndarray, where: np.ndarray, still: np.ndarray,
+            leaves: list) -> None:
+    """Collect the curves under the splices of ``curve`` with their own times (see motions)."""
+    if not isinstance(curve, Spliced):
+        leaves.append((curve, t, where))
+        return
+    early = t < curve.split_s
+    if early.any():
+        te, we = t[early], where[early]
+        still[we[te < 0.0]] = True          # as Spliced.kinematics: no motion outside
+        _leaves(curve.first, te, we, still, leaves)
+    late = ~early
+    if late.any():
+        tl, wl = t[late], where[late]
+        still[wl[tl > curve.arrival_s]] = True
+        _leaves(curve.second, tl - curve.split_s, wl, still, leaves)
+
+
+def _timed_paths(batch: list) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return positions, velocities and the bounds of each curve's rows, of TimedPaths together.
+
+    What :meth:`TimedPath.kinematics` computes, in one pass over all points.
+    """
+    sizes = np.array([len(t) for _, t, _ in batch], dtype=int)
+    bounds = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+    if not batch:
+        return np.zeros((0, 2)), np.zeros((0, 2)), bounds
+    curves = [c for c, _, _ in batch]
+    t_raw = np.concatenate([t for _, t, _ in batch])
+    arrival = np.repeat([c.arrival_s for c in curves], sizes)
+    tc = np.minimum(np.maximum(t_raw, 0.0), arrival)
+    # TimedPath.state_at
+    k = np.empty(len(tc), dtype=np.intp)
+    for c, lo, hi in zip(curves, bounds[:-1], bounds[1:]):
+        k[lo:hi] = c.grid_t.searchsorted(tc[lo:hi], side='right')
+    n_grid = np.array([len(c.grid_t) for c in curves], dtype=np.intp)
+    k = np.minimum(np.maximum(k - 1, 0), np.repeat(n_grid - 2, sizes))
+    k += np.repeat(np.concatenate([[0], np.cumsum(n_grid - 1)[:-1]]), sizes)
+    grid = [np.concatenate([getattr(c, name) for c in curves])
+            for name in ('grid_t', 'grid_v', 'grid_a')]
+    tau = tc - np.concatenate([c.grid_t[:-1] for c in curves])[k]
+    v0 = np.concatenate([c.grid_v[:-1] for c in curves])[k]
+    a = grid[2][k]
+    p = np.minimum(np.concatenate([c.grid_p[:-1] for c in curves])[k] + v0 * tau
+                   + 0.5 * a * tau * tau, np.concatenate([c.grid_p[1:] for c in curves])[k])
+    v = v0 + a * tau
+    # LineArcPath.frame
+    geo = [c.geometry for c in curves]
+    p = np.minimum(np.maximum(p, 0.0), np.repeat([g.total_length for g in geo], sizes))
+    j = np.empty(len(p), dtype=np.intp)
+    for g, lo, hi in zip(geo, bounds[:-1], bounds[1:]):
+        j[lo:hi] = g.p0.searchsorted(p[lo:hi], side='right')
+    n_piece = np.array([len(g.p0) for g in geo], dtype=np.intp)
+    j = np.minimum(np.maximum(j - 1, 0), np.repeat(n_piece - 1, sizes))
+    j += np.repeat(np.concatenate([[0], np.cumsum(n_piece)[:-1]]), sizes)
+
+    def column(name: str) -> np.ndarray:
+        return np.concatenate([getattr(g, name) for g in geo])[j]
+
+    s = p - column('p0')
+    kap = column('curvature')
+    turning = column('_turning')
+    safe = column('_safe_curvature')
+    h1 = column('heading0') + kap * s
+    sin0, cos0, sin1, cos1 = column('_sin0'), column('_cos0'), np.sin(h1), np.cos(h1)
+    xy = np.concatenate([np.asarray(g.xy0, dtype=float).reshape(-1, 2) for g in geo])[j]
+    xy[:, 0] += np.where(turning, (sin1 - sin0) / safe, s * cos0)
+    xy[:, 1] += np.where(turning, (cos0 - cos1) / safe, s * sin0)
+    velocity = np.stack([cos1, sin1], axis=-1) * v[:, None]
+    velocity[(t_raw < 0.0) | (t_raw > arrival)] = 0.0
+    return xy, velocity, bounds

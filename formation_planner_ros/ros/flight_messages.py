@@ -11,9 +11,9 @@ starts with the drone's velocity.
 """
 
 import math
-from typing import Optional, Tuple
+from typing import Dict, Mapping, Optional
 
-from formation_planner_ros.core.curves import Curve, sample_times, travel_headings
+from formation_planner_ros.core.curves import Curve, motions, STILL_SPEED_MPS
 from formation_planner_ros.core.model import Pose2D
 from formation_planner_ros.ros.conversions import (
     all_finite, check_frame, MessageError, planar_pose)
@@ -26,37 +26,95 @@ _NS_PER_S = 1_000_000_000
 HEADING_SPEED_MPS = 0.1
 
 
-def flight_samples(curve: Curve, from_s: float,
-                   dt: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+def flights_to_path_bytes(curves: Mapping[str, Curve], now_ns: int, from_s: float,
+                          frame_id: str, dt: float,
+                          altitudes_m: Optional[Mapping[str, float]] = None) -> Dict[str, bytes]:
     """
-    Return ``(t [s], xy [m], yaw [rad])`` of ``curve`` every ``dt`` [s] from ``from_s``.
+    Return the CDR bytes of every drone's ``nav_msgs/Path`` of its flight from ``from_s`` [s] on.
 
-    Times are on the curve's clock and end exactly at its arrival (the last
-    sample is the goal, bit for bit); ``from_s`` may be before 0 (the drone
-    waits at its start) or after the arrival (one sample: the goal).
+    ``curves`` maps drone ids to flights on one clock; ``from_s`` is the
+    curve time of the node time ``now_ns`` [ns]: the pose at curve time ``t``
+    is stamped ``now_ns + (t - from_s)``, the header with the first pose's
+    stamp: ``now_ns`` exactly. Poses come every ``dt`` [s] and the last is
+    the goal, bit for bit (a flight that ended before ``from_s`` is its one
+    pose, the goal, stamped with the arrival); a pose's orientation is the direction of travel
+    (:func:`~formation_planner_ros.core.curves.travel_headings`), its ``z``
+    the drone's altitude in ``altitudes_m`` [m] (default 0). The flights are
+    sampled in one vectorised pass
+    (:func:`~formation_planner_ros.core.curves.motions`), so 64 drones cost a
+    few milliseconds, not one pass each.
     """
     if not (dt > 0.0 and math.isfinite(dt)):
         raise ValueError(f'path_dt must be a finite number > 0 s, got {dt}')
-    end = curve.arrival_s
-    t = from_s + sample_times(end - from_s, dt) if end > from_s else np.array([end])
-    xy = np.asarray(curve(t), dtype=float)
-    xy[-1] = curve.end_xy
-    return t, xy, travel_headings(curve, t, xy)
-
-
-def flight_to_path_bytes(curve: Curve, now_ns: int, from_s: float, frame_id: str,
-                         dt: float, altitude_m: float = 0.0) -> bytes:
-    """
-    Return the CDR bytes of the ``nav_msgs/Path`` of a flight from ``from_s`` [s] on.
-
-    ``from_s`` is the curve time of the node time ``now_ns`` [ns]: the pose at
-    curve time ``t`` is stamped ``now_ns + (t - from_s)``, the header with the
-    first pose's stamp, ``now_ns`` exactly.
-    """
-    t, xy, yaw = flight_samples(curve, from_s, dt)
+    names = list(curves)
+    if not names:
+        return {}
+    times = _sample_times([curves[d].arrival_s for d in names], dt, from_s)
+    moved = motions([curves[d] for d in names], times)
+    sizes = np.array([len(t) for t in times], dtype=int)
+    ends = np.cumsum(sizes)
+    t = np.concatenate(times)
+    xy = np.concatenate([m[0] for m in moved])
+    xy[ends - 1] = [curves[d].end_xy for d in names]
+    yaw = _travel_headings(xy, np.concatenate([m[1] for m in moved]), sizes)
     stamps = now_ns + np.round((t - from_s) * _NS_PER_S).astype(np.int64)
-    xyz = np.column_stack([xy, np.full(len(xy), float(altitude_m))])
-    return encode_path(frame_id, int(stamps[0]), stamps, xyz, yaw_quaternions(yaw))
+    xyz = np.column_stack([xy, np.repeat([float((altitudes_m or {}).get(d, 0.0))
+                                          for d in names], sizes)])
+    quat = yaw_quaternions(yaw)
+    return {d: encode_path(frame_id, int(stamps[hi - n]), stamps[hi - n:hi], xyz[hi - n:hi],
+                           quat[hi - n:hi])
+            for d, n, hi in zip(names, sizes, ends)}
+
+
+def _sample_times(ends_s, dt: float, from_s: float):
+    """
+    Return, per flight end [s], the sample times [s] of its Path from ``from_s`` [s] on.
+
+    The same numbers as ``from_s + sample_times(end - from_s, dt)`` [s] (one
+    sample, the end, when it is not after ``from_s``), from one grid.
+    """
+    spans = [end - from_s for end in ends_s]
+    counts = [int(np.floor(span / dt + 1e-9)) if end > from_s else 0
+              for end, span in zip(ends_s, spans)]
+    grid = np.arange(max(counts, default=0) + 2) * dt
+    out = []
+    for end, span, n in zip(ends_s, spans, counts):
+        if not end > from_s:
+            out.append(np.array([end]))
+            continue
+        t = grid[:n + 2].copy()
+        if span - t[n] > 1e-9:
+            t[n + 1] = span
+        else:
+            t = t[:n + 1]
+            t[n] = span
+        out.append(from_s + t)
+    return out
+
+
+def _travel_headings(xy: np.ndarray, velocity: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """
+    Return :func:`~formation_planner_ros.core.curves.travel_headings` of flights end to end.
+
+    ``xy`` [m] and ``velocity`` [m/s] hold the samples of every flight one
+    after the other, ``sizes`` how many each has; the same numbers as the
+    function gives flight by flight.
+    """
+    still = np.hypot(velocity[:, 0], velocity[:, 1]) < STILL_SPEED_MPS
+    first = np.repeat(np.cumsum(sizes) - sizes, sizes)
+    if still.any():
+        # forward differences within each flight, the last one repeated at its end
+        ahead = np.empty_like(xy)
+        ahead[:-1] = xy[1:] - xy[:-1]
+        ends = np.cumsum(sizes)[sizes > 1] - 1
+        ahead[ends] = ahead[ends - 1]
+        velocity = np.where((still & (np.repeat(sizes, sizes) > 1))[:, None], ahead, velocity)
+        still = np.hypot(velocity[:, 0], velocity[:, 1]) < STILL_SPEED_MPS
+    yaw = np.arctan2(velocity[:, 1], velocity[:, 0])
+    if still.any():
+        index = np.maximum.accumulate(np.where(~still, np.arange(len(yaw)), -1))
+        yaw = np.where(index >= first, yaw[np.maximum(index, 0)], 0.0)
+    return yaw
 
 
 def odometry_to_pose2d(msg: Odometry, frame_id: Optional[str] = None) -> Pose2D:

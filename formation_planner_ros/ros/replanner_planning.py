@@ -24,7 +24,7 @@ from formation_planner_ros.core.replan import (
     measured_states, Replan, replan as replan_in_flight)
 from formation_planner_ros.core.result import FAIL_INTERNAL, FAIL_TIMEOUT, Plan
 from formation_planner_ros.ros.conversions import plan_to_diagnostic_status
-from formation_planner_ros.ros.flight_messages import flight_to_path_bytes
+from formation_planner_ros.ros.flight_messages import flights_to_path_bytes
 from formation_planner_ros.ros.params import ReplannerSettings, scenario_from_settings
 from formation_planner_ros.ros.plan_worker import Outcome
 from formation_planner_ros.safety import safety_gate
@@ -211,10 +211,9 @@ class PlanningMixin:
         planned = sorted(out.flown)
         if planned != sorted(settings.drones):
             raise ValueError(f'plan has drones {planned}, expected {list(settings.drones)}')
-        return {d: flight_to_path_bytes(curve, now_ns, now_ns * 1e-9 - out.start_s,
-                                        settings.frame_id, settings.path_dt,
-                                        settings.altitude_of(d))
-                for d, curve in out.flown.items()}
+        return flights_to_path_bytes(out.flown, now_ns, now_ns * 1e-9 - out.start_s,
+                                     settings.frame_id, settings.path_dt,
+                                     {d: settings.altitude_of(d) for d in out.flown})
 
     def _publish_paths(self, paths: Dict[str, bytes], result: Plan, token: Optional[int],
                        now_ns: int, committed: Committed, latency_s: float,
