@@ -82,7 +82,10 @@ a drone outside every zone stops outside them and could not from
 ``LadderSlot.fallback_s`` on (when the reflex after a failed full replan
 would hand over; else the full replan's time costs nothing), and within
 its budget; the caller publishes it and replans at once from it, as after
-the reflex.
+the reflex. When it does not answer, the full replan gets
+``LadderSlot.full_budget_s`` of wall time, so that the reflex after it comes
+by ``fallback_s`` even when planning is slow (a loaded machine): a full
+replan cut short by it has failed, and the ladder goes on with the reflex.
 
 A phase cut short by time gives no plan, never a graver one (a drone
 crossing a zone it had no time to find a way around): its answer is used
@@ -243,13 +246,17 @@ class LadderSlot:
     the rest of the replan's budget). ``fallback_s`` [s] (the urgent reflex
     only) is when the reflex after a failed full replan would hand over: a
     drone that can still stop outside the zones from there does not need
-    the urgent one.
+    the urgent one. ``full_budget_s`` [s] (the urgent reflex only) is the
+    wall time the full replan may then take for that to hold: a full replan
+    still running then is cut short, and the ladder (the reflex first)
+    answers (``None``: the rest of the replan's budget).
     """
 
     handover_s: float
     horizon_s: Optional[float]
     budget_s: Optional[float] = None
     fallback_s: Optional[float] = None
+    full_budget_s: Optional[float] = None
 
 
 #: The ladder phases a ``ladder_handover`` callback is asked for (see the module docstring).
@@ -760,8 +767,14 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
         states.update(states0)
         failure, cut = None, False
         seen.clear()
+        if urgent.full_budget_s is not None:
+            # the urgent reflex left the answer to the full replan on the promise that
+            # the reflex after a failed one comes by fallback_s: a slow one is cut short
+            phase_deadline = perf_counter() + max(urgent.full_budget_s, 0.0)
     full = attempt(STEP_FULL, scenario, names, others)
-    if full is not None:
+    late = phase_deadline is not None and perf_counter() > phase_deadline
+    phase_deadline = None
+    if full is not None and not late:
         return finish(STEP_FULL, full, {})
     if failure is not None and failure.failure_code == FAIL_INPUT:
         return Replan(failure, handover_s, handover_s, {}, STEP_FULL, tuple(tried),

@@ -107,10 +107,12 @@ class PlanningMixin:
                                LADDER_AGAIN: (inputs.ladder_latency_s, None)}[phase]
             now = self.get_clock().now().nanoseconds * 1e-9
             later = now + latency
-            # the urgent reflex: the reflex after a failed full replan would come then
-            fallback = (now + inputs.latency_s + inputs.reflex_s if phase == LADDER_URGENT
-                        else None)
-            return LadderSlot(later, horizon_at(later), budget, fallback)
+            if phase != LADDER_URGENT:
+                return LadderSlot(later, horizon_at(later), budget)
+            # the reflex after a failed full replan would come then: the full replan
+            # gets the time of its expected latency, no more
+            return LadderSlot(later, horizon_at(later), budget,
+                              now + inputs.latency_s + inputs.reflex_s, inputs.full_budget_s)
 
         try:
             scenario = scenario_from_settings(settings, inputs.starts, inputs.goals,

@@ -91,6 +91,7 @@ class ReplanInputs:
     reflex_budget_s: float = 0.0         # wall time the reflex may plan [s]
     urgent_s: float = 0.0                # ... the urgent reflex's handover from its start [s]
     urgent_budget_s: float = 0.0         # wall time the urgent reflex may take [s]
+    full_budget_s: Optional[float] = None  # ... the full replan after it declined [s]
 
 
 @dataclass(frozen=True)
@@ -354,11 +355,22 @@ class ReplannerState:
         with self.lock:
             return (REFLEX_S + self.post_latency_s()) * self.clock_rate(), REFLEX_S
 
-    def urgent_reflex(self) -> Tuple[float, float]:
-        """Return the urgent reflex's time [s] of the node clock to its handover, and budget."""
+    def urgent_reflex(self) -> Tuple[float, float, float]:
+        """
+        Return the urgent reflex's time [s] of the node clock to its handover, and budgets.
+
+        Its own budget [s] (wall time), and that of the full replan after it
+        when it leaves the answer to the full replan: the full replan's
+        expected time to its handover (:meth:`latency_s`, as wall time) less
+        the time after planning, but at least half of it. The urgent reflex
+        counts on the reflex after a failed full replan handing over by then
+        (``LadderSlot.fallback_s``), so a slower full replan is cut short.
+        """
         with self.lock:
+            latency = self.latency_s() / self.clock_rate()
             return ((URGENT_REFLEX_S + self.post_latency_s()) * self.clock_rate(),
-                    URGENT_REFLEX_S)
+                    URGENT_REFLEX_S,
+                    max(latency - self.post_latency_s(), 0.5 * latency))
 
     def mark_clocks(self, node_ns: int, steady_ns: int) -> None:
         """
@@ -489,7 +501,7 @@ class ReplannerState:
             poses = {d: self._poses[d] for d in settings.drones if d in self._poses}
             quick_s, quick_budget_s = self.quick_ladder()
             reflex_s, reflex_budget_s = self.reflex()
-            urgent_s, urgent_budget_s = self.urgent_reflex()
+            urgent_s, urgent_budget_s, full_budget_s = self.urgent_reflex()
             return ReplanInputs(
                 generation=self._generation,
                 threats=tuple(self._threats[k] for k in sorted(self._threats)),
@@ -502,4 +514,4 @@ class ReplannerState:
                 ladder_latency_s=self.ladder_latency_s(),
                 quick_ladder_s=quick_s, quick_budget_s=quick_budget_s, reflex_s=reflex_s,
                 reflex_budget_s=reflex_budget_s, urgent_s=urgent_s,
-                urgent_budget_s=urgent_budget_s)
+                urgent_budget_s=urgent_budget_s, full_budget_s=full_budget_s)

@@ -299,6 +299,21 @@ def test_a_drone_flying_into_a_zone_soon_brakes_before_the_full_replan_then_refi
                    ladder_handover=lambda phase: calls.append(phase) or LadderSlot(
                        50.1, 99.9, 1.0, 50.6 if phase == LADDER_URGENT else None))
     assert calls[0] == LADDER_URGENT and later.ok and later.ladder != LADDER_URGENT
+    # ... unless the full replan is slower than that promise: then the reflex after it
+    def slow(scenario, **kwargs):
+        time.sleep(0.3)                 # a loaded machine
+        return plan(scenario, **kwargs)
+
+    avoidable = zone_ahead(committed, 'uav2', 50.0, 55.0, 40.0)   # a full replan avoids it
+    for full_budget_s, ladder in ((None, None), (0.05, LADDER_REFLEX)):
+        calls.clear()
+        out = replan(avoidable, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=slow,
+                     ladder_handover=lambda phase: calls.append(phase) or LadderSlot(
+                         50.1, 99.9, 1.0, *((50.6, full_budget_s) if phase == LADDER_URGENT
+                                            else ())))
+        assert out.ok and out.ladder == ladder, (full_budget_s, out.ladder, out.step)
+    assert calls == [LADDER_URGENT, LADDER_REFLEX] and 'uav2' in out.plan.held
+    judge(out, avoidable, committed, 50.1)
     # nor a zone the committed flights were planned to cross (an unavoidable crossing)
     calls.clear()
     planned = Committed(committed.curves, committed.start_s,
