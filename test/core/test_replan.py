@@ -300,6 +300,7 @@ def test_a_drone_flying_into_a_zone_soon_brakes_before_the_full_replan_then_refi
                        50.1, 99.9, 1.0, 50.6 if phase == LADDER_URGENT else None))
     assert calls[0] == LADDER_URGENT and later.ok and later.ladder != LADDER_URGENT
     # ... unless the full replan is slower than that promise: then the reflex after it
+
     def slow(scenario, **kwargs):
         time.sleep(0.3)                 # a loaded machine
         return plan(scenario, **kwargs)
