@@ -402,7 +402,23 @@ def _ros_latency(data: Dict) -> str:
             + _table(['measure', 'samples', 'p50 [ms]', 'p99 [ms]', 'mean [ms]',
                       'max [ms]'], body)
             + ('\nEnd-to-end p50 / ping-pong p50 = **%.1f**.\n' % ratio
-               if ratio is not None else ''))
+               if ratio is not None else '')
+            + _conversion(data.get('conversion') or []))
+
+
+def _conversion(rows: List[Dict]) -> str:
+    """Return the table of the Path conversion times (none for an older JSON)."""
+    if not rows:
+        return ''
+    body = [(r['drones'], '%.0f' % r['poses_per_path'], ms_text(r['encode_p50_s']),
+             ms_text(r['rclpy_p50_s']), '%.0f' % (r['rclpy_p50_s'] / r['encode_p50_s']),
+             ms_text(r['decode_p50_s'])) for r in rows]
+    return ('\nPath conversion without the wire (p50, in this process): every drone\'s flight '
+            'to the CDR bytes the replanner publishes, against the rclpy way (a PoseStamped '
+            'object per pose, then serialize_message), and the bytes back to arrays as '
+            'mock_formation reads them.\n\n'
+            + _table(['drones', 'poses per path', 'to bytes [ms]', 'rclpy [ms]',
+                      'rclpy / ours', 'back to arrays [ms]'], body))
 
 
 def _closed_loop(data: Dict) -> str:

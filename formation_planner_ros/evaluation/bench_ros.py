@@ -31,7 +31,7 @@ from typing import Dict, List, Optional
 
 from formation_planner_ros.evaluation.ros_harness import (
     require_localhost, ros_domain, ros_domain_id, ros_environment, spin_until, stop_process)
-from formation_planner_ros.evaluation.scenarios import paper_scenario
+from formation_planner_ros.evaluation.scenarios import formation_scenario, paper_scenario
 import numpy as np
 
 DRONES = tuple(d.id for d in paper_scenario(1).drones)
@@ -44,6 +44,10 @@ ROUND_TIMEOUT_S = 15.0
 START_TIMEOUT_S = 60.0
 DEFAULT_REPLAN_PERIOD_S = 0.01
 POPUP_RADIUS_M = 80.0
+#: The Path conversion is timed for these formations (drones), about this many poses a path.
+CONVERSION_DRONES = (4, 64)
+CONVERSION_POSES = 300
+CONVERSION_REPS, QUICK_CONVERSION_REPS = 30, 5
 
 
 def popup_threats(rounds: int, seed: int = 0) -> List:
@@ -67,6 +71,7 @@ def run(args) -> int:
     except ValueError as error:
         raise SystemExit(f'formation-planner bench ros-latency: --domain-id: {error}') from None
     period = getattr(args, 'replan_period', None) or DEFAULT_REPLAN_PERIOD_S
+    conversion = conversion_times(QUICK_CONVERSION_REPS if args.quick else CONVERSION_REPS)
     with ros_domain(domain):
         child = subprocess.Popen(
             [sys.executable, '-m', 'formation_planner_ros.evaluation.bench_ros', '--serve',
@@ -80,7 +85,56 @@ def run(args) -> int:
         print('formation-planner bench ros-latency: the replanner did not come up within '
               '%.0f s' % START_TIMEOUT_S, file=sys.stderr)
         return 1
+    result['conversion'] = conversion
     return _write(args, rounds, period, domain, result)
+
+
+def conversion_times(reps: int) -> List[Dict]:
+    """
+    Return the times [s] (p50 of ``reps``) of the Path conversion, one row per formation.
+
+    For paper scenario 1 (4 drones) and a 64-drone grid (through 16 zones),
+    paths of about :data:`CONVERSION_POSES` poses: every drone's flight to
+    its CDR bytes as the replanner publishes them
+    (:func:`~formation_planner_ros.ros.flight_messages.flights_to_path_bytes`),
+    those bytes back to arrays as ``mock_formation`` reads them, and the
+    rclpy way for comparison (a ``PoseStamped`` object per pose, then
+    ``serialize_message``; fewer repetitions, it is slow).
+    """
+    from formation_planner_ros.core import plan
+    from formation_planner_ros.ros.conversions import (
+        ns_to_time, path_bytes_to_arrays, plan_to_paths)
+    from formation_planner_ros.ros.flight_messages import flights_to_path_bytes
+    from rclpy.serialization import serialize_message
+
+    def p50(work, count: int) -> float:
+        work()                                  # warm
+        times = []
+        for _ in range(count):
+            t0 = time.perf_counter()
+            work()
+            times.append(time.perf_counter() - t0)
+        return float(np.median(times))
+
+    rows = []
+    for drones in CONVERSION_DRONES:
+        scenario = paper_scenario(1) if drones == 4 else formation_scenario(drones, 16, 0)
+        result = next(r for r in (plan(scenario, seed=k) for k in range(20)) if r.ok)
+        curves = {d.id: d.trajectory for d in result.drones}
+        dt = max(c.arrival_s for c in curves.values()) / (CONVERSION_POSES - 1)
+        now_ns = 1_700_000_000 * 10 ** 9
+        paths = flights_to_path_bytes(curves, now_ns, 0.0, 'map', dt)
+        rows.append({
+            'drones': drones,
+            'poses_per_path': float(np.mean([len(path_bytes_to_arrays(b)[2])
+                                             for b in paths.values()])),
+            'encode_p50_s': p50(lambda: flights_to_path_bytes(curves, now_ns, 0.0, 'map', dt),
+                                reps),
+            'decode_p50_s': p50(lambda: [path_bytes_to_arrays(b) for b in paths.values()],
+                                reps),
+            'rclpy_p50_s': p50(lambda: [serialize_message(m) for m in plan_to_paths(
+                result, 'map', ns_to_time(now_ns), dt).values()], max(1, reps // 10))})
+    return rows
 
 
 class _Probe:
@@ -251,6 +305,7 @@ def _write(args, rounds: int, period: float, domain: int, s: Dict) -> int:
     payload = payload_head('ros-latency', argv, args.quick, params)
     payload['rows'] = rows
     payload['ratio_p50'] = (e2e / ping) if e2e and ping else None
+    payload['conversion'] = s.get('conversion', [])
     if hasattr(args, 'started_s'):
         payload['elapsed_s'] = time.perf_counter() - args.started_s
     os.makedirs(args.out, exist_ok=True)
@@ -262,8 +317,19 @@ def _write(args, rounds: int, period: float, domain: int, s: Dict) -> int:
             r['measure'], r['samples'], ms_text(r['p50_s']), ms_text(r['p99_s'])))
     if payload['ratio_p50'] is not None:
         print('end-to-end p50 / ping-pong p50 = %.1f' % payload['ratio_p50'])
+    for line in conversion_lines(payload['conversion']):
+        print(line)
     print('wrote %s, %s, %s' % (paths['json'], paths['csv'], png))
     return 0
+
+
+def conversion_lines(rows: List[Dict]) -> List[str]:
+    """Return the printed lines of the Path conversion times."""
+    return ['Path conversion, %d drones x %.0f poses: %.2f ms to CDR bytes (rclpy Path '
+            'objects + serialize_message: %.1f ms, %.0fx), %.2f ms back to arrays'
+            % (r['drones'], r['poses_per_path'], 1e3 * r['encode_p50_s'],
+               1e3 * r['rclpy_p50_s'], r['rclpy_p50_s'] / r['encode_p50_s'],
+               1e3 * r['decode_p50_s']) for r in rows]
 
 
 # ------------------------------------------------------------------ child process

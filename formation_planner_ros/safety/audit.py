@@ -302,15 +302,17 @@ def _check_separation(paths: Sequence[SampledPath], d_min: float) -> List[str]:
     if len(paths) < 2:
         return []
     times = np.unique(np.concatenate([p.t for p in paths]))
-    pos = [_position_at(p, times) for p in paths]
+    pos = np.stack([_position_at(p, times) for p in paths])
     out = []
-    for i in range(len(paths)):
-        for j in range(i + 1, len(paths)):
-            d = np.linalg.norm(pos[i] - pos[j], axis=1)
-            if np.any(d < d_min):
-                k = int(np.argmin(d))
-                out.append('%s-%s: %.3f m apart at t = %.2f s (< d_min %.3f m)'
-                           % (paths[i].drone_id, paths[j].drone_id, d[k], times[k], d_min))
+    for i in range(len(paths) - 1):
+        # drone i against every later one at once (the distances as np.linalg.norm's)
+        delta = pos[i + 1:] - pos[i]
+        d = np.sqrt(delta[..., 0] * delta[..., 0] + delta[..., 1] * delta[..., 1])
+        for j in np.flatnonzero((d < d_min).any(axis=1)):
+            k = int(np.argmin(d[j]))
+            out.append('%s-%s: %.3f m apart at t = %.2f s (< d_min %.3f m)'
+                       % (paths[i].drone_id, paths[i + 1 + j].drone_id, d[j, k], times[k],
+                          d_min))
     return out
 
 

@@ -41,12 +41,12 @@ def make_trajectory(points, arrival_s=100.0) -> Trajectory:
     return Trajectory(knots_t=t, knots_xy=xy, spline=CubicSpline(t, xy))
 
 
-def make_plan(traj_a, traj_b, status='ok') -> Plan:
-    """Return an ok plan of drones a and b flying ``traj_a`` and ``traj_b``."""
+def make_plan(traj_a, traj_b, *more, status='ok') -> Plan:
+    """Return an ok plan of drones a and b (then c, ...) flying ``traj_a``, ``traj_b``..."""
     drones = tuple(
         DronePlan(id=name, waypoints=traj.knots_xy, trajectory=traj,
                   length_m=sampled_length_m(traj.sample(0.1)[1]), exposure_m=0.0, cost=0.0)
-        for name, traj in (('a', traj_a), ('b', traj_b)))
+        for name, traj in zip('abcdefgh', (traj_a, traj_b) + more))
     return Plan(scenario='audit-test', status=status, seed=0, planning_time_s=0.0,
                 drones=drones)
 
@@ -213,6 +213,16 @@ def test_drones_too_close_fail():
     scenario = make_scenario(drones=(Drone('a', A_START, A_GOAL),
                                      Drone('b', (100.0, 105.0), (900.0, 105.0))))
     only(audit_plan(make_plan(straight(A_START, A_GOAL), near), scenario), 'a-b')
+
+
+def test_the_pair_too_close_is_named_among_three():
+    """Of three drones only a and c come closer than d_min: the violation names them."""
+    far = ((100.0, 300.0), (900.0, 300.0))
+    near = ((100.0, 104.0), (900.0, 104.0))
+    scenario = make_scenario(drones=(Drone('a', A_START, A_GOAL), Drone('b', *far),
+                                     Drone('c', *near)))
+    only(audit_plan(make_plan(straight(A_START, A_GOAL), straight(*far), straight(*near)),
+                    scenario), 'a-c: 4.000 m apart')
 
 
 def test_arrived_drone_holds_its_goal():

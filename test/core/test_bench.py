@@ -174,6 +174,12 @@ def test_ros_latency_against_the_ping_pong(results):
     # the test run's domain (conftest): a ROS_DOMAIN_ID in the environment wins
     assert payload['params']['ros_domain_id'] == int(os.environ['ROS_DOMAIN_ID'])
     assert payload['params']['discovery_range'] == 'LOCALHOST'
+    # the Path conversion, timed at 4 and 64 drones (times are numbers, not judged here)
+    conversion = {r['drones']: r for r in payload['conversion']}
+    assert sorted(conversion) == [4, 64]
+    for row in conversion.values():
+        assert 290 <= row['poses_per_path'] <= 310
+        assert all(row[k] > 0.0 for k in ('encode_p50_s', 'decode_p50_s', 'rclpy_p50_s'))
 
 
 @pytest.mark.slow
