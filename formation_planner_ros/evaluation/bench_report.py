@@ -413,7 +413,7 @@ def _conversion(rows: List[Dict]) -> str:
     body = [(r['drones'], '%.0f' % r['poses_per_path'], ms_text(r['encode_p50_s']),
              ms_text(r['rclpy_p50_s']), '%.0f' % (r['rclpy_p50_s'] / r['encode_p50_s']),
              ms_text(r['decode_p50_s'])) for r in rows]
-    return ('\nPath conversion without the wire (p50, in this process): every drone\'s flight '
+    return ("\nPath conversion without the wire (p50, in this process): every drone's flight "
             'to the CDR bytes the replanner publishes, against the rclpy way (a PoseStamped '
             'object per pose, then serialize_message), and the bytes back to arrays as '
             'mock_formation reads them.\n\n'
