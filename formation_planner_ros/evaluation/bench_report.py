@@ -403,7 +403,23 @@ def _ros_latency(data: Dict) -> str:
                       'max [ms]'], body)
             + ('\nEnd-to-end p50 / ping-pong p50 = **%.1f**.\n' % ratio
                if ratio is not None else '')
+            + _formations(data.get('formations') or [])
             + _conversion(data.get('conversion') or []))
+
+
+def _formations(formations: List[Dict]) -> str:
+    """Return what the replanner adds to its planning at each formation size."""
+    if not formations:
+        return ''
+    body = []
+    for f in formations:
+        ping, e2e, planner = (r.get('p50_s') for r in f['rows'])
+        body.append((f['drones'], f['rounds'], f['failed_replans'], ms_text(ping),
+                     ms_text(e2e), ms_text(planner), ms_text(f.get('overhead_p50_s'))))
+    return ('\nBy formation size (the 64-drone grid flies through 16 zones of radius 40 m, '
+            'a 17th pops up each round; p50):\n\n'
+            + _table(['drones', 'rounds', 'failed', 'ping-pong [ms]', 'end-to-end [ms]',
+                      'planning [ms]', 'end-to-end - planning [ms]'], body))
 
 
 def _conversion(rows: List[Dict]) -> str:

@@ -14,7 +14,15 @@ planner) and an *echo* node; this process runs a probe node. Each round:
    (``--replan-period``), the planning and the transport both ways.
 
 Both run over the same rmw and QoS in the same run; the result is the ratio
-of the two and the absolute numbers. The command sets
+of the two and the absolute numbers. Then the same against a replanner of a
+64-drone grid (through 16 zones, a 17th popping up each round): what the
+replanner adds to its planning there (the audit, 64 Paths) against the
+ping-pong floor of 64 Paths. Every process runs Fast DDS with
+``config/fastdds_formation.xml`` (unless ``FASTRTPS_DEFAULT_PROFILES_FILE``
+names another): with the defaults the 64 Paths of one replan overflow the
+buffers and some wait 3 s for a heartbeat. Before all that, the Path
+conversion is timed in this process at 4 and 64 drones
+(:func:`conversion_times`). The command sets
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ``ROS_DOMAIN_ID`` itself
 (``--domain-id``, else ``$ROS_DOMAIN_ID``, else one in 80..99: see
 :func:`formation_planner_ros.evaluation.ros_harness.ros_domain_id`) for this
@@ -29,6 +37,7 @@ import threading
 import time
 from typing import Dict, List, Optional
 
+from formation_planner_ros.evaluation.package_files import package_file
 from formation_planner_ros.evaluation.ros_harness import (
     require_localhost, ros_domain, ros_domain_id, ros_environment, spin_until, stop_process)
 from formation_planner_ros.evaluation.scenarios import formation_scenario, paper_scenario
@@ -48,18 +57,50 @@ POPUP_RADIUS_M = 80.0
 CONVERSION_DRONES = (4, 64)
 CONVERSION_POSES = 300
 CONVERSION_REPS, QUICK_CONVERSION_REPS = 30, 5
+#: The Fast DDS profile the benchmark runs with (unless the variable names another).
+DDS_PROFILE = 'config/fastdds_formation.xml'
+DDS_PROFILE_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
 
 
-def popup_threats(rounds: int, seed: int = 0) -> List:
-    """Return one threat set per round: Table 1 plus a pop-up threat that moves each round."""
+#: The formations of the end-to-end rounds (drones) and their measured rounds (full, quick).
+FORMATIONS = (4, 64)
+FORMATION_ROUNDS = {4: (DEFAULT_ROUNDS, QUICK_ROUNDS), 64: (20, 2)}
+#: Pop-up zones among the 64-drone grid's zones: radius [m], least distance to a zone [m].
+GRID_POPUP_RADIUS_M = 40.0
+GRID_POPUP_SPACING_M = 100.0
+
+
+def bench_scenario(drones: int):
+    """Return the scenario of a formation: paper scenario 1 (4), else a grid through 16 zones."""
+    return paper_scenario(1) if drones == 4 else formation_scenario(drones, 16, 0)
+
+
+def popup_threats(rounds: int, seed: int = 0, drones: int = 4) -> List:
+    """
+    Return one threat set per round: the scenario's plus a pop-up zone that moves each round.
+
+    Paper scenario 1: Table 1 and a zone of :data:`POPUP_RADIUS_M`; the grid:
+    its zones and one of :data:`GRID_POPUP_RADIUS_M`, clear of every start,
+    goal and zone.
+    """
     from formation_planner_ros.core.model import STRIKE, Threat
-    base = paper_scenario(1).threats
+    scenario = bench_scenario(drones)
+    base = scenario.threats
     rng = np.random.default_rng(seed)
+    radius = POPUP_RADIUS_M if drones == 4 else GRID_POPUP_RADIUS_M
+    ends = np.array([p for d in scenario.drones for p in (d.start, d.goal)])
+    centres = np.array([t.center for t in base]).reshape(-1, 2)
     sets = []
     for k in range(rounds):
-        c = rng.uniform(600.0, 1400.0, size=2)
+        while True:
+            c = rng.uniform(600.0, 1400.0, size=2)
+            if drones == 4 or (
+                    np.hypot(*(ends - c).T).min() > radius + 2.0 * GRID_POPUP_SPACING_M
+                    and (len(centres) == 0
+                         or np.hypot(*(centres - c).T).min() > GRID_POPUP_SPACING_M)):
+                break
         sets.append(base + (Threat('popup%d' % k, STRIKE, (float(c[0]), float(c[1])),
-                                   POPUP_RADIUS_M),))
+                                   radius),))
     return sets
 
 
@@ -72,21 +113,45 @@ def run(args) -> int:
         raise SystemExit(f'formation-planner bench ros-latency: --domain-id: {error}') from None
     period = getattr(args, 'replan_period', None) or DEFAULT_REPLAN_PERIOD_S
     conversion = conversion_times(QUICK_CONVERSION_REPS if args.quick else CONVERSION_REPS)
+    measured = {}
+    # the shipped Fast DDS profile for large formations (a user's own one wins): without
+    # it the 64 Paths of one replan overflow the default buffers (see the profile)
+    profile = os.environ.get(DDS_PROFILE_VARIABLE) or str(package_file(DDS_PROFILE))
+    saved = os.environ.get(DDS_PROFILE_VARIABLE)
+    os.environ[DDS_PROFILE_VARIABLE] = profile
+    try:
+        for drones in FORMATIONS:
+            full, quick = FORMATION_ROUNDS[drones]
+            count = rounds if drones == FORMATIONS[0] else (quick if args.quick else full)
+            result = _run_formation(domain, period, drones, count)
+            if result is None:
+                print('formation-planner bench ros-latency: the replanner of %d drones did '
+                      'not come up within %.0f s' % (drones, START_TIMEOUT_S), file=sys.stderr)
+                return 1
+            measured[drones] = result
+    finally:
+        if saved is None:
+            os.environ.pop(DDS_PROFILE_VARIABLE, None)
+        else:
+            os.environ[DDS_PROFILE_VARIABLE] = saved
+    result = measured[FORMATIONS[0]]
+    result['conversion'] = conversion
+    result['formations'] = measured
+    result['dds_profile'] = profile
+    return _write(args, rounds, period, domain, result)
+
+
+def _run_formation(domain: int, period: float, drones: int, rounds: int) -> Optional[Dict]:
+    """Return the samples of ``rounds`` rounds against a replanner of ``drones`` (a child)."""
     with ros_domain(domain):
         child = subprocess.Popen(
             [sys.executable, '-m', 'formation_planner_ros.evaluation.bench_ros', '--serve',
-             '--replan-period', repr(period)],
+             '--replan-period', repr(period), '--drones', str(drones)],
             stdin=subprocess.PIPE, env=ros_environment(domain))
         try:
-            result = _measure(rounds, period)
+            return _measure(rounds, period, drones)
         finally:
             stop_process(child, close_stdin=True)
-    if result is None:
-        print('formation-planner bench ros-latency: the replanner did not come up within '
-              '%.0f s' % START_TIMEOUT_S, file=sys.stderr)
-        return 1
-    result['conversion'] = conversion
-    return _write(args, rounds, period, domain, result)
 
 
 def conversion_times(reps: int) -> List[Dict]:
@@ -140,7 +205,7 @@ def conversion_times(reps: int) -> List[Dict]:
 class _Probe:
     """The measuring node: publishes threats and pings, records arrivals with perf_counter."""
 
-    def __init__(self, context):
+    def __init__(self, context, drones: int = 4):
         """Create the node, its publishers and subscriptions on ``context``."""
         from diagnostic_msgs.msg import DiagnosticArray
         from formation_planner_ros.ros.qos import DIAGNOSTICS_QOS, PATH_QOS, THREATS_QOS
@@ -151,12 +216,13 @@ class _Probe:
         self.node = Node('bench_ros_latency_probe', context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
-        self.paths: Dict[str, List[float]] = {d: [] for d in DRONES}
-        self.pongs: Dict[str, List[float]] = {d: [] for d in DRONES}
+        self.drones = drone_ids(drones)
+        self.paths: Dict[str, List[float]] = {d: [] for d in self.drones}
+        self.pongs: Dict[str, List[float]] = {d: [] for d in self.drones}
         self.plans: List[tuple] = []
         # Raw subscriptions: the CDR bytes as they arrive (a consumer decodes them with
         # ros.path_wire in a fraction of a millisecond), so the probe measures the wire.
-        for d in DRONES:
+        for d in self.drones:
             self.node.create_subscription(
                 Path, '/%s/planned_path' % d,
                 lambda msg, d=d: self.paths[d].append(time.perf_counter()), PATH_QOS,
@@ -189,43 +255,45 @@ class _Probe:
 
     def ready(self) -> bool:
         """Return True when the replanner's first paths and the echo node are there."""
-        return (all(self.paths[d] for d in DRONES)
+        return (all(self.paths[d] for d in self.drones)
                 and self.node.count_subscribers(PING_TOPIC) >= 1
                 and self.node.count_subscribers('/threats') >= 1
-                and all(self.node.count_publishers(PONG_TOPIC % d) >= 1 for d in DRONES))
+                and all(self.node.count_publishers(PONG_TOPIC % d) >= 1 for d in self.drones))
 
     def ping(self, msg) -> Optional[float]:
         """Return the ping-pong time [s] of ``msg`` (None on timeout)."""
-        before = {d: len(self.pongs[d]) for d in DRONES}
+        drones = self.drones
+        before = {d: len(self.pongs[d]) for d in drones}
         t0 = time.perf_counter()
         self.ping_pub.publish(msg)
-        if not self.spin_until(lambda: all(len(self.pongs[d]) > before[d] for d in DRONES),
+        if not self.spin_until(lambda: all(len(self.pongs[d]) > before[d] for d in drones),
                                ROUND_TIMEOUT_S):
             return None
-        return max(self.pongs[d][before[d]] for d in DRONES) - t0
+        return max(self.pongs[d][before[d]] for d in drones) - t0
 
     def replan(self, msg) -> tuple:
         """Return ``(end-to-end time [s] or None, planner time [s] or None, ok)``."""
-        before = {d: len(self.paths[d]) for d in DRONES}
+        drones = self.drones
+        before = {d: len(self.paths[d]) for d in drones}
         n_plans = len(self.plans)
         t0 = time.perf_counter()
         self.threat_pub.publish(msg)
 
         def done():
             failed = any(not ok for _, ok, _ in self.plans[n_plans:])
-            return failed or all(len(self.paths[d]) > before[d] for d in DRONES)
+            return failed or all(len(self.paths[d]) > before[d] for d in drones)
 
         if not self.spin_until(done, ROUND_TIMEOUT_S):
             return None, None, False
         self.spin_until(lambda: len(self.plans) > n_plans, 1.0)
         new = self.plans[n_plans:]
         planner = new[-1][2] if new else None
-        if not all(len(self.paths[d]) > before[d] for d in DRONES):
+        if not all(len(self.paths[d]) > before[d] for d in drones):
             return None, planner, False
-        return max(self.paths[d][before[d]] for d in DRONES) - t0, planner, True
+        return max(self.paths[d][before[d]] for d in drones) - t0, planner, True
 
 
-def _measure(rounds: int, period: float) -> Optional[Dict]:
+def _measure(rounds: int, period: float, drones: int = 4) -> Optional[Dict]:
     """Run warm-up and measured rounds against the child; return the samples."""
     import rclpy
     from rclpy.context import Context
@@ -234,10 +302,10 @@ def _measure(rounds: int, period: float) -> Optional[Dict]:
     rclpy.init(context=context)
     probe = None
     try:
-        probe = _Probe(context)
+        probe = _Probe(context, drones)
         if not probe.spin_until(probe.ready, START_TIMEOUT_S):
             return None
-        sets = popup_threats(rounds + WARMUP_ROUNDS)
+        sets = popup_threats(rounds + WARMUP_ROUNDS, drones=drones)
         samples = {'ping': [], 'e2e': [], 'planner': [], 'failed': 0, 'lost_pings': 0}
         for k, threats in enumerate(sets):
             msg = threats_to_marker_array(threats, 'map')
@@ -256,7 +324,8 @@ def _measure(rounds: int, period: float) -> Optional[Dict]:
             else:
                 samples['failed'] += 1
         samples['bytes'] = _serialized_size(msg)
-        samples['path_bytes'] = sum(_serialized_size(p) for p in _echo_paths().values())
+        samples['path_bytes'] = sum(_serialized_size(p) for p in _echo_paths(drones).values())
+        samples['rounds'] = rounds
         return samples
     finally:
         if probe is not None:
@@ -276,12 +345,26 @@ def _write(args, rounds: int, period: float, domain: int, s: Dict) -> int:
     from formation_planner_ros.evaluation import bench_plots
     from formation_planner_ros.evaluation.bench_results import (
         ms_text, payload_head, time_stats, write_outputs)
-    rows = []
-    for key, name in (('ping', 'ping-pong (transport floor)'),
-                      ('e2e', 'end-to-end replan'),
-                      ('planner', 'planner inside the node')):
-        rows.append(dict(measure=name, samples=len(s[key]), **time_stats(s[key])))
+
+    def measures(samples: Dict) -> List[Dict]:
+        return [dict(measure=name, samples=len(samples[key]), **time_stats(samples[key]))
+                for key, name in (('ping', 'ping-pong (transport floor)'),
+                                  ('e2e', 'end-to-end replan'),
+                                  ('planner', 'planner inside the node'))]
+
+    rows = measures(s)
     e2e, ping = rows[1]['p50_s'], rows[0]['p50_s']
+    formations = []
+    for drones, samples in sorted(s.get('formations', {4: s}).items()):
+        f_rows = measures(samples)
+        f_ping, f_e2e, f_plan = (r['p50_s'] for r in f_rows)
+        formations.append({
+            'drones': drones, 'rounds': samples.get('rounds', rounds),
+            'failed_replans': samples['failed'], 'lost_pings': samples['lost_pings'],
+            'paths_bytes': samples['path_bytes'], 'rows': f_rows,
+            # what the replanner adds to its planning, against the transport's floor
+            'overhead_p50_s': (f_e2e - f_plan) if f_e2e and f_plan else None,
+            'ping_p50_s': f_ping})
     argv = ['bench', 'ros-latency'] + (['--quick'] if args.quick else [])
     if args.rounds:
         argv += ['--rounds', str(args.rounds)]
@@ -289,6 +372,7 @@ def _write(args, rounds: int, period: float, domain: int, s: Dict) -> int:
               'ros_domain_id': domain, 'discovery_range': 'LOCALHOST',
               'rmw': os.environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp (default)'),
               'threat_message_bytes': s['bytes'], 'four_paths_bytes': s['path_bytes'],
+              'dds_profile': s.get('dds_profile'),
               'failed_replans': s['failed'],
               'lost_pings': s['lost_pings'],
               'description': (
@@ -299,13 +383,14 @@ def _write(args, rounds: int, period: float, domain: int, s: Dict) -> int:
                   'Ping-pong: the same %d-byte MarkerArray out, four Paths of the '
                   "replanner's size (%d bytes together) back, through an echo node in the "
                   "replanner's process. %d measured rounds after %d warm-up rounds; %d "
-                  'replans failed.' % (POPUP_RADIUS_M, 1e3 * period, s['bytes'],
-                                       s['path_bytes'], rounds, WARMUP_ROUNDS,
-                                       s['failed']))}
+                  'replans failed. Fast DDS profile: %s.' % (
+                      POPUP_RADIUS_M, 1e3 * period, s['bytes'], s['path_bytes'], rounds,
+                      WARMUP_ROUNDS, s['failed'], _profile_name(s.get('dds_profile'))))}
     payload = payload_head('ros-latency', argv, args.quick, params)
     payload['rows'] = rows
     payload['ratio_p50'] = (e2e / ping) if e2e and ping else None
     payload['conversion'] = s.get('conversion', [])
+    payload['formations'] = formations
     if hasattr(args, 'started_s'):
         payload['elapsed_s'] = time.perf_counter() - args.started_s
     os.makedirs(args.out, exist_ok=True)
@@ -317,10 +402,33 @@ def _write(args, rounds: int, period: float, domain: int, s: Dict) -> int:
             r['measure'], r['samples'], ms_text(r['p50_s']), ms_text(r['p99_s'])))
     if payload['ratio_p50'] is not None:
         print('end-to-end p50 / ping-pong p50 = %.1f' % payload['ratio_p50'])
-    for line in conversion_lines(payload['conversion']):
+    for line in formation_lines(formations) + conversion_lines(payload['conversion']):
         print(line)
     print('wrote %s, %s, %s' % (paths['json'], paths['csv'], png))
     return 0
+
+
+def _profile_name(path: Optional[str]) -> str:
+    """Return how the description names the Fast DDS profile: the shipped one by its name."""
+    if not path:
+        return 'none (the defaults)'
+    return DDS_PROFILE if path.endswith(os.path.basename(DDS_PROFILE)) else path
+
+
+def formation_lines(formations: List[Dict]) -> List[str]:
+    """Return the printed lines of end-to-end minus planning against the ping-pong floor."""
+    out = []
+    for f in formations:
+        e2e, planner = (r['p50_s'] for r in f['rows'][1:])
+        if f['overhead_p50_s'] is None or f['ping_p50_s'] is None:
+            out.append('%d drones: no end-to-end replan measured (%d failed)'
+                       % (f['drones'], f['failed_replans']))
+            continue
+        out.append('%d drones: end-to-end p50 %.1f ms = planning %.1f ms + %.1f ms '
+                   '(ping-pong floor %.1f ms), %d rounds, %d replans failed'
+                   % (f['drones'], 1e3 * e2e, 1e3 * planner, 1e3 * f['overhead_p50_s'],
+                      1e3 * f['ping_p50_s'], f['rounds'], f['failed_replans']))
+    return out
 
 
 def conversion_lines(rows: List[Dict]) -> List[str]:
@@ -335,33 +443,39 @@ def conversion_lines(rows: List[Dict]) -> List[str]:
 # ------------------------------------------------------------------ child process
 
 
-def _echo_paths():
-    """Return four Paths of the replanner's size (a plan of paper scenario 1)."""
+def drone_ids(drones: int) -> tuple:
+    """Return the drone ids of the formation of ``drones`` drones."""
+    return DRONES if drones == 4 else tuple(d.id for d in bench_scenario(drones).drones)
+
+
+def _echo_paths(drones: int = 4):
+    """Return the Paths of the replanner's size (a plan of the formation's scenario)."""
     from formation_planner_ros.core import plan
     from formation_planner_ros.ros.conversions import ns_to_time, plan_to_paths
-    scenario = paper_scenario(1)
+    scenario = bench_scenario(drones)
     for seed in range(20):
         result = plan(scenario, seed=seed)
         if result.ok:
             return plan_to_paths(result, 'map', ns_to_time(0), 0.5)
-    raise RuntimeError('no plan of paper scenario 1 for the echo paths')
+    raise RuntimeError(f'no plan of {scenario.name} for the echo paths')
 
 
-def _replanner_overrides(period: float) -> list:
-    """Return the replanner parameters of paper scenario 1."""
+def _replanner_overrides(period: float, drones: int = 4) -> list:
+    """Return the replanner parameters of the formation's scenario."""
     from rclpy.parameter import Parameter
-    scenario = paper_scenario(1)
+    scenario = bench_scenario(drones)
     starts = [float(v) for d in scenario.drones for v in d.start]
     goals = [float(v) for d in scenario.drones for v in d.goal]
     b = scenario.bounds
-    return [Parameter('starts', value=starts), Parameter('goals', value=goals),
+    return [Parameter('drones', value=[d.id for d in scenario.drones]),
+            Parameter('starts', value=starts), Parameter('goals', value=goals),
             Parameter('bounds', value=[b.x_min, b.y_min, b.x_max, b.y_max]),
             Parameter('max_path_length_m', value=float(scenario.max_path_length_m)),
             Parameter('replan_period_s', value=float(period)),
             Parameter('method', value='guided')]
 
 
-def serve(period: float) -> int:
+def serve(period: float, drones: int = 4) -> int:
     """Run the replanner and the echo node until stdin closes (child side); return 0."""
     import rclpy
     from formation_planner_ros.ros.qos import PATH_QOS, THREATS_QOS
@@ -376,13 +490,13 @@ def serve(period: float) -> int:
     replanner = echo = None
     try:
         # the answer is the serialised paths, as the replanner publishes its own
-        paths = {d: serialize_message(p) for d, p in _echo_paths().items()}
-        replanner = Replanner(parameter_overrides=_replanner_overrides(period))
+        paths = {d: serialize_message(p) for d, p in _echo_paths(drones).items()}
+        replanner = Replanner(parameter_overrides=_replanner_overrides(period, drones))
         echo = Node('bench_ros_latency_echo')
-        pubs = {d: echo.create_publisher(Path, PONG_TOPIC % d, PATH_QOS) for d in DRONES}
+        pubs = {d: echo.create_publisher(Path, PONG_TOPIC % d, PATH_QOS) for d in paths}
 
         def answer(msg):
-            for d in DRONES:
+            for d in paths:
                 pubs[d].publish(paths[d])
 
         echo.create_subscription(MarkerArray, PING_TOPIC, answer, THREATS_QOS)
@@ -406,13 +520,14 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description='ros-latency child: replanner + echo')
     parser.add_argument('--serve', action='store_true', required=True)
     parser.add_argument('--replan-period', type=float, default=DEFAULT_REPLAN_PERIOD_S)
+    parser.add_argument('--drones', type=int, choices=FORMATIONS, default=4)
     args = parser.parse_args(argv)
     try:
         require_localhost()
     except RuntimeError as error:
         print(f'bench_ros: refusing to start: {error}', file=sys.stderr)
         return 2
-    return serve(args.replan_period)
+    return serve(args.replan_period, args.drones)
 
 
 if __name__ == '__main__':

@@ -174,6 +174,14 @@ def test_ros_latency_against_the_ping_pong(results):
     # the test run's domain (conftest): a ROS_DOMAIN_ID in the environment wins
     assert payload['params']['ros_domain_id'] == int(os.environ['ROS_DOMAIN_ID'])
     assert payload['params']['discovery_range'] == 'LOCALHOST'
+    # the same at 64 drones, with the shipped Fast DDS profile
+    formations = {f['drones']: f for f in payload['formations']}
+    assert sorted(formations) == [4, 64]
+    assert formations[4]['rows'] == payload['rows']
+    for f in formations.values():
+        e2e = {r['measure']: r for r in f['rows']}['end-to-end replan']
+        assert e2e['samples'] + f['failed_replans'] == f['rounds'] >= 1
+    assert payload['params']['dds_profile'].endswith('fastdds_formation.xml')
     # the Path conversion, timed at 4 and 64 drones (times are numbers, not judged here)
     conversion = {r['drones']: r for r in payload['conversion']}
     assert sorted(conversion) == [4, 64]
