@@ -60,6 +60,13 @@ REFLEX_S = 0.15
 #: flight: the reflex before the full replan, no planning) may take: 25 ms for the four
 #: drones of ROS mission 5's first pop-up on the core API (three in the zone already).
 URGENT_REFLEX_S = 0.06
+#: ... and how much longer it may still plan, late for its handover by at most that much
+#: [s] (wall time): a brake that comes this late leaves the drone at most
+#: ``a t^2 / 2`` from where it brakes (0.14 m at 5 m/s^2 and 4x simulated time), while
+#: without it the next answer is the full replan's, tenths of a second later. The four
+#: drones of ROS mission 5's first pop-up took 31-35 ms on the core API, more beside
+#: the node's callbacks; mission 5 entered its zone 10 m deep when this answer was lost.
+URGENT_GRACE_S = 0.06
 #: Wall time [s] from planning's end to the publication (the audit, the Path bytes)
 #: expected before one was measured.
 FIRST_POST_LATENCY_S = 0.03
@@ -359,7 +366,8 @@ class ReplannerState:
         """
         Return the urgent reflex's time [s] of the node clock to its handover, and budgets.
 
-        Its own budget [s] (wall time), and that of the full replan after it
+        Its own budget [s] (wall time: :data:`URGENT_REFLEX_S` and the grace
+        :data:`URGENT_GRACE_S`), and that of the full replan after it
         when it leaves the answer to the full replan: the full replan's
         expected time to its handover (:meth:`latency_s`, as wall time) less
         the time after planning, but at least half of it. The urgent reflex
@@ -369,7 +377,7 @@ class ReplannerState:
         with self.lock:
             latency = self.latency_s() / self.clock_rate()
             return ((URGENT_REFLEX_S + self.post_latency_s()) * self.clock_rate(),
-                    URGENT_REFLEX_S,
+                    URGENT_REFLEX_S + URGENT_GRACE_S,
                     max(latency - self.post_latency_s(), 0.5 * latency))
 
     def mark_clocks(self, node_ns: int, steady_ns: int) -> None:
