@@ -131,7 +131,7 @@ class RosMission:
     wall_s: float = 0.0
     max_accel_mps2: float = math.inf
     path_accel_mps2: float = 0.0         # the most any received path asks for [m/s^2]
-    short: List['Short'] = field(default_factory=list)
+    short: List[Short] = field(default_factory=list)
 
     @property
     def safe_or_unavoidable(self) -> bool:
