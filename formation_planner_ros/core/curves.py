@@ -22,7 +22,7 @@ replan's handover); :class:`Shifted` is a curve seen from a later start
 """
 
 from dataclasses import dataclass, field
-from typing import Any, List, Optional, Sequence, Tuple
+from typing import Any, List, Sequence, Tuple
 
 from formation_planner_ros.core.line_arc import LineArcPath
 import numpy as np
@@ -458,26 +458,43 @@ def tail(curve: Curve, offset_s: float) -> Curve:
     return Shifted(curve, offset_s) if offset_s != 0.0 else curve
 
 
-def travel_headings(curve: Curve, t: np.ndarray, xy: np.ndarray,
-                    velocity: Optional[np.ndarray] = None) -> np.ndarray:
+def travel_headings(curve: Curve, t: np.ndarray, xy: np.ndarray) -> np.ndarray:
     """
     Return the direction of travel [rad] at samples ``t`` [s], ``xy`` [m] of ``curve``.
 
-    ``velocity`` [m/s] is the curve's at ``t`` when the caller has it.
     Where the drone stands still the heading of its last motion is held
     (before any motion: the direction of its first move, else 0).
     """
-    v = np.asarray(curve.velocity(t) if velocity is None else velocity, dtype=float)
-    still = np.hypot(v[:, 0], v[:, 1]) < STILL_SPEED_MPS
-    if np.any(still) and len(xy) > 1:
-        diff = np.diff(xy, axis=0)
-        fd = np.vstack([diff, diff[-1:]])
-        v = np.where(still[:, None], fd, v)
-        still = np.hypot(v[:, 0], v[:, 1]) < STILL_SPEED_MPS
-    yaw = np.arctan2(v[:, 1], v[:, 0])
+    xy = np.asarray(xy, dtype=float)
+    return flights_headings(xy, np.asarray(curve.velocity(t), dtype=float),
+                            np.array([len(xy)]))
+
+
+def flights_headings(xy: np.ndarray, velocity: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """
+    Return :func:`travel_headings` [rad] of several flights' samples, end to end.
+
+    ``xy`` [m] and ``velocity`` [m/s] hold the samples of every flight one
+    after the other, ``sizes`` how many each has. Where a drone stands still
+    its forward difference stands for its velocity, and where that is still
+    too the heading of its last motion in the same flight is held (0 before
+    any).
+    """
+    sizes = np.asarray(sizes, dtype=int)
+    still = np.hypot(velocity[:, 0], velocity[:, 1]) < STILL_SPEED_MPS
     if still.any():
+        # forward differences within each flight, the last one repeated at its end
+        ahead = np.empty_like(xy)
+        ahead[:-1] = xy[1:] - xy[:-1]
+        ends = np.cumsum(sizes)[sizes > 1] - 1
+        ahead[ends] = ahead[ends - 1]
+        velocity = np.where((still & (np.repeat(sizes, sizes) > 1))[:, None], ahead, velocity)
+        still = np.hypot(velocity[:, 0], velocity[:, 1]) < STILL_SPEED_MPS
+    yaw = np.arctan2(velocity[:, 1], velocity[:, 0])
+    if still.any():
+        first = np.repeat(np.cumsum(sizes) - sizes, sizes)
         index = np.maximum.accumulate(np.where(~still, np.arange(len(yaw)), -1))
-        yaw = np.where(index >= 0, yaw[np.maximum(index, 0)], 0.0)
+        yaw = np.where(index >= first, yaw[np.maximum(index, 0)], 0.0)
     return yaw
 
 
@@ -571,11 +588,9 @@ def _timed_paths(batch: list) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     n_grid = np.array([len(c.grid_t) for c in curves], dtype=np.intp)
     k = np.minimum(np.maximum(k - 1, 0), np.repeat(n_grid - 2, sizes))
     k += np.repeat(np.concatenate([[0], np.cumsum(n_grid - 1)[:-1]]), sizes)
-    grid = [np.concatenate([getattr(c, name) for c in curves])
-            for name in ('grid_t', 'grid_v', 'grid_a')]
     tau = tc - np.concatenate([c.grid_t[:-1] for c in curves])[k]
     v0 = np.concatenate([c.grid_v[:-1] for c in curves])[k]
-    a = grid[2][k]
+    a = np.concatenate([c.grid_a for c in curves])[k]
     p = np.minimum(np.concatenate([c.grid_p[:-1] for c in curves])[k] + v0 * tau
                    + 0.5 * a * tau * tau, np.concatenate([c.grid_p[1:] for c in curves])[k])
     v = v0 + a * tau

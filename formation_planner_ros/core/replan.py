@@ -776,6 +776,9 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     phase_deadline = None
     if full is not None and not late:
         return finish(STEP_FULL, full, {})
+    no_plan = ('the full replan ended after the time the urgent reflex left it'
+               if full is not None else 'planning time budget exceeded before the first '
+               'replan attempt')
     if failure is not None and failure.failure_code == FAIL_INPUT:
         return Replan(failure, handover_s, handover_s, {}, STEP_FULL, tuple(tried),
                       states=states, horizon_s=horizon_s)
@@ -805,8 +808,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                 failure=f'planning time budget exceeded in the ladder ({failure.failure})')
     final = failure if failure is not None else Plan(
         scenario=scenario.name, status=STATUS_FAILED, seed=seed, planning_time_s=0.0,
-        failure='planning time budget exceeded before the first replan attempt',
-        failure_code=FAIL_TIMEOUT, method=scenario.planner.method)
+        failure=no_plan, failure_code=FAIL_TIMEOUT, method=scenario.planner.method)
     return Replan(dataclasses.replace(final, planning_time_s=perf_counter() - started),
                   handover_s, handover_s, {}, tried[-1] if tried else STEP_FULL, tuple(tried),
                   states=states, horizon_s=horizon_s)

@@ -177,11 +177,9 @@ class PairTable:
         self.pair_t[:, k] = when
 
     def _short_row(self, k: int, best: np.ndarray) -> np.ndarray:
-        """Return how far [m] row ``k``'s closest approaches ``best`` fall short."""
+        """Return how far [m] moving row ``k``'s closest approaches ``best`` fall short."""
         short = np.maximum(0.0, self.required - best)
         short[k] = 0.0
-        if k >= self.n_moving:
-            short[self.n_moving:] = 0.0
         return short
 
     def shortfall(self) -> np.ndarray:

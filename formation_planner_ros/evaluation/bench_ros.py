@@ -134,7 +134,7 @@ def run(args) -> int:
             os.environ.pop(DDS_PROFILE_VARIABLE, None)
         else:
             os.environ[DDS_PROFILE_VARIABLE] = saved
-    result = measured[FORMATIONS[0]]
+    result = dict(measured[FORMATIONS[0]])      # the first formation's, and all of them
     result['conversion'] = conversion
     result['formations'] = measured
     result['dds_profile'] = profile

@@ -13,7 +13,7 @@ starts with the drone's velocity.
 import math
 from typing import Dict, Mapping, Optional
 
-from formation_planner_ros.core.curves import Curve, motions, STILL_SPEED_MPS
+from formation_planner_ros.core.curves import Curve, flights_headings, motions, sample_times
 from formation_planner_ros.core.model import Pose2D
 from formation_planner_ros.ros.conversions import (
     all_finite, check_frame, MessageError, planar_pose)
@@ -49,14 +49,16 @@ def flights_to_path_bytes(curves: Mapping[str, Curve], now_ns: int, from_s: floa
     names = list(curves)
     if not names:
         return {}
-    times = _sample_times([curves[d].arrival_s for d in names], dt, from_s)
+    times = [from_s + sample_times(curves[d].arrival_s - from_s, dt)
+             if curves[d].arrival_s > from_s else np.array([curves[d].arrival_s])
+             for d in names]
     moved = motions([curves[d] for d in names], times)
     sizes = np.array([len(t) for t in times], dtype=int)
     ends = np.cumsum(sizes)
     t = np.concatenate(times)
     xy = np.concatenate([m[0] for m in moved])
     xy[ends - 1] = [curves[d].end_xy for d in names]
-    yaw = _travel_headings(xy, np.concatenate([m[1] for m in moved]), sizes)
+    yaw = flights_headings(xy, np.concatenate([m[1] for m in moved]), sizes)
     stamps = now_ns + np.round((t - from_s) * _NS_PER_S).astype(np.int64)
     xyz = np.column_stack([xy, np.repeat([float((altitudes_m or {}).get(d, 0.0))
                                           for d in names], sizes)])
@@ -64,57 +66,6 @@ def flights_to_path_bytes(curves: Mapping[str, Curve], now_ns: int, from_s: floa
     return {d: encode_path(frame_id, int(stamps[hi - n]), stamps[hi - n:hi], xyz[hi - n:hi],
                            quat[hi - n:hi])
             for d, n, hi in zip(names, sizes, ends)}
-
-
-def _sample_times(ends_s, dt: float, from_s: float):
-    """
-    Return, per flight end [s], the sample times [s] of its Path from ``from_s`` [s] on.
-
-    The same numbers as ``from_s + sample_times(end - from_s, dt)`` [s] (one
-    sample, the end, when it is not after ``from_s``), from one grid.
-    """
-    spans = [end - from_s for end in ends_s]
-    counts = [int(np.floor(span / dt + 1e-9)) if end > from_s else 0
-              for end, span in zip(ends_s, spans)]
-    grid = np.arange(max(counts, default=0) + 2) * dt
-    out = []
-    for end, span, n in zip(ends_s, spans, counts):
-        if not end > from_s:
-            out.append(np.array([end]))
-            continue
-        t = grid[:n + 2].copy()
-        if span - t[n] > 1e-9:
-            t[n + 1] = span
-        else:
-            t = t[:n + 1]
-            t[n] = span
-        out.append(from_s + t)
-    return out
-
-
-def _travel_headings(xy: np.ndarray, velocity: np.ndarray, sizes: np.ndarray) -> np.ndarray:
-    """
-    Return :func:`~formation_planner_ros.core.curves.travel_headings` of flights end to end.
-
-    ``xy`` [m] and ``velocity`` [m/s] hold the samples of every flight one
-    after the other, ``sizes`` how many each has; the same numbers as the
-    function gives flight by flight.
-    """
-    still = np.hypot(velocity[:, 0], velocity[:, 1]) < STILL_SPEED_MPS
-    first = np.repeat(np.cumsum(sizes) - sizes, sizes)
-    if still.any():
-        # forward differences within each flight, the last one repeated at its end
-        ahead = np.empty_like(xy)
-        ahead[:-1] = xy[1:] - xy[:-1]
-        ends = np.cumsum(sizes)[sizes > 1] - 1
-        ahead[ends] = ahead[ends - 1]
-        velocity = np.where((still & (np.repeat(sizes, sizes) > 1))[:, None], ahead, velocity)
-        still = np.hypot(velocity[:, 0], velocity[:, 1]) < STILL_SPEED_MPS
-    yaw = np.arctan2(velocity[:, 1], velocity[:, 0])
-    if still.any():
-        index = np.maximum.accumulate(np.where(~still, np.arange(len(yaw)), -1))
-        yaw = np.where(index >= first, yaw[np.maximum(index, 0)], 0.0)
-    return yaw
 
 
 def odometry_to_pose2d(msg: Odometry, frame_id: Optional[str] = None) -> Pose2D:
