@@ -478,10 +478,10 @@ def _replanner_overrides(period: float, drones: int = 4) -> list:
 def serve(period: float, drones: int = 4) -> int:
     """Run the replanner and the echo node until stdin closes (child side); return 0."""
     import rclpy
+    from formation_planner_ros.ros.executor import NodeExecutor
     from formation_planner_ros.ros.qos import PATH_QOS, THREATS_QOS
     from formation_planner_ros.ros.replanner import Replanner, SWITCH_INTERVAL_S
     from nav_msgs.msg import Path
-    from rclpy.executors import MultiThreadedExecutor
     from rclpy.node import Node
     from rclpy.serialization import serialize_message
     from visualization_msgs.msg import MarkerArray
@@ -500,7 +500,7 @@ def serve(period: float, drones: int = 4) -> int:
                 pubs[d].publish(paths[d])
 
         echo.create_subscription(MarkerArray, PING_TOPIC, answer, THREATS_QOS)
-        executor = MultiThreadedExecutor(num_threads=3)   # as the replanner's main() spins
+        executor = NodeExecutor()   # as the replanner's main() spins
         executor.add_node(replanner)
         executor.add_node(echo)
         # stdin closed: stop spinning (every callback then finishes before the nodes go)

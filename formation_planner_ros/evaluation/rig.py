@@ -2,7 +2,7 @@
 A running replanner and a probe node: the rig of the replanner's ROS tests.
 
 The replanner runs with the parameters of ``config/formation.yaml`` (paper
-scenario 1) on a MultiThreadedExecutor, as its ``main()`` runs it; the probe
+scenario 1) on a NodeExecutor, as its ``main()`` runs it; the probe
 publishes threats, poses (PoseStamped, or Odometry when the replanner runs
 with ``pose_input: odometry``) and goals as a user would and collects what
 comes back. Use it as a context manager: the nodes are destroyed on leaving, and
@@ -26,6 +26,7 @@ from formation_planner_ros.evaluation.ros_harness import (
     wait_for_service, WaitTimeout)
 from formation_planner_ros.ros.conversions import (
     path_to_arrays, pose2d_to_pose_stamped, time_to_ns)
+from formation_planner_ros.ros.executor import NodeExecutor
 from formation_planner_ros.ros.params import POSE_INPUT_ODOMETRY
 from formation_planner_ros.ros.path_echo import segment_distances
 from formation_planner_ros.ros.qos import (
@@ -35,7 +36,7 @@ from formation_planner_ros.ros.threat_markers import threats_to_marker_array
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 import numpy as np
-from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter_client import AsyncParameterClient
 from std_srvs.srv import Trigger
@@ -64,12 +65,15 @@ class Rig:
     """The replanner under test, a probe node and one executor; a context manager."""
 
     def __init__(self, context, overrides=(), planner: Optional[Callable] = None,
-                 threads: int = 4, wait_first_plan: bool = True,
+                 single_threaded: bool = False, wait_first_plan: bool = True,
                  params_file: bool = True, timeout_s: float = TIMEOUT_S) -> None:
         """
         Start both nodes, wait for discovery of every topic, publish an empty threat set.
 
-        ``threads`` = 1 spins a single-threaded executor; ``params_file`` False
+        ``single_threaded`` spins a plain ``SingleThreadedExecutor`` (the
+        ``~/replan`` service then waits in the spinning thread), else the
+        :class:`~formation_planner_ros.ros.executor.NodeExecutor` of the
+        replanner's ``main()``; ``params_file`` False
         starts the replanner from its defaults and ``overrides`` only;
         ``wait_first_plan`` waits for the first paths and their plan status.
         Each start-up wait lasts ``timeout_s`` [s] at most; when one fails the
@@ -80,8 +84,8 @@ class Rig:
                                    cli_args=params_file_args() if params_file else None,
                                    parameter_overrides=list(overrides), **kwargs)
         self.probe = Node('probe', context=context)
-        self.executor = (SingleThreadedExecutor(context=context) if threads == 1 else
-                         MultiThreadedExecutor(num_threads=threads, context=context))
+        self.executor = (SingleThreadedExecutor(context=context) if single_threaded else
+                         NodeExecutor(context=context))
         self._destroyed = False
         try:
             self.executor.add_node(self.replanner)

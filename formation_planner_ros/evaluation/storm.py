@@ -3,7 +3,7 @@ Threat storm harness: a replanner under a flood of threat events while the forma
 
 Used by ``benchmarks/threat_storm.py`` (prints the numbers) and by
 ``test/ros/test_storm.py`` (checks them). This process runs the real
-``replanner`` (on a MultiThreadedExecutor, as its ``main()`` does) in a ROS
+``replanner`` (on a NodeExecutor, as its ``main()`` does) in a ROS
 context of its own, and a probe that records ``/diagnostics`` and the paths
 (only what it needs: memory is measured) and calls ``~/replan`` every
 ``service_period_s`` during the storm. A child process (``python -m
@@ -243,7 +243,7 @@ def publish_main(argv=None) -> int:
 def run_storm(rate_hz: float, duration_s: float, seed: int = 0, warmup_s: float = 1.0,
               service_period_s: float = 0.2, service_deadline_s: float = 5.0,
               settle_timeout_s: float = 30.0, track_memory: bool = False,
-              planner=None, threads: int = 4,
+              planner=None,
               dump_failures: Optional[str] = None) -> StormReport:
     """
     Run a storm of ``rate_hz`` events per second for ``duration_s`` [s]; return the report.
@@ -252,7 +252,7 @@ def run_storm(rate_hz: float, duration_s: float, seed: int = 0, warmup_s: float 
     ``ROS_DOMAIN_ID`` before rclpy is imported (this function refuses to run
     without the first; the child process inherits both). ``track_memory``
     also traces the Python heap (tracemalloc: it slows the node down);
-    ``planner`` replaces the node's planner, ``threads`` its executor threads.
+    ``planner`` replaces the node's planner.
     Internal errors of the planner are listed in the report; with
     ``dump_failures`` (a path) the first one's ``(scenario, keyword
     arguments)`` is pickled there, to reproduce it with ``core.plan``.
@@ -260,11 +260,11 @@ def run_storm(rate_hz: float, duration_s: float, seed: int = 0, warmup_s: float 
     require_localhost()
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
+    from formation_planner_ros.ros.executor import NodeExecutor
     from formation_planner_ros.ros.qos import DIAGNOSTICS_QOS, PATH_QOS
     from formation_planner_ros.ros.replanner import DIAG_PLAN, Replanner
     from nav_msgs.msg import Path
     from rclpy.context import Context
-    from rclpy.executors import MultiThreadedExecutor
     from rclpy.node import Node
     from std_srvs.srv import Trigger
 
@@ -275,7 +275,7 @@ def run_storm(rate_hz: float, duration_s: float, seed: int = 0, warmup_s: float 
     rclpy.init(context=context, args=['--ros-args', '--log-level', 'warn'])
     args = ['--ros-args', '--params-file', FORMATION_YAML, '--log-level', 'warn']
     nodes = []
-    executor = MultiThreadedExecutor(num_threads=threads, context=context)
+    executor = NodeExecutor(context=context)
     spinner = child = None
     if track_memory:
         tracemalloc.start()

@@ -27,10 +27,12 @@ as the plan ends, once a period has passed): the last state is never
 dropped. With nothing pending the timer does not tick. A new threat set or
 goal is planned at once when the worker is idle and the last replan is a
 period old; the first plan, 0.1 s after start, plans the latched inputs of a
-start together. The subscriptions, the timers and the service run in
-callback groups of their own and never wait for a plan, so poses, threats
-and service calls are handled while the planner works (spin it on a
-MultiThreadedExecutor, as :func:`main` does). Each replan has a time budget
+start together. The subscriptions and the timers never wait for a plan,
+so poses, threats and the clock are handled while the planner works; the
+``~/replan`` service, which waits for its plan, is in a
+:class:`~formation_planner_ros.ros.executor.WaitingCallbackGroup` (spin the
+node on a :class:`~formation_planner_ros.ros.executor.NodeExecutor`, as
+:func:`main` does, and it waits in a thread of its own). Each replan has a time budget
 (``plan_timeout_s``); a watchdog on steady time abandons a planner that
 hangs past ``watchdog_timeout_s`` (its result is never published) and goes
 on in a new worker.
@@ -56,6 +58,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from formation_planner_ros import core
 from formation_planner_ros.core.model import Pose2D, Threat
 from formation_planner_ros.core.result import Plan
+from formation_planner_ros.ros.executor import NodeExecutor, WaitingCallbackGroup
 from formation_planner_ros.ros.lifecycle import LifecycleMixin
 from formation_planner_ros.ros.node_support import (
     docstring_summary, Endpoint, guarded, NodeHelp, PUBLISHES, run_node, SERVES, SUBSCRIBES)
@@ -76,7 +79,6 @@ from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.lifecycle import LifecycleNode
 from rclpy.service import Service
 from rclpy.subscription import Subscription
@@ -218,7 +220,7 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
         self._diag_pub = self.create_lifecycle_publisher(DiagnosticArray, '/diagnostics',
                                                          DIAGNOSTICS_QOS)
         add(self.create_service(Trigger, '~/replan', self._on_replan_service,
-                                callback_group=MutuallyExclusiveCallbackGroup()))
+                                callback_group=WaitingCallbackGroup()))
         add(self.create_service(Trigger, '~/start', self._on_start_service,
                                 callback_group=MutuallyExclusiveCallbackGroup()))
         # On the node clock: with use_sim_time the coalescing period is simulated
@@ -506,9 +508,9 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
 def main(args=None) -> int:
     """Run the replanner node until Ctrl-C; return 2 (one line on stderr) on bad parameters."""
     sys.setswitchinterval(SWITCH_INTERVAL_S)
-    # Inputs, timers and the service each in a group of their own: three
-    # threads, so that none waits for another (planning has its own thread).
-    return run_node(Replanner, args, make_executor=lambda: MultiThreadedExecutor(num_threads=3),
+    # One thread for the callbacks (planning has its own, the ~/replan service
+    # one while it waits): see formation_planner_ros.ros.executor for why.
+    return run_node(Replanner, args, make_executor=NodeExecutor,
                     input_errors=(ParameterError,), node_help=HELP)
 
 

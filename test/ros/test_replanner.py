@@ -39,7 +39,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 @pytest.fixture
 def rig(ros_context):
     """Yield a running replanner with scenario-1 parameters and a probe node."""
-    with Rig(ros_context, threads=1, wait_first_plan=False) as r:
+    with Rig(ros_context, wait_first_plan=False) as r:
         yield r
 
 
@@ -249,7 +249,7 @@ def test_bad_start_parameters_are_refused_with_the_reason(ros_context):
 def test_without_starts_it_waits_for_the_poses(ros_context):
     goals = [v for d in DRONES for v in GOALS[d]]
     rig = Rig(ros_context, overrides=[Parameter('goals', value=goals)], params_file=False,
-              threads=1, wait_first_plan=False)
+              single_threaded=True, wait_first_plan=False)
     try:
         client = rig.probe.create_client(Trigger, '/replanner/replan')
         assert wait_for_service(client, rig.executor)
@@ -329,8 +329,8 @@ def test_drone_caught_inside_a_popup_leaves_it_and_the_node_warns(rig):
 
 
 def test_a_burst_of_threat_events_coalesces_and_the_last_set_wins(ros_context):
-    # Two threads, as the node's main() runs it: events may arrive during a plan.
-    rig = Rig(ros_context, threads=2, wait_first_plan=False)
+    # As the node's main() runs it: events arrive while the planning thread plans.
+    rig = Rig(ros_context, wait_first_plan=False)
     try:
         rig.wait_paths(1)
         rig.wait_plan_status(1)
