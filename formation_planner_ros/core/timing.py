@@ -42,6 +42,11 @@ START_DELAYS_S = (1.0, 2.0, 4.0, 8.0)             # later starts of a drone at r
 DRONES_PER_ROUND = 2
 MAX_PAIR_SAMPLES = 20000                          # sample times of the pair table, at most
 BOX_SAMPLES = 4                                   # sample intervals per broad-phase box
+SHORTFALL_TOL_M = 1e-6                            # far above the rounding of summed shortfalls [m]
+
+
+#: A curve's positions [m] at the pair table's times, and their broad-phase boxes.
+Sampled = Tuple[np.ndarray, Tuple[np.ndarray, np.ndarray]]
 
 
 @dataclass
@@ -147,13 +152,15 @@ class PairTable:
         at = np.arange(len(rows))
         return dist[at, arg], self.t[arg] + s[at, arg] * self.dt
 
-    def _row(self, k: int, xy_k: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _row(self, k: int, xy_k: np.ndarray, boxes: Optional[Tuple[np.ndarray, np.ndarray]] = None
+             ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """
         Return the closest approach [m] of positions ``xy_k`` to every row, its time [s].
 
         And which of them are exact: the others are the gap of the boxes.
+        ``boxes`` are those of ``xy_k`` when known.
         """
-        lo_k, hi_k = self._boxes(xy_k)
+        lo_k, hi_k = self._boxes(xy_k) if boxes is None else boxes
         apart = np.maximum(np.maximum(self.lo - hi_k, lo_k - self.hi), 0.0)
         best = np.sqrt(np.einsum('ijk,ijk->ij', apart, apart)).min(axis=1)
         best[k] = np.inf
@@ -163,6 +170,31 @@ class PairTable:
             rows = np.nonzero(near)[0]
             best[rows], when[rows] = self._closest(rows, xy_k)
         return best, when, near
+
+    def pair_approach(self, xy_k: np.ndarray, boxes: Tuple[np.ndarray, np.ndarray],
+                      other: int) -> float:
+        """
+        Return what :meth:`trial` would find for row ``other`` [m], positions ``xy_k`` given.
+
+        The closest approach, or the gap of the boxes when that is above the
+        required distance; ``boxes`` are those of ``xy_k`` (:meth:`boxes_of`).
+        """
+        lo_k, hi_k = boxes
+        rows = np.array([other])
+        apart = np.maximum(np.maximum(self.lo[rows] - hi_k, lo_k - self.hi[rows]), 0.0)
+        gap = float(np.sqrt(np.einsum('ijk,ijk->ij', apart, apart)).min(axis=1)[0])
+        if gap > self.required:
+            return gap
+        return float(self._closest(rows, xy_k)[0][0])
+
+    def row_shortfall(self, k: int) -> float:
+        """Return the summed shortfall [m] of the pairs of row ``k`` as they are."""
+        return float(self._short[k].sum())
+
+    def positions(self, curve: Curve) -> Sampled:
+        """Return ``curve``'s positions [m] at the table's times and their boxes."""
+        xy = curve(self.t)
+        return xy, self._boxes(xy)
 
     def _update_row(self, k: int) -> None:
         best, when, exact = self._row(k, self.xy[k])
@@ -190,13 +222,15 @@ class PairTable:
         """Return the summed shortfall of all checked pairs [m]."""
         return float(self.shortfall().sum())
 
-    def trial(self, k: int, curve: Curve) -> float:
+    def trial(self, k: int, curve: Curve, sampled: Optional[Sampled] = None) -> float:
         """
         Return the summed shortfall [m] if row ``k`` flew ``curve`` instead.
 
-        :attr:`last_row` keeps that row's closest approaches [m] to every row.
+        ``sampled`` is its :meth:`positions` when known. :attr:`last_row`
+        keeps that row's closest approaches [m] to every row.
         """
-        best, _, _ = self._row(k, curve(self.t))
+        xy_k, boxes = self.positions(curve) if sampled is None else sampled
+        best, _, _ = self._row(k, xy_k, boxes)
         self.last_row = best
         short = self._short.copy()
         row = self._short_row(k, best)
@@ -339,37 +373,51 @@ def coordinate(timings: Sequence[Timing], names: Sequence[str], d_min: float, dt
         rounds += 1
         accepted = None
         ranked: List[Tuple[float, int, int, Timing, TimedPath]] = []
+        unranked: List[Tuple[int, Timing, TimedPath, Sampled]] = []
         tried = set()
         for i, j, t_c in table.worst_pairs()[:DRONES_PER_ROUND]:
             for k in (j, i):
                 if k >= n or k in tried:
                     continue
                 tried.add(k)
+                other = i if k == j else j
+                row_short = table.row_shortfall(k)
                 for option in _candidates(timings[k], t_c, latest_s, earliest_s, at_rest[k]):
                     curve = option.curve()
-                    violation = table.trial(k, curve)
+                    sampled = table.positions(curve)
                     if option.duration_s() > latest_s:
-                        # too late as it is: worth cruising faster elsewhere only if it helps
-                        if violation >= current - 1e-9:
+                        # too late as it is: worth cruising faster elsewhere only if it
+                        # helps, which it cannot when its pair alone falls shorter than
+                        # its whole row does now
+                        if table.required - table.pair_approach(*sampled, other) > \
+                                row_short + SHORTFALL_TOL_M:
+                            continue
+                        if table.trial(k, curve, sampled) >= current - 1e-9:
                             continue
                         option = _in_time(option, latest_s)
                         curve = option.curve()
-                        violation = table.trial(k, curve)
+                        sampled = table.positions(curve)
                     if curve.arrival_s > end:
                         continue
-                    if violation <= 0.0:
+                    if table.pair_approach(*sampled, other) < table.required:
+                        # its pair stays too close: a candidate only when nothing clears
+                        # a pair this round (its whole row is measured then)
+                        unranked.append((k, option, curve, sampled))
+                        continue
+                    violation = table.trial(k, curve, sampled)
+                    if violation <= 0.0 or violation < current - 1e-9:
+                        # it clears the pair it was tried for, and helps
                         accepted = (k, option, curve)
                         break
-                    if violation < current - 1e-9:
-                        # good enough: it clears the pair it was tried for, and helps
-                        if table.last_row[i if k == j else j] >= table.required:
-                            accepted = (k, option, curve)
-                            break
-                        ranked.append((violation, k, len(ranked), option, curve))
                 if accepted:
                     break
             if accepted:
                 break
+        if accepted is None:
+            for k, option, curve, sampled in unranked:
+                violation = table.trial(k, curve, sampled)
+                if violation < current - 1e-9:
+                    ranked.append((violation, k, len(ranked), option, curve))
         if accepted is None and ranked:
             ranked.sort(key=lambda item: (item[0], item[2]))
             _, k, _, option, curve = ranked[0]

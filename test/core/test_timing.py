@@ -143,3 +143,28 @@ def test_the_broad_phase_skips_only_pairs_that_cannot_come_close(n, seed, end_s)
             else:
                 assert table.required < table.pair_min[i, j] <= exact[i, j] + 1e-9
     assert table.min_separation() == pytest.approx(min(exact.values()), abs=1e-6)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, database=None)
+@given(st.integers(2, 6), st.integers(0, 2 ** 31), st.floats(0.2, 12.0))
+def test_the_shortcuts_of_a_trial_find_what_the_trial_finds(n, seed, end_s):
+    """A candidate's pair approach is the trial's, its row shortfall bounds the trial's change."""
+    rng = np.random.default_rng(seed)
+
+    def straight():
+        return Straight(rng.uniform(-40.0, 40.0, 2), rng.uniform(-8.0, 8.0, 2),
+                        float(rng.uniform(0.1, end_s)))
+
+    table = PairTable([straight() for _ in range(n)], n, 10.0, 0.5, 5.0, end_s)
+    before = table.violation()
+    for k in range(n):
+        candidate = straight()
+        sampled = table.positions(candidate)
+        after = table.trial(k, candidate, sampled)
+        assert after == table.trial(k, candidate)
+        for other in range(n):
+            if other != k:
+                assert table.pair_approach(*sampled, other) == table.last_row[other]
+        # the trial changes the summed shortfall by what row k's pairs change
+        new_row = sum(max(0.0, table.required - table.last_row[o]) for o in range(n) if o != k)
+        assert after - before == pytest.approx(new_row - table.row_shortfall(k), abs=1e-9)
