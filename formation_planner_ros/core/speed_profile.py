@@ -110,7 +110,7 @@ class SpeedPlan:
     @property
     def fastest_s(self) -> float:
         """Return the shortest possible flight time [s] of this path."""
-        return _duration(self.p, self.u_max)
+        return _duration(self._dp, self.u_max)
 
     def cruise_cap(self, cruise_mps: float) -> np.ndarray:
         """Return the ``v^2`` cap of a cruise speed [m/s], ramping down from the start speed."""
@@ -137,7 +137,7 @@ class SpeedPlan:
 
     def duration(self, caps: Sequence[np.ndarray] = ()) -> float:
         """Return the flight time [s] under ``caps``."""
-        return _duration(self.p, self.profile(caps))
+        return _duration(self._dp, self.profile(caps))
 
     def timed(self, caps: Sequence[np.ndarray] = (), delay_s: float = 0.0,
               pause_s: float = 0.0) -> TimedPath:
@@ -149,7 +149,7 @@ class SpeedPlan:
         """
         u = self.profile(caps)
         v = np.sqrt(np.maximum(u, 0.0))
-        t = np.concatenate([[0.0], np.cumsum(_interval_times(self.p, u))])
+        t = np.concatenate([[0.0], np.cumsum(_interval_times(self._dp, u))])
         p = self.p
         if pause_s > 0.0:
             if self.stop_index is None:
@@ -183,7 +183,7 @@ class SpeedPlan:
         for _ in range(CRUISE_ITERATIONS):
             cap = self.cruise_cap(speed)
             u = np.minimum(base, cap)
-            error = _duration(self.p, u) - arrival_s
+            error = _duration(self._dp, u) - arrival_s
             if -CRUISE_TOL_S <= error <= 0.0:
                 return speed
             if error > 0.0:
@@ -209,15 +209,15 @@ def _hold(p: np.ndarray, t: np.ndarray, v: np.ndarray, k: int,
     return (np.insert(p, k, p[k]), np.insert(later, k, t[k]), np.insert(v, k, 0.0))
 
 
-def _interval_times(p: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Return the time [s] of every grid interval for ``v^2 = u`` linear in ``p``."""
+def _interval_times(dp: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Return the time [s] of every grid interval (``dp`` [m] long) for ``v^2 = u`` linear."""
     v = np.sqrt(np.maximum(u, 0.0))
-    dp = np.diff(p)
     return 2.0 * dp / np.maximum(v[:-1] + v[1:], 1e-12)
 
 
-def _duration(p: np.ndarray, u: np.ndarray) -> float:
-    return float(np.sum(_interval_times(p, u)))
+def _duration(dp: np.ndarray, u: np.ndarray) -> float:
+    """Return the flight time [s] over grid intervals ``dp`` [m] for ``v^2 = u``."""
+    return float(np.sum(_interval_times(dp, u)))
 
 
 def profile_grid(path: LineArcPath, spacing_m: float = GRID_SPACING_M) -> np.ndarray:
