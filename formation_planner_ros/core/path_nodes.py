@@ -37,6 +37,7 @@ HALF_PI = 0.5 * math.pi
 TURN_PENALTY = 0.2      # weight of the turn from the current heading when choosing [-]
 MIN_STEP_M = 5.0        # shortest step [m], so that steps near the goal do not vanish
 GRAZE_TOL_M = 1e-6      # tolerance on the tangent (grazing) directions [m]
+ON_ROUTE_M = 1e-6       # a route point this close [m] is where the drone is
 
 
 @dataclass
@@ -152,9 +153,12 @@ def guided_target(task: DroneTask, pos: np.ndarray, obstacles: np.ndarray) -> np
     Return the point [m] guided mode aims the reference line at.
 
     That is the furthest visible point of the drone's route, never one it
-    has passed. When the drone has drifted off its route so that no point
-    ahead is visible (the turn limit pushed it round), the route is planned
-    again from where it is; without any route it aims at the goal.
+    has passed, and the next one when that is where the drone is (a drone
+    that stopped on its route's arc round a zone sees no other point: the
+    chord to the next one dips into the margin). When the drone has drifted
+    off its route so that no point ahead is visible (the turn limit pushed
+    it round), the route is planned again from where it is; without any
+    route it aims at the goal.
     """
     assert task.guide is not None, 'guided mode: the task has a route'
     k = furthest_visible(pos, task.guide, obstacles, task.carrot)
@@ -165,6 +169,8 @@ def guided_target(task: DroneTask, pos: np.ndarray, obstacles: np.ndarray) -> np
             k = furthest_visible(pos, task.guide, obstacles, 0)
     if k is None:
         return task.goal
+    while k + 1 < len(task.guide) and math.dist(task.guide[k], pos) <= ON_ROUTE_M:
+        k += 1
     task.carrot = k
     return task.guide[k]
 
@@ -244,7 +250,7 @@ def plan_nodes(tasks: Sequence[DroneTask], obstacles: np.ndarray, hard: np.ndarr
                 target = guided_target(task, p, seen)
                 to_target = target - p
                 reach = math.hypot(to_target[0], to_target[1])
-                if reach > 1e-6:
+                if reach > ON_ROUTE_M:
                     length = min(length, max(reach, MIN_STEP_M))
                 else:
                     target = goal

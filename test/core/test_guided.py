@@ -91,3 +91,30 @@ def test_guided_is_near_shortest_on_the_paper_scenarios(name):
         p = plan(paper, seed=seed)
         if p.ok:
             assert sum(d.length_m for d in g.drones) <= 1.01 * sum(d.length_m for d in p.drones)
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_a_drone_stopped_in_the_margin_of_a_zone_follows_its_route_round_it(seed):
+    """
+    A drone at rest inside a zone's margin aims at its route's next point, not the goal.
+
+    A braked stop left one there in a ROS mission: it sees no point of its
+    route but its own position (the chord to the next dips into the margin).
+    """
+    margin = PlannerConfig().safety_margin_m
+    center, radius = np.array([1227.84, 955.245]), 163.462
+    start = center + (radius + margin - 0.2) * np.array([np.cos(-2.0737), np.sin(-2.0737)])
+    threats = (Threat('zone', STRIKE, tuple(center), radius),
+               Threat('west', STRIKE, (879.045, 881.767), 138.869),
+               Threat('far_west', STRIKE, (779.548, 978.243), 91.544))
+    scenario = Scenario(name='stopped-in-the-margin',
+                        drones=(Drone('uav1', tuple(start), (1600.0, 1850.0)),),
+                        threats=threats, horizon_s=150.0, min_separation_m=10.0,
+                        max_turn_rad=np.pi / 3, bounds=Bounds(0.0, 0.0, 2000.0, 2000.0),
+                        max_path_length_m=4500.0, planner=PlannerConfig(method='guided'))
+    result = plan(scenario, seed=seed)
+    assert result.ok, result.failure
+    assert audit_plan(result, scenario) == []
+    # the straight line is 1.14 km, round the zone 1.25 km; it used to wander 1.9-3.3 km
+    assert result.drones[0].length_m < 1300.0
+    assert result.drones[0].optimality_gap < 0.03
