@@ -19,12 +19,13 @@ any other callback.
 """
 
 import threading
+import time
 from typing import Callable, List, Optional
 
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.context import Context
-from rclpy.executors import (ConditionReachedException, ExternalShutdownException,
-                             ShutdownException, SingleThreadedExecutor, TimeoutException)
+from rclpy.executors import (ConditionReachedException, ShutdownException,
+                             SingleThreadedExecutor, TimeoutException)
 from rclpy.task import Task
 
 
@@ -52,16 +53,15 @@ class NodeExecutor(SingleThreadedExecutor):
         try:
             handler, entity, _ = self.wait_for_ready_callbacks(timeout_sec, None,
                                                                wait_condition)
-        except (ConditionReachedException, ExternalShutdownException, ShutdownException,
-                TimeoutException):
-            return
+        except (ConditionReachedException, ShutdownException, TimeoutException):
+            return      # as the SingleThreadedExecutor: an external shutdown propagates
         if not isinstance(getattr(entity, 'callback_group', None), WaitingCallbackGroup):
             handler()
             handler.result()      # raises the callback's exception
             return
         if handler in self._waiting:
             # handed over, not yet started: wait for its thread to take it
-            threading.Event().wait(0.0005)
+            time.sleep(0.0005)
             return
         self._waiting.append(handler)
         threading.Thread(target=self._run_waiting, args=(handler,), daemon=True,
