@@ -177,7 +177,7 @@ class PairTable:
         Return what :meth:`trial` would find for row ``other`` [m], positions ``xy_k`` given.
 
         The closest approach, or the gap of the boxes when that is above the
-        required distance; ``boxes`` are those of ``xy_k`` (:meth:`boxes_of`).
+        required distance; ``boxes`` are those of ``xy_k`` (:meth:`positions`).
         """
         lo_k, hi_k = boxes
         rows = np.array([other])
