@@ -25,7 +25,11 @@ or the samples of a plan JSON):
   slower than ``min_speed_mps`` once flying), see :mod:`.dynamics`;
 
 and for every pair of drones, at every time stamp of either drone, the
-distance >= ``d_min`` (a drone that arrived holds its goal).
+distance >= ``d_min`` (a drone that arrived holds its goal). A pair whose
+samples' bounding boxes are ``d_min`` apart in every window of
+``SEPARATION_WINDOW`` time stamps cannot come closer at any of them and is
+not measured sample by sample (a lower bound, exact in floating point too:
+the boxes are made of the samples themselves).
 """
 
 from dataclasses import dataclass
@@ -41,6 +45,8 @@ AUDIT_DT_S = 0.1
 TOL_M = 1e-6
 LENGTH_REL_TOL = 0.01
 _TIME_TOL_S = 1e-9
+#: Time stamps per window of the separation check's bounding boxes.
+SEPARATION_WINDOW = 16
 
 
 @dataclass(frozen=True)
@@ -303,16 +309,24 @@ def _check_separation(paths: Sequence[SampledPath], d_min: float) -> List[str]:
         return []
     times = np.unique(np.concatenate([p.t for p in paths]))
     pos = np.stack([_position_at(p, times) for p in paths])
+    windows = np.arange(0, len(times), SEPARATION_WINDOW)
+    lo = np.minimum.reduceat(pos, windows, axis=1)         # (drones, windows, 2)
+    hi = np.maximum.reduceat(pos, windows, axis=1)
     out = []
     for i in range(len(paths) - 1):
-        # drone i against every later one at once (the distances as np.linalg.norm's)
-        delta = pos[i + 1:] - pos[i]
+        # drone i against every later one whose boxes come within d_min in a window
+        apart = np.maximum(np.maximum(lo[i + 1:] - hi[i], lo[i] - hi[i + 1:]), 0.0)
+        gap = np.sqrt(apart[..., 0] * apart[..., 0] + apart[..., 1] * apart[..., 1])
+        near = np.flatnonzero((gap < d_min).any(axis=1))
+        if not len(near):
+            continue
+        delta = pos[i + 1 + near] - pos[i]      # the distances as np.linalg.norm's
         d = np.sqrt(delta[..., 0] * delta[..., 0] + delta[..., 1] * delta[..., 1])
-        for j in np.flatnonzero((d < d_min).any(axis=1)):
-            k = int(np.argmin(d[j]))
+        for row in np.flatnonzero((d < d_min).any(axis=1)):
+            k = int(np.argmin(d[row]))
             out.append('%s-%s: %.3f m apart at t = %.2f s (< d_min %.3f m)'
-                       % (paths[i].drone_id, paths[i + 1 + j].drone_id, d[j, k], times[k],
-                          d_min))
+                       % (paths[i].drone_id, paths[i + 1 + near[row]].drone_id, d[row, k],
+                          times[k], d_min))
     return out
 
 

@@ -11,7 +11,8 @@ from formation_planner_ros.core.model import (
     Bounds, DETECTION, Drone, Pose2D, Scenario, STRIKE, Threat)
 from formation_planner_ros.core.result import DronePlan, Plan, Trajectory
 from formation_planner_ros.safety.audit import (
-    audit_plan, min_pairwise_distance_m, sampled_length_m, SampledPath)
+    _check_separation, audit_plan, min_pairwise_distance_m, sampled_length_m, SampledPath)
+from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
@@ -285,3 +286,30 @@ def test_missing_and_unknown_drones_fail():
     violations = audit_plan(data, make_scenario())
     assert any('b: no trajectory' in v for v in violations), violations
     assert any('zz: trajectory of a drone' in v for v in violations), violations
+
+
+@settings(max_examples=80, deadline=None, derandomize=True, database=None)
+@given(st.integers(2, 9), st.integers(0, 2 ** 31), st.integers(1, 120))
+def test_the_separation_check_finds_what_every_sample_pair_finds(n, seed, samples):
+    """The bounding boxes only skip pairs that keep d_min: the messages are the brute force's."""
+    rng = np.random.default_rng(seed)
+    d_min = 10.0
+    paths = []
+    for k in range(n):
+        m = int(rng.integers(1, samples + 1))
+        t = np.arange(m) * 0.1
+        start = rng.uniform(-60.0, 60.0, 2)
+        xy = start + np.cumsum(rng.normal(0.0, 2.0, (m, 2)), axis=0)
+        paths.append(SampledPath(f'uav{k}', t, xy))
+    times = np.unique(np.concatenate([p.t for p in paths]))
+    pos = [np.column_stack([np.interp(times, p.t, p.xy[:, 0]),
+                            np.interp(times, p.t, p.xy[:, 1])]) for p in paths]
+    expected = []
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = np.linalg.norm(pos[j] - pos[i], axis=1)
+            if (d < d_min).any():
+                k = int(np.argmin(d))
+                expected.append('%s-%s: %.3f m apart at t = %.2f s (< d_min %.3f m)'
+                                % (paths[i].drone_id, paths[j].drone_id, d[k], times[k], d_min))
+    assert _check_separation(paths, d_min) == expected
