@@ -5,6 +5,7 @@ Real rclpy nodes on one context: a service in a WaitingCallbackGroup waits
 for a message that only the spinning thread can deliver.
 """
 
+from contextlib import contextmanager
 import threading
 
 from formation_planner_ros.evaluation.ros_harness import (
@@ -40,22 +41,28 @@ class _Waiter:
         self.node.create_service(Trigger, '~/wait', wait, callback_group=WaitingCallbackGroup())
 
 
-def _setup(context, executor, waiter):
+@contextmanager
+def _graph(context, executor, waiter):
+    """Yield ``(release publisher, ~/wait client)`` of a caller node beside ``waiter``."""
     caller = Node('caller', context=context)
-    executor.add_node(waiter.node)
-    executor.add_node(caller)
-    release = caller.create_publisher(Empty, '/release', QoSProfile(depth=1))
-    client = caller.create_client(Trigger, '/waiter/wait')
-    assert wait_for_service(client, executor)
-    assert wait_for_discovery(caller, '/release', n_subs=1, executor=executor)
-    return caller, release, client
+    try:
+        executor.add_node(waiter.node)
+        executor.add_node(caller)
+        release = caller.create_publisher(Empty, '/release', QoSProfile(depth=1))
+        client = caller.create_client(Trigger, '/waiter/wait')
+        assert wait_for_service(client, executor)
+        assert wait_for_discovery(caller, '/release', n_subs=1, executor=executor)
+        yield release, client
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        caller.destroy_node()
+        waiter.node.destroy_node()
 
 
 def test_a_waiting_service_waits_in_its_own_thread_while_messages_flow(ros_context):
     executor = NodeExecutor(context=ros_context)
     waiter = _Waiter(ros_context, wait_s=10.0)
-    try:
-        caller, release, client = _setup(ros_context, executor, waiter)
+    with _graph(ros_context, executor, waiter) as (release, client):
         future = client.call_async(Trigger.Request())
         assert spin_until(executor, waiter.entered.is_set, 10.0)
         release.publish(Empty())       # delivered by the spinning thread meanwhile
@@ -69,39 +76,25 @@ def test_a_waiting_service_waits_in_its_own_thread_while_messages_flow(ros_conte
         assert spin_until(executor, waiter.entered.is_set, 10.0)
         release.publish(Empty())
         assert spin_until(executor, future.done, 10.0) and future.result().success
-    finally:
-        executor.shutdown(timeout_sec=1.0)
-        for node in executor.get_nodes():
-            node.destroy_node()
 
 
 def test_on_one_plain_thread_the_same_service_waits_in_vain(ros_context):
     # why the node executor exists: the spinning thread is the one that waits
     executor = SingleThreadedExecutor(context=ros_context)
     waiter = _Waiter(ros_context, wait_s=0.5)
-    try:
-        caller, release, client = _setup(ros_context, executor, waiter)
+    with _graph(ros_context, executor, waiter) as (release, client):
         future = client.call_async(Trigger.Request())
         assert spin_until(executor, waiter.entered.is_set, 10.0)
         release.publish(Empty())
         assert spin_until(executor, future.done, 10.0)
         assert not future.result().success, 'the message waited for the service to end'
         assert waiter.released.is_set() or spin_until(executor, waiter.released.is_set, 5.0)
-    finally:
-        executor.shutdown(timeout_sec=1.0)
-        for node in executor.get_nodes():
-            node.destroy_node()
 
 
 def test_a_fault_of_a_waiting_callback_is_raised_in_the_spinning_thread(ros_context):
     executor = NodeExecutor(context=ros_context)
     waiter = _Waiter(ros_context, wait_s=1.0, fail=True)
-    try:
-        _, _, client = _setup(ros_context, executor, waiter)
+    with _graph(ros_context, executor, waiter) as (_, client):
         client.call_async(Trigger.Request())
         with pytest.raises(RuntimeError, match='the waiting callback failed'):
             spin_until(executor, lambda: False, 10.0)
-    finally:
-        executor.shutdown(timeout_sec=1.0)
-        for node in executor.get_nodes():
-            node.destroy_node()
