@@ -36,6 +36,9 @@ SAMPLE_STEP_M = 0.5        # resolution of the length inside zones [m]
 START_RADIUS_FACTOR = 1.02
 BRAKE_FACTOR = 1.02        # a stop's straight is this much longer than the braking distance [-]
 TURN_STRAIGHT_FACTOR = 0.6  # after a turn, fly straight at least this x its radius [-]
+#: Speed shares a braked turn slows to [-]: the replanner's evasive turns, and a
+#: way out when every turn at speed leaves the area.
+BRAKE_SHARES = (0.5, 0.25, 0.1, 0.03)
 #: The lead-in that brakes straight ahead to (almost) a stop, then turns any way.
 STOP = 'stop'
 MAX_BRAKE_TURN_RAD = math.radians(150.0)   # the largest turn of a braked corner [rad]
@@ -225,6 +228,16 @@ def _way_out(xy: np.ndarray, heading: Optional[float], speed: float, strike: np.
         if lead is not None and (best is None or (lead.entered_m, lead.inside_m, lead.length_m)
                                  < (best.entered_m, best.inside_m, best.length_m)):
             best = lead
+    if best is None and flying:
+        # every turn at speed leaves the area (a drone near its edge): brake, then turn
+        for k in BRAKE_SHARES:
+            for candidate in headings:
+                lead = brake_turn(xy, heading, speed, BrakeTurn(candidate, k), strike,
+                                  clearance, bounds, limits)
+                if lead is not None and (best is None or (
+                        lead.entered_m, lead.inside_m, lead.length_m)
+                        < (best.entered_m, best.inside_m, best.length_m)):
+                    best = lead
     return best
 
 

@@ -153,9 +153,11 @@ def guided_target(task: DroneTask, pos: np.ndarray, obstacles: np.ndarray) -> np
     Return the point [m] guided mode aims the reference line at.
 
     That is the furthest visible point of the drone's route, never one it
-    has passed, and the next one when that is where the drone is (a drone
-    that stopped on its route's arc round a zone sees no other point: the
-    chord to the next one dips into the margin). When the drone has drifted
+    has passed, and the next one while that lies within a step of
+    ``MIN_STEP_M`` (a drone in the margin of a zone, on its route's arc
+    round it, sees no point but those at its feet: the chord to the next
+    one dips into the margin; aiming at them, it would creep round in steps
+    of ``MIN_STEP_M``). When the drone has drifted
     off its route so that no point ahead is visible (the turn limit pushed
     it round), the route is planned again from where it is; without any
     route it aims at the goal.
@@ -169,7 +171,7 @@ def guided_target(task: DroneTask, pos: np.ndarray, obstacles: np.ndarray) -> np
             k = furthest_visible(pos, task.guide, obstacles, 0)
     if k is None:
         return task.goal
-    while k + 1 < len(task.guide) and math.dist(task.guide[k], pos) <= ON_ROUTE_M:
+    while k + 1 < len(task.guide) and math.dist(task.guide[k], pos) < MIN_STEP_M:
         k += 1
     task.carrot = k
     return task.guide[k]

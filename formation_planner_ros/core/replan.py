@@ -108,7 +108,7 @@ from typing import Callable, Dict, Iterator, List, Mapping, Optional, Sequence, 
 from formation_planner_ros.core import geometry
 from formation_planner_ros.core.curves import (
     Accelerating, Curve, Shifted, Spliced, Straight, tail)
-from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
+from formation_planner_ros.core.escape import BRAKE_SHARES, BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import (
     Pose2D, RELAX_ARRIVAL, RELAX_BOUNDS, RELAX_GOAL, RELAX_LENGTH, Scenario, STRIKE)
 from formation_planner_ros.core.planner import ESCAPE_CLEARANCE_FACTOR, plan
@@ -125,8 +125,6 @@ STEP_HOLD = 'hold'
 _GRAVITY = (STEP_PRIORITY, STEP_EVASIVE, STEP_UNAVOIDABLE, STEP_HOLD)
 #: Evasive turns tried, relative to the heading away from the zone [rad].
 EVASIVE_TURNS = tuple(math.radians(a) for a in (0.0, 20.0, 40.0, 60.0, 90.0, 120.0))
-#: Speed shares a braked evasive turn slows to [-].
-BRAKE_SHARES = (0.5, 0.25, 0.1, 0.03)
 #: Evasive lead-ins that cross a zone tried for the least time inside, at most.
 CROSSING_TRIES = 4
 #: Lead-ins that keep out of every zone planned from, at most: in 30 close core missions

@@ -52,9 +52,9 @@ def exit_parameter(path: LineArcPath, circles: np.ndarray, clearance_m: float = 
     """
     if len(circles) == 0:
         return 0.0
-    # Only the stretch the circles can reach is sampled, a chunk at a time.
-    reach = float(np.max(np.hypot(*(circles[:, :2] - path.start_xy).T) + circles[:, 2]))
-    end = min(path.total_length, reach + clearance_m + EXIT_STEP_M)
+    # A chunk at a time, up to the end: a path curving inside a circle may leave it
+    # further along than the circle's far side is from the start.
+    end = path.total_length
     near_seen = False
     for first in np.arange(0.0, end + EXIT_STEP_M, EXIT_CHUNK * EXIT_STEP_M):
         p = np.arange(first, min(first + EXIT_CHUNK * EXIT_STEP_M, end + EXIT_STEP_M),
@@ -80,8 +80,8 @@ def check_path(path: LineArcPath, strike: np.ndarray, bounds: Optional[Bounds],
 
     ``strike`` is the ``(k, 3)`` circle set of strike zones at their real
     radii [m]; the path must stay ``min_clearance_m`` [m] clear of them.
-    ``escape_from`` lists zones the drone starts inside or cannot avoid: they
-    are not checked until the path has crossed them (see
+    ``escape_from`` lists zones the drone starts inside or cannot avoid: each
+    is not checked until the path has crossed it (see
     :func:`exit_parameter`) and must not be re-entered afterwards.
     """
     problems: List[str] = []
@@ -89,18 +89,19 @@ def check_path(path: LineArcPath, strike: np.ndarray, bounds: Optional[Bounds],
     length = path.total_length
     clearance = path.piece_clearance(strike) if len(strike) else np.zeros((len(path.p0), 0))
     exit_p = 0.0
-    if len(escape_from) and len(strike):
-        escape = list(escape_from)
-        exit_p = exit_parameter(path, strike[escape], min_clearance_m)
-        ends = path.p0 + path.length
-        before = ends <= exit_p + 1e-9
-        clearance[np.ix_(before, escape)] = np.inf
+    ends = path.p0 + path.length
+    for j in (sorted(set(escape_from)) if len(strike) else ()):
+        # each zone by itself: a way out may leave one zone and cross another after it
+        exit_j = exit_parameter(path, strike[[j]], min_clearance_m)
+        exit_p = max(exit_p, exit_j)
+        before = ends <= exit_j + 1e-9
+        clearance[before, j] = np.inf
         # the piece the drone leaves on: checked from the exit point on, by sampling
-        during = (path.p0 < exit_p) & ~before
+        during = (path.p0 < exit_j) & ~before
         for k in np.nonzero(during)[0]:
-            p = np.linspace(exit_p, ends[k], 200)
-            clearance[k, escape] = geometry.points_clearance_each(
-                path(p), strike[escape]).min(axis=0)
+            p = np.linspace(exit_j, ends[k], 200)
+            clearance[k, j] = float(geometry.points_clearance_each(
+                path(p), strike[[j]]).min())
     min_clear = float(clearance.min()) if clearance.size else math.inf
     if clearance.size:
         hit = clearance.min(axis=1) < min_clearance_m

@@ -151,3 +151,21 @@ def test_a_way_out_asked_again_is_the_same_and_cannot_be_changed():
                   way_out(np.array([20.0, -31.0]), *args[1:])):
         assert other is not lead
     assert way_out(*args, psi=1.0) is way_out(*args, psi=1.0)
+
+
+def test_a_drone_flying_along_the_edge_of_the_area_brakes_before_it_turns_out_of_a_zone():
+    """Every turn at its speed leaves the area; braked first, it leaves the zone inside it."""
+    bounds = Bounds(0.0, 0.0, 2000.0, 2000.0)
+    limits = Limits(25.0, 5.0)
+    zone = np.array([[80.0, 40.0, 60.0]])         # the drone is 24 m inside, 9.6 m off the edge
+    xy = np.array([60.0, 9.6])
+    turns = np.linspace(-math.pi, math.pi, 36, endpoint=False)
+    assert all(way_out(xy, math.pi, 20.0, zone, 2.0, bounds, limits, float(psi)) is None
+               for psi in turns)
+    lead = way_out(xy, math.pi, 20.0, zone, 2.0, bounds, limits)
+    assert lead is not None and lead.corner is not None and lead.path.inside(bounds)
+    assert math.dist(lead.via, zone[0, :2]) >= 62.0 - 1e-6
+    flown = fastest(lead.path, limits, 20.0).timed()
+    top_speed, top_accel = max_speed_and_accel(flown)
+    assert top_speed <= 25.0 + 1e-9 and top_accel <= 5.0 * (1.0 + 1e-6)
+    assert bounds.contains_all(flown.sample(0.01)[1])

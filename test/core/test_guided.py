@@ -3,7 +3,7 @@
 import dataclasses
 
 from formation_planner_ros.core import (
-    Bounds, Drone, load_scenario, plan, PlannerConfig, Scenario, STRIKE, Threat)
+    Bounds, Drone, load_scenario, plan, PlannerConfig, Pose2D, Scenario, STRIKE, Threat)
 from formation_planner_ros.core.result import FAIL_NO_ROUTE
 from formation_planner_ros.safety.audit import audit_plan
 import numpy as np
@@ -118,3 +118,30 @@ def test_a_drone_stopped_in_the_margin_of_a_zone_follows_its_route_round_it(seed
     # the straight line is 1.14 km, round the zone 1.25 km; it used to wander 1.9-3.3 km
     assert result.drones[0].length_m < 1300.0
     assert result.drones[0].optimality_gap < 0.03
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_a_drone_flying_in_the_margin_of_a_zone_goes_round_it_in_steps_of_its_route(seed):
+    """
+    A drone flying just inside a zone's margin aims past the route points at its feet.
+
+    A swerve left one 0.47 m outside a zone of radius 198 m, flying along
+    its edge: the route planned from there starts with a point 0.25 m ahead
+    and the next is hidden behind the margin. Aiming at the near point gave
+    steps of 5 m and the node limit (60 nodes) before the drone was round.
+    """
+    zones = (Threat('pop2', STRIKE, (778.78, 423.625), 141.779),
+             Threat('pop3', STRIKE, (929.226, 353.038), 198.192),
+             Threat('pop1', STRIKE, (499.968, 424.227), 183.705))
+    start = (755.052407279412, 257.4970658222946)
+    scenario = Scenario(name='flying-in-the-margin',
+                        drones=(Drone('uav1', start, (1550.0, 1900.0),
+                                      heading_rad=-1.075152161256862),),
+                        threats=zones, horizon_s=97.0, min_separation_m=10.0,
+                        max_turn_rad=np.pi / 3, bounds=Bounds(0.0, 0.0, 2000.0, 2000.0),
+                        max_path_length_m=4500.0, planner=PlannerConfig(attempts=1))
+    result = plan(scenario, seed=seed, poses={'uav1': Pose2D(*start, -1.075152161256862,
+                                                             6.594365040618504)})
+    assert result.ok, result.failure
+    assert audit_plan(result, scenario) == []
+    assert result.drones[0].optimality_gap < 0.05

@@ -12,6 +12,7 @@ import math
 
 from formation_planner_ros.core.line_arc import line_arc_path, PathError
 from formation_planner_ros.core.model import Bounds
+from formation_planner_ros.core.self_check import check_path, exit_parameter
 from formation_planner_ros.core.trajectory import build_path
 from hypothesis import given, settings, strategies as st
 import numpy as np
@@ -167,3 +168,27 @@ def test_a_single_point_is_a_path_of_length_zero():
                      None)
     assert res.path is not None and res.path.total_length == 0.0
     np.testing.assert_allclose(res.path(np.array([0.0])), [[5.0, 5.0]])
+
+
+def test_a_way_out_may_cross_a_second_zone_after_the_first_but_never_come_back():
+    """Each zone of ``escape_from`` is left out of the check until the path has crossed it."""
+    zones = np.array([[0.0, 0.0, 50.0], [150.0, 0.0, 40.0]])   # starts in the first
+    nodes = np.array([(0.0, 0.0), (300.0, 0.0), (300.0, 30.0), (120.0, 30.0)])
+    straight = line_arc_path(nodes[:2], [0.0, 0.0])
+    assert check_path(straight, zones, None, None, 0.5, (0, 1)).ok
+    assert not check_path(straight, zones, None, None, 0.5, (0,)).ok
+    back = line_arc_path(nodes, [0.0, 5.0, 5.0, 0.0])              # into the second again
+    check = check_path(back, zones, None, None, 0.5, (0, 1))
+    assert not check.ok and 'at 331 m along' in check.problems[0]
+
+
+def test_a_path_curving_inside_a_zone_leaves_it_where_it_leaves_it():
+    """The exit lies 270 m along a path that starts 90 m from the centre of a 100 m zone."""
+    nodes = np.array([(0.0, -90.0), (60.0, -60.0), (80.0, 0.0), (60.0, 60.0), (0.0, 90.0),
+                      (0.0, 200.0)])
+    path = line_arc_path(nodes, [0.0, 5.0, 5.0, 5.0, 5.0, 0.0])
+    zone = np.array([[0.0, 0.0, 100.0]])
+    p = np.arange(0.0, path.total_length, 0.01)
+    outside = (np.hypot(*path(p).T) >= 100.5) & (p > 100.0)
+    assert exit_parameter(path, zone, 0.5) == pytest.approx(p[np.argmax(outside)], abs=0.5)
+    assert check_path(path, zone, None, None, 0.5, (0,)).ok
