@@ -26,7 +26,9 @@ first, and says which step gave the plan (``Replan.step``):
    out of every zone are tried first. Last, it *swerves*: it brakes and
    turns at once, with a constant acceleration of ``SWERVE_SHARE`` x
    ``max_accel_mps2`` against its flight (:class:`~.curves.Accelerating`),
-   until it flies across its old direction, and is planned from there.
+   until it flies across its old direction, and is planned from there; or,
+   after it, brakes straight to a stop and is planned from rest (turning on
+   the spot where the turn at its speed would run into a zone).
 5. What ``PlannerConfig.relax`` allows to give up, in its order: the
    arrival by ``T`` and the formation's common arrival (already inside each
    step), then ``path_length`` (``L_max``) and ``bounds``, each retried from
@@ -101,6 +103,7 @@ replan fails with the reason and the caller keeps what it has.
 
 import dataclasses
 from dataclasses import dataclass
+import itertools
 import math
 from time import perf_counter
 from typing import Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
@@ -134,7 +137,12 @@ CLEAN_TRIES = 12
 #: Directions of a swerve's acceleration, relative to the heading [rad] (both sides).
 SWERVE_ANGLES = tuple(math.radians(a) for a in np.arange(90.0, 180.1, 2.5))
 SWERVE_SHARE = 0.999        # of max_accel_mps2 a swerve brakes and turns with [-]
-SWERVE_CLEARANCE_M = 0.1     # a swerve keeps this far out of every strike zone [m]
+#: A swerve keeps this far out of every strike zone [m]: it is sampled every 0.05 s,
+#: between which it leaves its chord by at most a_max dt^2 / 8 (1.6 mm at 5 m/s^2)
+#: and a chord of at most 1.25 m (at 25 m/s) dips into a zone's circle of 40 m or
+#: more by at most 4.9 mm. The safety gate checks the flown curve besides.
+SWERVE_CLEARANCE_M = 0.01
+SWERVE_REFINE = 3            # directions the grid is refined round when none is clear
 SWERVE_TRIES = 4             # swerves planned from, most clearance first
 SWERVE_ON_S = 5.0            # ... with this long straight on after it kept clear too [s]
 #: Sampling of a committed flight when checking it against a new threat set [s].
@@ -447,7 +455,8 @@ def _evasive_leads(world: Scenario, state: Pose2D) -> List[object]:
     return clean[:CLEAN_TRIES] + [psi for _, _, psi in sorted(crossing)[:CROSSING_TRIES]]
 
 
-def _swerves(world: Scenario, state: Pose2D) -> List[Accelerating]:
+def _swerves(world: Scenario, state: Pose2D, fixed: Sequence[Tuple[str, Curve]] = ()
+             ) -> List[Accelerating]:
     """
     Return the swerves of a flying drone that keep out of every zone, most clearance first.
 
@@ -455,48 +464,104 @@ def _swerves(world: Scenario, state: Pose2D) -> List[Accelerating]:
     direction (:data:`SWERVE_ANGLES` off the heading, against the flight)
     until its velocity is square to that direction: its slowest point. It
     counts as clear when it and :data:`SWERVE_ON_S` of straight flight after
-    it keep :data:`SWERVE_CLEARANCE_M` from every zone, inside the area.
+    it keep :data:`SWERVE_CLEARANCE_M` from every zone, inside the area, and
+    the swerve keeps ``d_min`` from the ``fixed`` drones. When no direction
+    of the grid is clear, the grid is refined (:data:`SWERVE_REFINE`) round
+    the directions that came closest: a zone that popped up just ahead may
+    leave a way past of a few centimetres. Those whose straight flight on
+    keeps ``d_min`` from the ``fixed`` drones come first.
     """
     heading, speed = state.heading_rad or 0.0, state.speed_mps or 0.0
     v = speed * np.array([math.cos(heading), math.sin(heading)])
     accel = SWERVE_SHARE * world.max_accel_mps2
     strike = geometry.circles_array(world.strike_zones)
-    found: List[Tuple[float, int, Accelerating]] = []
-    for angle in SWERVE_ANGLES:
-        for side in (1.0, -1.0):
-            u = np.array([math.cos(heading + side * angle), math.sin(heading + side * angle)])
-            duration = -float(v @ u) / accel
-            if duration <= 1e-3 or (side < 0.0 and angle >= math.pi - 1e-9):
-                continue
-            swerve = Accelerating(np.array([state.x, state.y]), v, duration, accel * u)
-            if float(np.hypot(*swerve.velocity(np.array([duration]))[0])) < \
-                    world.min_speed_mps:
-                continue
-            _, xy = swerve.sample(0.05)
-            # and the planner needs room to fly on from where it ends
-            end_v = swerve.velocity(np.array([duration]))[0]
-            xy = np.vstack([xy, xy[-1] + np.linspace(0.0, SWERVE_ON_S, 50)[:, None] * end_v])
-            gap = (float(geometry.points_clearance_each(xy, strike).min()) if len(strike)
-                   else math.inf)
-            inside = world.bounds is None or world.bounds.contains_all(xy)
-            if gap > SWERVE_CLEARANCE_M and inside:
-                found.append((-gap, len(found), swerve))
-    return [c for _, _, c in sorted(found)[:SWERVE_TRIES]]
 
-
-def _after_swerve(swerve: Accelerating, result: Plan, fixed: Sequence[Tuple[str, Curve]],
-                  d_min: float) -> Optional[Plan]:
-    """Return ``result`` flown after ``swerve``, or None when the swerve comes within d_min."""
-    t, xy = swerve.sample(0.05)
-    for _, curve in fixed:
-        if np.hypot(*(curve(t) - xy).T).min() < d_min:
+    def measure(angle: float, side: float) -> Optional[Tuple[float, bool, Accelerating]]:
+        """Return the swerve's clearance [m], whether its flight on meets d_min, and it."""
+        u = np.array([math.cos(heading + side * angle), math.sin(heading + side * angle)])
+        duration = -float(v @ u) / accel
+        if duration <= 1e-3 or (side < 0.0 and angle >= math.pi - 1e-9):
             return None
+        swerve = Accelerating(np.array([state.x, state.y]), v, duration, accel * u)
+        end_v = swerve.velocity(np.array([duration]))[0]
+        if float(np.hypot(*end_v)) < world.min_speed_mps:
+            return None
+        t, xy = swerve.sample(0.05)
+        # and the planner needs room to fly on from where it ends
+        on_t = np.linspace(0.0, SWERVE_ON_S, 50)
+        on = xy[-1] + on_t[:, None] * end_v
+        both = np.vstack([xy, on])
+        gap = (float(geometry.points_clearance_each(both, strike).min()) if len(strike)
+               else math.inf)
+        if world.bounds is not None and not world.bounds.contains_all(both):
+            return None
+        close_on = False
+        for _, curve in fixed:
+            if np.hypot(*(curve(t) - xy).T).min() < world.min_separation_m:
+                return None
+            close_on = close_on or bool(
+                np.hypot(*(curve(duration + on_t) - on).T).min() < world.min_separation_m)
+        return gap, close_on, swerve
+
+    grid = [(angle, side) for angle in SWERVE_ANGLES for side in (1.0, -1.0)]
+    measured = [(m, a, sd) for a, sd in grid for m in [measure(a, sd)] if m is not None]
+    if measured and max(m[0] for m, _, _ in measured) <= SWERVE_CLEARANCE_M:
+        closest = sorted(measured, key=lambda m: -m[0][0])[:SWERVE_REFINE]
+        step = SWERVE_ANGLES[1] - SWERVE_ANGLES[0]
+        for _, angle, side in closest:
+            for a in angle + np.linspace(-step, step, 21):
+                m = measure(float(min(max(a, SWERVE_ANGLES[0]), math.pi)), side)
+                if m is not None:
+                    measured.append((m, float(a), side))
+    found = sorted(((close_on, -gap, n, swerve)
+                    for n, ((gap, close_on, swerve), _, _) in enumerate(measured)
+                    if gap > SWERVE_CLEARANCE_M), key=lambda f: f[:3])
+    return [f[3] for f in found[:SWERVE_TRIES]]
+
+
+def _brake(at: np.ndarray, v: np.ndarray, accel: float) -> Accelerating:
+    """Return the straight stop from ``at`` [m], ``v`` [m/s] with ``accel`` [m/s^2]."""
+    speed = max(float(np.hypot(*v)), 1e-12)
+    return Accelerating(at, v, speed / accel, -accel * v / speed)
+
+
+def _swerve_to_stop(world: Scenario, swerve: Accelerating,
+                    fixed: Sequence[Tuple[str, Curve]]) -> Optional[Spliced]:
+    """
+    Return ``swerve`` followed by a straight stop, or None.
+
+    None when the drone cannot hover or the stop comes within
+    :data:`SWERVE_CLEARANCE_M` of a strike zone, leaves the area or comes
+    within ``d_min`` of a ``fixed`` drone. Planned from rest, the drone may
+    then turn any way, where the turn at its speed after the swerve ran
+    into a zone.
+    """
+    if world.min_speed_mps > 0.0:
+        return None
+    end_v = swerve.velocity(np.array([swerve.duration_s]))[0]
+    stop = _brake(swerve.end_xy, end_v, SWERVE_SHARE * world.max_accel_mps2)
+    t, xy = stop.sample(0.05)
+    strike = geometry.circles_array(world.strike_zones)
+    if len(strike) and geometry.points_clearance_each(xy, strike).min() <= SWERVE_CLEARANCE_M:
+        return None
+    if world.bounds is not None and not world.bounds.contains_all(xy):
+        return None
+    for _, curve in fixed:
+        if np.hypot(*(curve(t + swerve.duration_s) - xy).T).min() < world.min_separation_m:
+            return None
+    return Spliced(swerve, stop, swerve.duration_s)
+
+
+def _after_swerve(swerve: Curve, result: Plan) -> Plan:
+    """Return ``result`` flown after ``swerve`` (perhaps with its stop)."""
+    t, xy = swerve.sample(0.05)
     dp = result.drones[0]
     length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
     flown = dataclasses.replace(
-        dp, trajectory=Spliced(swerve, dp.trajectory, swerve.duration_s),
+        dp, trajectory=Spliced(swerve, dp.trajectory, swerve.arrival_s),
         waypoints=np.vstack([xy[:1], dp.waypoints]), length_m=dp.length_m + length)
-    note = (f'{dp.id}: swerves for {swerve.duration_s:.1f} s (brakes and turns at once) '
+    stops = ', then stops,' if isinstance(swerve, Spliced) else ''
+    note = (f'{dp.id}: swerves for {swerve.arrival_s:.1f} s (brakes and turns at once){stops} '
             'before its plan')
     return dataclasses.replace(result, drones=(flown,), warnings=result.warnings + (note,))
 
@@ -525,13 +590,14 @@ def _turn_away(world: Scenario, drone: str, state: Optional[Pose2D], fixed, atte
             return result, STEP_EVASIVE
         crossing.append((_inside_m(world, result.drones[0].trajectory), len(crossing),
                          result))
-    for swerve in (_swerves(world, state) if headings and state is not None else []):
+    swerves = _swerves(world, state, fixed) if headings and state is not None else []
+    # each swerve flown on at its speed, then each braked to a stop after it
+    stops = (_swerve_to_stop(world, swerve, fixed) for swerve in swerves)
+    for swerve in itertools.chain(swerves, (stop for stop in stops if stop is not None)):
         result = attempt(STEP_EVASIVE, world, [drone], fixed, None, swerve)
         if result is not None and not result.drones[0].unavoidable \
                 and not result.drones[0].caught_in:
-            swerved = _after_swerve(swerve, result, fixed, world.min_separation_m)
-            if swerved is not None:
-                return swerved, STEP_EVASIVE
+            return _after_swerve(swerve, result), STEP_EVASIVE
     if crossing and allow_unavoidable:
         return min(crossing)[2], STEP_UNAVOIDABLE
     return None, STEP_UNAVOIDABLE
@@ -597,7 +663,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     def attempt(step: str, world: Scenario, which: Sequence[str],
                 fixed: Sequence[Tuple[str, Curve]],
                 leads: Optional[Mapping[str, object]] = None,
-                swerve: Optional[Accelerating] = None) -> Optional[Plan]:
+                swerve: Optional[Curve] = None) -> Optional[Plan]:
         """Plan ``which``; with a ``swerve`` (one drone) from where the swerve ends."""
         nonlocal failure, cut
         end = limit()
@@ -610,12 +676,12 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
         horizon = horizon_s
         if swerve is not None:
             to = swerve.end_xy
-            v = swerve.velocity(np.array([swerve.duration_s]))[0]
+            v = swerve.velocity(np.array([swerve.arrival_s]))[0]
             speed = float(math.hypot(v[0], v[1]))
             poses = {which[0]: Pose2D(float(to[0]), float(to[1]),
                                       math.atan2(v[1], v[0]) if speed > 0.0 else None, speed)}
-            fixed = [(n, Shifted(c, swerve.duration_s)) for n, c in fixed]
-            horizon = None if horizon_s is None else max(horizon_s - swerve.duration_s, 1.0)
+            fixed = [(n, Shifted(c, swerve.arrival_s)) for n, c in fixed]
+            horizon = None if horizon_s is None else max(horizon_s - swerve.arrival_s, 1.0)
         result = plan_fn(_sub(world, which), seed=seed, poses=poses, horizon_s=horizon,
                          time_budget_s=left(), fixed=fixed, leads=leads)
         if not isinstance(result, Plan):
@@ -953,15 +1019,11 @@ def _stops(world: Scenario, state: Pose2D) -> Iterator[Curve]:
         if out is not None:
             yield out
 
-    def brake(at: np.ndarray, v: np.ndarray) -> Accelerating:
-        return Accelerating(at, v, float(np.hypot(*v)) / accel,
-                            -accel * v / max(float(np.hypot(*v)), 1e-12))
-
-    yield brake(here, speed * np.array([math.cos(state.heading_rad),
-                                        math.sin(state.heading_rad)]))
+    yield _brake(here, speed * np.array([math.cos(state.heading_rad),
+                                         math.sin(state.heading_rad)]), accel)
     for swerve in _swerves(world, state):
-        yield Spliced(swerve, brake(swerve.end_xy,
-                                    swerve.velocity(np.array([swerve.duration_s]))[0]),
+        yield Spliced(swerve, _brake(swerve.end_xy,
+                                     swerve.velocity(np.array([swerve.duration_s]))[0], accel),
                       swerve.duration_s)
 
 

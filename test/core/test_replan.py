@@ -11,10 +11,10 @@ import math
 import pathlib
 import time
 
-from formation_planner_ros.core import load_scenario
+from formation_planner_ros.core import geometry, load_scenario
 from formation_planner_ros.core.curves import Accelerating, Shifted, Spliced, Straight
 from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
-from formation_planner_ros.core.model import Pose2D, RELAX_ARRIVAL, STRIKE, Threat
+from formation_planner_ros.core.model import Drone, Pose2D, RELAX_ARRIVAL, STRIKE, Threat
 from formation_planner_ros.core.planner import plan
 from formation_planner_ros.core.reach import disc_covered, proven_unavoidable
 from formation_planner_ros.core.replan import _hold_one, _keep_one, ahead as ahead_of
@@ -480,6 +480,64 @@ def test_a_drone_no_lead_in_gets_out_of_the_way_swerves_braking_and_turning_at_o
     assert np.hypot(flown[:, 0] - centre[0], flown[:, 1] - centre[1]).min() > 150.0
     v = committed.curves['uav2'].velocity(np.array([50.0]))[0]
     assert not proven_unavoidable(xy, v, zone, world.max_accel_mps2)
+
+
+def test_a_zone_that_leaves_a_way_past_of_a_centimetre_is_kept_out_of():
+    """
+    The swerve's grid of directions is refined when none of it keeps clear.
+
+    The zone's edge 20.675 m ahead, 10 degrees off the flight: on the grid
+    (every 2.5 degrees) every swerve reaches in; between two of its
+    directions one keeps out by 1.4 cm. It used to be crossed as unavoidable.
+    """
+    committed = first_plan()
+    state = committed.state('uav2', 50.0)
+    xy = np.array([state.x, state.y])
+    u = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
+    n = np.array([-u[1], u[0]])
+    angle = math.radians(10.0)
+    centre = xy + (20.675 + 150.0 * math.cos(angle)) * u - 150.0 * math.sin(angle) * n
+    world = dataclasses.replace(SCENARIO, threats=(Threat('pop', STRIKE, tuple(centre), 150.0,
+                                                          49.7),))
+    out = replan(world, committed, 50.0, seed=4, horizon_s=100.0)
+    judge(out, world, committed, 50.0)
+    assert out.step == STEP_EVASIVE and not out.plan.drone('uav2').unavoidable
+    assert any('uav2: swerves' in w for w in out.plan.warnings)
+    t = np.arange(49.7, out.start_s + out.flown['uav2'].arrival_s, 0.001)
+    flown = out.flown['uav2'](t - out.start_s)
+    assert 0.0 < np.hypot(flown[:, 0] - centre[0], flown[:, 1] - centre[1]).min() - 150.0 < 0.05
+
+
+def test_a_drone_whose_turn_after_a_swerve_runs_into_a_zone_stops_and_turns_from_rest():
+    """
+    After its swerve the drone brakes to a stop; planned from rest, it turns on the spot.
+
+    A close mission's state (seed 87): a zone popped up 23.9 m ahead at
+    15.9 m/s, another 8.5 m beside. Swerving, the drone ends 2 cm from
+    the new zone, and the first turn at its speed from there reaches 8.7 m
+    into it. It used to cross the zone 1.9 m deep.
+    """
+    zones = (Threat('pop0', STRIKE, (286.975, 366.269), 132.234, 9.54),
+             Threat('pop1', STRIKE, (529.47, 452.768), 179.98, 17.5),
+             Threat('pop2', STRIKE, (520.673, 229.815), 137.751, 18.39))
+    state = Pose2D(359.8212726756501, 245.8911909168002, 0.10970234815078643,
+                   15.940866128613926)
+    world = dataclasses.replace(
+        SCENARIO, threats=zones,
+        drones=(Drone('uav1', (state.x, state.y), (1600.0, 1850.0),
+                      heading_rad=state.heading_rad),))
+    out = replan(world, None, 18.69, poses={'uav1': state}, seed=88, horizon_s=131.3,
+                 time_budget_s=5.0)
+    assert out.ok and out.step == STEP_EVASIVE, out.plan.failure
+    assert not out.plan.drone('uav1').unavoidable
+    assert any('uav1: swerves' in w and 'then stops' in w for w in out.plan.warnings)
+    violations, _ = safety_gate(out.plan, world, {'uav1': state}, 1e9)
+    assert violations == [], violations
+    curve = out.flown['uav1']
+    _, xy = curve.sample(0.001)
+    assert geometry.points_clearance_each(xy, geometry.circles_array(zones)).min() > 0.0
+    v0 = curve.velocity(np.array([18.69 - out.start_s + 1e-9]))[0]
+    assert math.hypot(*v0) == pytest.approx(state.speed_mps, abs=1e-3)
 
 
 def test_a_drone_walled_in_by_pop_ups_stops_outside_them_and_holds():
