@@ -475,9 +475,11 @@ def _swerves(world: Scenario, state: Pose2D, fixed: Sequence[Tuple[str, Curve]] 
     v = speed * np.array([math.cos(heading), math.sin(heading)])
     accel = SWERVE_SHARE * world.max_accel_mps2
     strike = geometry.circles_array(world.strike_zones)
+    on_t = np.linspace(0.0, SWERVE_ON_S, 50)
 
-    def measure(angle: float, side: float) -> Optional[Tuple[float, bool, Accelerating]]:
-        """Return the swerve's clearance [m], whether its flight on meets d_min, and it."""
+    def measure(angle: float, side: float) -> Optional[Tuple[float, Accelerating, np.ndarray,
+                                                             np.ndarray, np.ndarray]]:
+        """Return the clearance [m] of a swerve and its flight on, it, t, xy, the flight on."""
         u = np.array([math.cos(heading + side * angle), math.sin(heading + side * angle)])
         duration = -float(v @ u) / accel
         if duration <= 1e-3 or (side < 0.0 and angle >= math.pi - 1e-9):
@@ -488,20 +490,11 @@ def _swerves(world: Scenario, state: Pose2D, fixed: Sequence[Tuple[str, Curve]] 
             return None
         t, xy = swerve.sample(0.05)
         # and the planner needs room to fly on from where it ends
-        on_t = np.linspace(0.0, SWERVE_ON_S, 50)
         on = xy[-1] + on_t[:, None] * end_v
         both = np.vstack([xy, on])
         gap = (float(geometry.points_clearance_each(both, strike).min()) if len(strike)
                else math.inf)
-        if world.bounds is not None and not world.bounds.contains_all(both):
-            return None
-        close_on = False
-        for _, curve in fixed:
-            if np.hypot(*(curve(t) - xy).T).min() < world.min_separation_m:
-                return None
-            close_on = close_on or bool(
-                np.hypot(*(curve(duration + on_t) - on).T).min() < world.min_separation_m)
-        return gap, close_on, swerve
+        return gap, swerve, t, xy, on
 
     grid = [(angle, side) for angle in SWERVE_ANGLES for side in (1.0, -1.0)]
     measured = [(m, a, sd) for a, sd in grid for m in [measure(a, sd)] if m is not None]
@@ -513,10 +506,23 @@ def _swerves(world: Scenario, state: Pose2D, fixed: Sequence[Tuple[str, Curve]] 
                 m = measure(float(min(max(a, SWERVE_ANGLES[0]), math.pi)), side)
                 if m is not None:
                     measured.append((m, float(a), side))
-    found = sorted(((close_on, -gap, n, swerve)
-                    for n, ((gap, close_on, swerve), _, _) in enumerate(measured)
-                    if gap > SWERVE_CLEARANCE_M), key=lambda f: f[:3])
-    return [f[3] for f in found[:SWERVE_TRIES]]
+    clear = sorted((m for m, _, _ in measured if m[0] > SWERVE_CLEARANCE_M),
+                   key=lambda m: -m[0])
+    first: List[Accelerating] = []     # their flight on keeps d_min from the fixed drones
+    later: List[Accelerating] = []
+    for _, swerve, t, xy, on in clear:     # the drones are checked only as far as needed
+        if world.bounds is not None and not (world.bounds.contains_all(xy)
+                                             and world.bounds.contains_all(on)):
+            continue
+        if any(np.hypot(*(curve(t) - xy).T).min() < world.min_separation_m
+               for _, curve in fixed):
+            continue
+        close_on = any(np.hypot(*(curve(swerve.duration_s + on_t) - on).T).min()
+                       < world.min_separation_m for _, curve in fixed)
+        (later if close_on else first).append(swerve)
+        if len(first) >= SWERVE_TRIES:
+            break
+    return (first + later)[:SWERVE_TRIES]
 
 
 def _brake(at: np.ndarray, v: np.ndarray, accel: float) -> Accelerating:

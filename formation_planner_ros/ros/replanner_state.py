@@ -58,8 +58,14 @@ QUICK_LADDER_S = 0.15
 REFLEX_S = 0.15
 #: Wall time [s] the urgent reflex (a drone flies into a zone within ``URGENT_S`` of
 #: flight: the reflex before the full replan, no planning) may take: 25 ms for the four
-#: drones of ROS mission 5's first pop-up on the core API (three in the zone already).
-URGENT_REFLEX_S = 0.06
+#: drones of ROS mission 5's first pop-up on the core API (three in the zone already),
+#: 3-6 ms a drone for its stops and swerves. It is handed over this much and the time
+#: after planning later, times the clock rate: with 0.06 s, 0.36 s of flight at 4x,
+#: later than the 0.3 s a replan's handover has in the closed-loop judge. A zone that
+#: popped up 4 m ahead of a drone at 14.7 m/s (ROS mission 5) left a way past
+#: (a swerve, then a stop, 0.3 m clear) from 0.3 s after it, none from 0.38 s: 4 of 9
+#: missions entered it with 0.06 s, none of 4 with 0.03 s (0.24 s at 4x).
+URGENT_REFLEX_S = 0.03
 #: ... and how much longer it may still plan, late for its handover by at most that much
 #: [s] (wall time): a brake that comes this late leaves the drone at most
 #: ``a t^2 / 2`` from where it brakes (0.14 m at 5 m/s^2 and 4x simulated time), while
