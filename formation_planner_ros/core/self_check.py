@@ -69,7 +69,7 @@ def exit_parameter(path: LineArcPath, circles: np.ndarray, clearance_m: float = 
         after = np.nonzero(clear)[0]
         if len(after):
             return float(p[after[0]])
-    return 0.0 if not near_seen else float(min(end, path.total_length))
+    return 0.0 if not near_seen else float(end)
 
 
 def check_path(path: LineArcPath, strike: np.ndarray, bounds: Optional[Bounds],
