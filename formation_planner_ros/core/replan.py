@@ -130,6 +130,9 @@ _GRAVITY = (STEP_PRIORITY, STEP_EVASIVE, STEP_UNAVOIDABLE, STEP_HOLD)
 EVASIVE_TURNS = tuple(math.radians(a) for a in (0.0, 20.0, 40.0, 60.0, 90.0, 120.0))
 #: Evasive lead-ins that cross a zone tried for the least time inside, at most.
 CROSSING_TRIES = 4
+#: Drones that must cross a zone tried as the first to plan, at most (each a pass
+#: over all the drones to replan).
+FIRST_CROSSERS = 3
 #: Lead-ins that keep out of every zone planned from, at most: in 30 close core missions
 #: every evasive plan came from one of the first 6 (of up to 52); the drones that found
 #: none tried them all (53 attempts, 0.33 s).
@@ -1269,23 +1272,26 @@ def _unavoidable_first(world: Scenario, order: Sequence[str], kept: Mapping[str,
                        out_of_time: Callable[[], bool] = lambda: False,
                        horizon_s: Optional[float] = None):
     """
-    Return ``result``, or a plan with fewer drones crossing zones: the first crosser planned first.
+    Return ``result``, or a plan with fewer drones crossing zones: a crosser planned first.
 
     A drone planned after others may find its evasive ways blocked by their
     new flights (``d_min``); planned first, it may evade, and the others
-    make way.
+    make way. Each of the first :data:`FIRST_CROSSERS` crossers is tried
+    first in turn (one that is the first already is not) until one plan
+    has fewer crossers.
     """
     if result is None or result[0] != STEP_UNAVOIDABLE:
         return result
     crossers = _crossers(result[1])
-    if not crossers or crossers[0] == order[0]:
-        return result
-    again = _one_by_one(world, [crossers[0]] + [d for d in order if d != crossers[0]], kept,
-                        others, states, attempt, True, holdable, out_of_time, horizon_s)
-    if isinstance(again, str) or again is None or \
-            len(_crossers(again[1])) >= len(crossers):
-        return result
-    return again
+    for first in crossers[:FIRST_CROSSERS]:
+        if first == order[0] or out_of_time():
+            continue
+        again = _one_by_one(world, [first] + [d for d in order if d != first], kept,
+                            others, states, attempt, True, holdable, out_of_time, horizon_s)
+        if not isinstance(again, str) and again is not None and \
+                len(_crossers(again[1])) < len(crossers):
+            return again
+    return result
 
 
 def _one_by_one(world: Scenario, order: Sequence[str], kept: Mapping[str, Curve],

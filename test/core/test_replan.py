@@ -681,6 +681,23 @@ def test_closed_loop_missions_quick(kind):
             assert r.safe
 
 
+@pytest.mark.parametrize('seed, drone', [(341, 'uav1'), (213, 'uav3'), (87, 'uav1')])
+def test_close_missions_whose_entries_were_avoidable_keep_out(seed, drone):
+    """
+    Close missions that once flew a drone into a zone it could have kept out of.
+
+    In each a direct optimisation of the drone's flight (a double integrator
+    with the same limits) kept out where the replan had it cross: in 341 and
+    213 its swerves came within d_min of neighbours that cross the zone
+    themselves, until a crosser other than the first could be planned first;
+    in 87 the turn at its speed after a swerve ran into the zone.
+    """
+    result = run_mission(SCENARIO, seed, 'close', popups=5, hindsight=False)
+    assert result.safe_or_unavoidable
+    assert all(e.proven_unavoidable for e in result.entries if e.drone == drone)
+    assert not result.failed
+
+
 def test_a_committed_flight_short_of_its_goal_is_named():
     """What the node plans again until it flies on: every flight that ends short of its goal."""
     committed = first_plan()
