@@ -534,6 +534,12 @@ def _brake(at: np.ndarray, v: np.ndarray, accel: float) -> Accelerating:
     return Accelerating(at, v, speed / accel, -accel * v / speed)
 
 
+def _then_stop(swerve: Accelerating, accel: float) -> Spliced:
+    """Return ``swerve`` followed by the straight stop from where it ends."""
+    end_v = swerve.velocity(np.array([swerve.duration_s]))[0]
+    return Spliced(swerve, _brake(swerve.end_xy, end_v, accel), swerve.duration_s)
+
+
 def _swerve_to_stop(world: Scenario, swerve: Accelerating,
                     fixed: Sequence[Tuple[str, Curve]]) -> Optional[Spliced]:
     """
@@ -547,9 +553,8 @@ def _swerve_to_stop(world: Scenario, swerve: Accelerating,
     """
     if world.min_speed_mps > 0.0:
         return None
-    end_v = swerve.velocity(np.array([swerve.duration_s]))[0]
-    stop = _brake(swerve.end_xy, end_v, SWERVE_SHARE * world.max_accel_mps2)
-    t, xy = stop.sample(0.05)
+    stopped = _then_stop(swerve, SWERVE_SHARE * world.max_accel_mps2)
+    t, xy = stopped.second.sample(0.05)
     strike = geometry.circles_array(world.strike_zones)
     if len(strike) and geometry.points_clearance_each(xy, strike).min() <= SWERVE_CLEARANCE_M:
         return None
@@ -558,7 +563,7 @@ def _swerve_to_stop(world: Scenario, swerve: Accelerating,
     for _, curve in fixed:
         if np.hypot(*(curve(t + swerve.duration_s) - xy).T).min() < world.min_separation_m:
             return None
-    return Spliced(swerve, stop, swerve.duration_s)
+    return stopped
 
 
 def _after_swerve(swerve: Curve, result: Plan) -> Plan:
@@ -1031,9 +1036,7 @@ def _stops(world: Scenario, state: Pose2D) -> Iterator[Curve]:
     yield _brake(here, speed * np.array([math.cos(state.heading_rad),
                                          math.sin(state.heading_rad)]), accel)
     for swerve in _swerves(world, state):
-        yield Spliced(swerve, _brake(swerve.end_xy,
-                                     swerve.velocity(np.array([swerve.duration_s]))[0], accel),
-                      swerve.duration_s)
+        yield _then_stop(swerve, accel)
 
 
 def _enters_zone(world: Scenario, curve: Curve) -> bool:

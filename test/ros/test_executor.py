@@ -59,23 +59,27 @@ def _graph(context, executor, waiter):
         waiter.node.destroy_node()
 
 
+def _call_and_release(executor, waiter, release, client) -> Trigger.Response:
+    """Call ``~/wait``, publish the release once the service waits; return its answer."""
+    future = client.call_async(Trigger.Request())
+    assert spin_until(executor, waiter.entered.is_set, 10.0)
+    release.publish(Empty())
+    assert spin_until(executor, future.done, 10.0)
+    return future.result()
+
+
 def test_a_waiting_service_waits_in_its_own_thread_while_messages_flow(ros_context):
     executor = NodeExecutor(context=ros_context)
     waiter = _Waiter(ros_context, wait_s=10.0)
     with _graph(ros_context, executor, waiter) as (release, client):
-        future = client.call_async(Trigger.Request())
-        assert spin_until(executor, waiter.entered.is_set, 10.0)
-        release.publish(Empty())       # delivered by the spinning thread meanwhile
-        assert spin_until(executor, future.done, 10.0)
-        assert future.result().success, 'the message came while the service waited'
+        # the release is delivered by the spinning thread while the service waits
+        answer = _call_and_release(executor, waiter, release, client)
+        assert answer.success, 'the message came while the service waited'
         assert waiter.threads[0] is not threading.current_thread()
         # a second call waits again, in a thread of its own too
         waiter.entered.clear()
         waiter.released.clear()
-        future = client.call_async(Trigger.Request())
-        assert spin_until(executor, waiter.entered.is_set, 10.0)
-        release.publish(Empty())
-        assert spin_until(executor, future.done, 10.0) and future.result().success
+        assert _call_and_release(executor, waiter, release, client).success
 
 
 def test_on_one_plain_thread_the_same_service_waits_in_vain(ros_context):
@@ -83,11 +87,8 @@ def test_on_one_plain_thread_the_same_service_waits_in_vain(ros_context):
     executor = SingleThreadedExecutor(context=ros_context)
     waiter = _Waiter(ros_context, wait_s=0.5)
     with _graph(ros_context, executor, waiter) as (release, client):
-        future = client.call_async(Trigger.Request())
-        assert spin_until(executor, waiter.entered.is_set, 10.0)
-        release.publish(Empty())
-        assert spin_until(executor, future.done, 10.0)
-        assert not future.result().success, 'the message waited for the service to end'
+        answer = _call_and_release(executor, waiter, release, client)
+        assert not answer.success, 'the message waited for the service to end'
         assert waiter.released.is_set() or spin_until(executor, waiter.released.is_set, 5.0)
 
 
