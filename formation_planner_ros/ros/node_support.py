@@ -12,6 +12,7 @@ topics and services).
 from dataclasses import dataclass
 import sys
 import textwrap
+import time
 from typing import Callable, List, Optional, Sequence, Tuple
 
 import formation_planner_ros
@@ -29,6 +30,8 @@ HELP_FLAGS = ('-h', '--help')
 VERSION_FLAG = '--version'
 #: Width of the ``--help`` text [characters].
 HELP_WIDTH = 100
+#: A fault while spinning is a shutdown when the context is down within this long [s].
+SHUTDOWN_GRACE_S = 1.0
 #: Kinds of :class:`Endpoint`, in the order ``--help`` lists them.
 SUBSCRIBES, PUBLISHES, SERVES = 'subscribes', 'publishes', 'serves'
 
@@ -180,6 +183,23 @@ def guarded(callback: Callable, context, logger, report: Callable[[Exception], N
     return run
 
 
+def shutting_down(context=None, grace_s: float = SHUTDOWN_GRACE_S) -> bool:
+    """
+    Return True when ``context`` (default: rclpy's) is shut down, or is within ``grace_s`` [s].
+
+    rclpy's signal handler shuts the contexts down in a thread of its own: a
+    message taken meanwhile fails (``RuntimeError: Unable to convert call
+    argument``, seen under load, as in ros/joint_state_publisher#117) while
+    ``rclpy.ok()`` may still hold for a moment.
+    """
+    deadline = time.monotonic() + grace_s
+    while rclpy.ok(context=context):
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.01)
+    return True
+
+
 def run_node(make_node: Callable[[], Node],
              args: Optional[Sequence[str]] = None,
              after_spin: Optional[Callable[[Node], int]] = None,
@@ -221,7 +241,7 @@ def run_node(make_node: Callable[[], Node],
             try:
                 executor.spin_once(timeout_sec=0.2)
             except Exception:  # noqa: B902 - only while shutting down, see below
-                if rclpy.ok():
+                if not shutting_down():
                     raise
                 # Ctrl-C shut the context down while a callback was running.
         if after_spin is not None:

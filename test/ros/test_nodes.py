@@ -8,6 +8,7 @@ should send are collected by a plain test node; every wait has a deadline.
 
 import io
 import math
+import threading
 
 from builtin_interfaces.msg import Time as TimeMsg
 from formation_planner_ros.core.model import Threat
@@ -16,7 +17,7 @@ from formation_planner_ros.evaluation.ros_harness import (
 from formation_planner_ros.ros.conversions import time_to_ns, yaw_from_quaternion
 from formation_planner_ros.ros.mock_formation import (
     MockFormation, step_unicycle, timed_path_from_cdr, TimedPath, UnicycleState)
-from formation_planner_ros.ros.node_support import NodeInputError
+from formation_planner_ros.ros.node_support import NodeInputError, shutting_down
 from formation_planner_ros.ros.path_echo import PathEcho, summarize_path
 from formation_planner_ros.ros.qos import PATH_QOS, THREATS_QOS
 from formation_planner_ros.ros.threat_markers import apply_marker_array, threats_to_marker_array
@@ -25,6 +26,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 import numpy as np
 import pytest
+import rclpy
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -465,3 +467,15 @@ def test_mock_formation_reads_the_path_bytes_it_subscribes_raw():
     path, reason = timed_path_from_cdr(serialize_message(back))
     assert path is None and reason == 'pose stamps go back in time'
     assert timed_path_from_cdr(b'garbage')[1].startswith('Path CDR')
+
+
+def test_a_fault_while_the_context_shuts_down_in_another_thread_is_a_shutdown(ros_context):
+    """The signal handler of rclpy shuts down in its own thread: a take meanwhile may fail."""
+    assert not shutting_down(ros_context, grace_s=0.05), 'a running context is not shutting down'
+    timer = threading.Timer(0.1, lambda: rclpy.shutdown(context=ros_context))
+    timer.start()
+    try:
+        assert shutting_down(ros_context, grace_s=5.0)
+    finally:
+        timer.join()
+    assert not rclpy.ok(context=ros_context)
