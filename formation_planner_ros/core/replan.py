@@ -223,7 +223,11 @@ class Replan:
     :class:`Committed`; ``ladder`` the phase that
     gave the plan (:data:`LADDER_URGENT`, :data:`LADDER_REFLEX`,
     :data:`LADDER_QUICK`, :data:`LADDER_AGAIN`; ``None``: no ladder, or the
-    caller gave no ``ladder_handover``).
+    caller gave no ``ladder_handover``). ``full_cut_s`` [s] (wall time) is
+    set when the full replan ran past the time the urgent reflex left it
+    (``LadderSlot.full_budget_s``): how long after the replan's start it was
+    cut short or ended late. It needed more than it was given, so a caller
+    that derives that time from recent latencies should count a longer one.
     """
 
     plan: Plan
@@ -238,6 +242,7 @@ class Replan:
     horizon_s: Optional[float] = None
     ladder: Optional[str] = None
     crosses: Mapping[str, Tuple[str, ...]] = dataclasses.field(default_factory=dict)
+    full_cut_s: Optional[float] = None
 
     @property
     def ok(self) -> bool:
@@ -663,6 +668,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
 
     phase_deadline: Optional[float] = None      # the ladder phase's, when it runs
     cut = False         # an attempt of the phase was skipped or ran out of time
+    full_cut_s: Optional[float] = None          # see Replan.full_cut_s
 
     def limit() -> Optional[float]:
         """Return the instant (perf_counter [s]) the current attempts must end by."""
@@ -734,7 +740,8 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                    for d in result.drones}
         return Replan(result, handover_s, start, flown, step, tuple(tried),
                       tuple(sorted(kept)), tuple(d for d in names if d not in kept), states,
-                      horizon_s, crosses={d: z for d, z in crosses.items() if z})
+                      horizon_s, crosses={d: z for d, z in crosses.items() if z},
+                      full_cut_s=full_cut_s)
 
     at_full = (handover_s, horizon_s, dict(states), list(others), failure)
 
@@ -851,6 +858,8 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
             phase_deadline = perf_counter() + max(urgent.full_budget_s, 0.0)
     full = attempt(STEP_FULL, scenario, names, others)
     late = phase_deadline is not None and perf_counter() > phase_deadline
+    if phase_deadline is not None and (late or (full is None and cut)):
+        full_cut_s = perf_counter() - started
     phase_deadline = None
     if full is not None and not late:
         return finish(STEP_FULL, full, {})
@@ -859,7 +868,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                'replan attempt')
     if failure is not None and failure.failure_code == FAIL_INPUT:
         return Replan(failure, handover_s, handover_s, {}, STEP_FULL, tuple(tried),
-                      states=states, horizon_s=horizon_s)
+                      states=states, horizon_s=horizon_s, full_cut_s=full_cut_s)
     at_full = (handover_s, horizon_s, dict(states), list(others), failure)
     if ladder_handover is None:
         out = ladder()
@@ -889,7 +898,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
         failure=no_plan, failure_code=FAIL_TIMEOUT, method=scenario.planner.method)
     return Replan(dataclasses.replace(final, planning_time_s=perf_counter() - started),
                   handover_s, handover_s, {}, tried[-1] if tried else STEP_FULL, tuple(tried),
-                  states=states, horizon_s=horizon_s)
+                  states=states, horizon_s=horizon_s, full_cut_s=full_cut_s)
 
 
 def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,

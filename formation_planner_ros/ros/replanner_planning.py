@@ -125,6 +125,8 @@ class PlanningMixin:
                     horizon_s=horizon, time_budget_s=settings.plan_timeout_s, others=others,
                     plan_fn=self._planner, measured_s=now_s, ladder_handover=ladder_handover)
                 planned_steady_ns = self._steady.now().nanoseconds
+                if out.full_cut_s is not None:
+                    self._state.full_replan_cut(out.full_cut_s)
                 delay = out.handover_s - handover_s          # the ladder handed over later
                 samples = ({n: (t - delay, xy) for n, (t, xy) in other_samples.items()}
                            if delay > 0.0 else other_samples)
@@ -142,6 +144,8 @@ class PlanningMixin:
             result = out.plan
             if out.ladder is not None:
                 extra['ladder'] = out.ladder
+            if out.full_cut_s is not None:     # the next one gets more time (full_replan_cut)
+                extra['full_replan_cut_s'] = round(out.full_cut_s, 4)
             if delay != 0.0:      # the ladder handed over later (the urgent reflex: earlier)
                 extra.update(handover_in_s=out.handover_s - now_s, horizon_s=out.horizon_s)
             if delay > 0.0:

@@ -326,6 +326,20 @@ class ReplannerState:
                     self.settings.mission_clock == MISSION_FIRST_PLAN:
                 self._mission_start_ns = now_ns
 
+    def full_replan_cut(self, after_s: float) -> None:
+        """
+        Note a full replan cut short ``after_s`` [s] (wall time) after its start.
+
+        It ran past the time the urgent reflex left it, which follows the
+        recent latencies: it counts as a latency of that plus the time after
+        planning, so the next full replan gets :data:`LATENCY_FACTOR` times
+        more. Otherwise a formation that takes longer to plan than the
+        latency first expected (a slower computer, more drones) would never
+        get a full replan in flight, since only published ones are measured.
+        """
+        with self.lock:
+            self._latencies.append(float(after_s) + self.post_latency_s())
+
     def latency_s(self) -> float:
         """Return the expected time [s] of the node clock from a replan's start to its handover."""
         with self.lock:

@@ -313,6 +313,9 @@ def test_a_drone_flying_into_a_zone_soon_brakes_before_the_full_replan_then_refi
                          50.1, 99.9, 1.0, *((50.6, full_budget_s) if phase == LADDER_URGENT
                                             else ())))
         assert out.ok and out.ladder == ladder, (full_budget_s, out.ladder, out.step)
+        # cut short, it says when, so that the node gives the next one more time
+        assert (out.full_cut_s is None) == (full_budget_s is None), out.full_cut_s
+    assert out.full_cut_s >= 0.3      # it slept that long before it was cut short
     assert calls == [LADDER_URGENT, LADDER_REFLEX] and 'uav2' in out.plan.held
     judge(out, avoidable, committed, 50.1)
     # nor a zone the committed flights were planned to cross (an unavoidable crossing)

@@ -307,6 +307,21 @@ def test_handover_latency_follows_the_clock_rate_and_the_ladder_its_own_latency(
     assert state.clock_rate() == 1.0
 
 
+def test_a_full_replan_cut_short_gives_the_next_one_more_time():
+    """A full replan slower than expected is measured too, or it would never be given time."""
+    values = {spec.name: spec.default for spec in PARAMETERS}
+    state = ReplannerState(settings_from_values(values), 0)
+    floor = values['handover_latency_s']
+    full_budget = state.urgent_reflex()[2]
+    assert full_budget == pytest.approx(floor - FIRST_POST_LATENCY_S)
+    state.full_replan_cut(0.29)       # cut short after 0.29 s: it needs more than that
+    expected = LATENCY_FACTOR * (0.29 + FIRST_POST_LATENCY_S)
+    assert state.latency_s() == pytest.approx(expected)
+    assert state.urgent_reflex()[2] == pytest.approx(expected - FIRST_POST_LATENCY_S)
+    state.full_replan_cut(expected)   # again: 1.5 x more each time, until one is on time
+    assert state.latency_s() == pytest.approx(LATENCY_FACTOR * (expected + FIRST_POST_LATENCY_S))
+
+
 def test_a_pose_gets_its_speed_from_the_stamps_and_keeps_it_within_one_clock_tick():
     """Poses of a drone at 15 m/s: the speed from their stamps, kept for a repeated stamp."""
     values = {spec.name: spec.default for spec in PARAMETERS}
