@@ -9,8 +9,9 @@ types of :mod:`formation_planner_ros.core.model` and
 count a plan as *verified* only when :func:`audit_plan` returns no
 violation; ``plan.ok`` alone is never trusted.
 
-Checks, per drone (samples every ``dt`` = 0.1 s from ``Trajectory.sample``,
-or the samples of a plan JSON):
+Checks, per drone (samples every ``dt`` = 0.1 s of the trajectory, as
+``Trajectory.sample`` gives them, taken from the dynamics check's samples
+when those hold those times; or the samples of a plan JSON):
 
 - every number finite; time stamps start at 0, strictly increase, and no
   step exceeds ``dt`` [s];
@@ -38,7 +39,8 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 from formation_planner_ros.core.model import (
     Pose2D, RELAX_ARRIVAL, RELAX_BOUNDS, RELAX_GOAL, RELAX_LENGTH, Scenario, STRIKE)
 from formation_planner_ros.core.result import Plan
-from formation_planner_ros.safety.dynamics import check_dynamics, check_sampled_speed
+from formation_planner_ros.safety.dynamics import (
+    check_dynamics, check_sampled_speed, dynamic_samples, Kinematics)
 import numpy as np
 
 AUDIT_DT_S = 0.1
@@ -65,6 +67,7 @@ class SampledPath:
     ends_xy: Optional[np.ndarray] = None
     reported_length_m: Optional[float] = None
     curve: Optional[Any] = None
+    kinematics: Optional[Kinematics] = None
 
 
 def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
@@ -118,7 +121,8 @@ def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
         violations.extend(_check_reported_length(path, length))
         if path.curve is not None:
             violations.extend(check_dynamics(path.drone_id, path.curve, scenario.max_speed_mps,
-                                             scenario.max_accel_mps2, scenario.min_speed_mps))
+                                             scenario.max_accel_mps2, scenario.min_speed_mps,
+                                             path.kinematics))
         else:
             violations.extend(check_sampled_speed(path.drone_id, path.t, path.xy,
                                                   scenario.max_speed_mps))
@@ -152,11 +156,13 @@ def _paths_of(plan, dt: float) -> Tuple[str, Optional[str], List[SampledPath]]:
     if isinstance(plan, Plan):
         paths = []
         for d in plan.drones:
-            t, xy = d.trajectory.sample(dt)
-            ends = np.asarray(d.trajectory(np.array([0.0, d.trajectory.arrival_s])),
-                              dtype=float)
-            paths.append(SampledPath(d.id, np.asarray(t, float), np.asarray(xy, float),
-                                     ends, d.length_m, d.trajectory))
+            curve = d.trajectory
+            kinematics = dynamic_samples(curve)
+            t = _sample_times(float(curve.arrival_s), dt)
+            xy = _positions(curve, kinematics, t)
+            ends = kinematics[1][[0, -1]]
+            xy[0], xy[-1] = curve.start_xy, curve.end_xy
+            paths.append(SampledPath(d.id, t, xy, ends, d.length_m, curve, kinematics))
         return plan.status, plan.failure, paths
     paths = []
     for d in plan.get('drones', []):
@@ -171,6 +177,35 @@ def _paths_of(plan, dt: float) -> Tuple[str, Optional[str], List[SampledPath]]:
         paths.append(SampledPath(str(d.get('id')), t, xy,
                                  reported_length_m=None if length is None else float(length)))
     return plan.get('status'), plan.get('failure'), paths
+
+
+def _sample_times(end_s: float, dt: float) -> np.ndarray:
+    """
+    Return the audit's sample times ``0, dt, 2 dt, ...`` [s], ending exactly at ``end_s``.
+
+    The times of ``Trajectory.sample``, written out here: the audit uses
+    none of the planner's modules.
+    """
+    n = int(np.floor(end_s / dt + 1e-9))
+    t = np.arange(n + 1) * dt
+    if end_s - t[-1] > 1e-9:
+        return np.append(t, end_s)
+    t[-1] = end_s
+    return t
+
+
+def _positions(curve, kinematics: Kinematics, t: np.ndarray) -> np.ndarray:
+    """
+    Return ``curve``'s positions [m] at ``t`` [s], from ``kinematics`` when it has them all.
+
+    The 0.1 s grid is part of the dynamics check's 0.05 s one, bit for bit:
+    one evaluation of the curve serves both.
+    """
+    t_k, xy_k = kinematics[0], kinematics[1]
+    k = np.minimum(np.searchsorted(t_k, t), len(t_k) - 1)
+    if np.array_equal(t_k[k], t):
+        return xy_k[k]
+    return np.array(curve(t), dtype=float)
 
 
 def _start_points(scenario: Scenario,

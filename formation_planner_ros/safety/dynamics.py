@@ -11,9 +11,12 @@ curve cannot pass by misreporting its derivatives. A plan read from JSON
 has positions only: speed is judged from them.
 """
 
-from typing import List, Optional
+from typing import List, Optional, Tuple
 
 import numpy as np
+
+#: Sample times [s], positions [m], velocities [m/s] and accelerations [m/s^2] of a curve.
+Kinematics = Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 DYNAMICS_DT_S = 0.05
 MAX_SAMPLES = 200000
@@ -36,11 +39,27 @@ def dynamic_times(curve, dt: float = DYNAMICS_DT_S) -> np.ndarray:
     return np.unique(np.clip(np.concatenate([grid, sides]), 0.0, end))
 
 
-def check_dynamics(name: str, curve, max_speed: float, max_accel: float,
-                   min_speed: float = 0.0) -> List[str]:
-    """Return the violations of the speed and acceleration limits by one drone's curve."""
+def dynamic_samples(curve) -> Kinematics:
+    """
+    Return ``(t [s], positions [m], velocities [m/s], accelerations [m/s^2])`` of ``curve``.
+
+    At the audit's sample times (:func:`dynamic_times`), from one call of the
+    curve's ``kinematics``.
+    """
     t = dynamic_times(curve)
     xy, velocity, acceleration = (np.asarray(a, dtype=float) for a in curve.kinematics(t))
+    return t, xy, velocity, acceleration
+
+
+def check_dynamics(name: str, curve, max_speed: float, max_accel: float,
+                   min_speed: float = 0.0,
+                   samples: Optional[Kinematics] = None) -> List[str]:
+    """
+    Return the violations of the speed and acceleration limits by one drone's curve.
+
+    ``samples`` are its :func:`dynamic_samples` when known.
+    """
+    t, xy, velocity, acceleration = dynamic_samples(curve) if samples is None else samples
     speed = np.hypot(velocity[:, 0], velocity[:, 1])
     accel = np.hypot(acceleration[:, 0], acceleration[:, 1])
     out = []
