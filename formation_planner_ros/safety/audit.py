@@ -18,7 +18,9 @@ when those hold those times; or the samples of a plan JSON):
 - the first sample is the drone's start (or its replan pose) and the last
   its goal, to ``tol_m`` [m], reached by the horizon ``T``; the callable
   trajectory agrees at both ends;
-- every sample strictly outside every strike zone (distance > radius);
+- every sample strictly outside every strike zone (distance > radius; a
+  zone that no box of ``ZONE_WINDOW`` samples reaches cannot hold one, exact
+  in floating point too);
 - every sample inside the bounds (when the scenario has bounds);
 - the sampled length <= ``L_max`` (when the scenario has one), and the
   plan's reported ``length_m`` equal to it within 1 % + 1 m;
@@ -49,6 +51,8 @@ LENGTH_REL_TOL = 0.01
 _TIME_TOL_S = 1e-9
 #: Time stamps per window of the separation check's bounding boxes.
 SEPARATION_WINDOW = 16
+#: Samples per window of the strike-zone check's bounding boxes.
+ZONE_WINDOW = 32
 
 
 @dataclass(frozen=True)
@@ -291,15 +295,22 @@ def _check_strike_zones(path: SampledPath, scenario: Scenario) -> List[str]:
         return []
     centres = np.array([t.center for t in strike], dtype=float)
     radii = np.array([t.radius for t in strike], dtype=float)
-    d = np.hypot(path.xy[:, None, 0] - centres[:, 0], path.xy[:, None, 1] - centres[:, 1])
-    inside = d <= radii                                   # (samples, zones)
-    if not inside.any():
+    # broad phase: a zone no window's box of samples reaches holds none of its samples
+    windows = np.arange(0, len(path.xy), ZONE_WINDOW)
+    lo = np.minimum.reduceat(path.xy, windows, axis=0)[:, None]     # (windows, 1, 2)
+    hi = np.maximum.reduceat(path.xy, windows, axis=0)[:, None]
+    gap = np.maximum(np.maximum(lo - centres, centres - hi), 0.0)   # (windows, zones, 2)
+    near = np.nonzero((np.hypot(gap[..., 0], gap[..., 1]) <= radii).any(axis=0))[0]
+    if not len(near):
         return []
+    centres, radii = centres[near], radii[near]
+    d = np.hypot(path.xy[:, None, 0] - centres[:, 0], path.xy[:, None, 1] - centres[:, 1])
+    inside = d <= radii                                   # (samples, near zones)
     out = []
     for j in np.nonzero(inside.any(axis=0))[0]:
         k = int(np.argmin(d[:, j]))
         out.append('%s: enters strike zone %s at t = %.2f s (%.3f m inside, '
-                   '%d samples)' % (path.drone_id, strike[j].id, path.t[k],
+                   '%d samples)' % (path.drone_id, strike[near[j]].id, path.t[k],
                                     radii[j] - d[k, j], int(inside[:, j].sum())))
     return out
 
