@@ -127,6 +127,10 @@ class PlanningMixin:
                 planned_steady_ns = self._steady.now().nanoseconds
                 if out.full_cut_s is not None:
                     self._state.full_replan_cut(out.full_cut_s)
+                    self.get_logger().warn(
+                        f'the full replan was cut short after {out.full_cut_s:.3f} s (the '
+                        f'urgent reflex left it less): the next ones expect '
+                        f'{self._state.latency_s():.3f} s to their handover')
                 delay = out.handover_s - handover_s          # the ladder handed over later
                 samples = ({n: (t - delay, xy) for n, (t, xy) in other_samples.items()}
                            if delay > 0.0 else other_samples)

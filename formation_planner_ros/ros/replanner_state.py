@@ -160,6 +160,7 @@ class ReplannerState:
         self._latencies: Deque[float] = collections.deque(maxlen=LATENCY_SAMPLES)
         self._ladder_latencies: Deque[float] = collections.deque(maxlen=LATENCY_SAMPLES)
         self._post_latencies: Deque[float] = collections.deque(maxlen=LATENCY_SAMPLES)
+        self._cut_latency_s = 0.0   # a full replan cut short since the last one published [s]
         self._clock_marks: Deque[Tuple[int, int]] = collections.deque(maxlen=CLOCK_MARKS)
         self._stats = {'threat_msgs': 0, 'pose_msgs': 0, 'goal_msgs': 0, 'rejected': 0,
                        'replans': 0, 'published': 0, 'faults': 0}
@@ -314,6 +315,7 @@ class ReplannerState:
             self.committed = committed
             if ladder is None:
                 self._latencies.append(latency_s)
+                self._cut_latency_s = 0.0       # measured again
             elif ladder == LADDER_AGAIN and ladder_latency_s is not None:
                 self._ladder_latencies.append(ladder_latency_s)
             if post_s is not None:
@@ -331,19 +333,24 @@ class ReplannerState:
         Note a full replan cut short ``after_s`` [s] (wall time) after its start.
 
         It ran past the time the urgent reflex left it, which follows the
-        recent latencies: it counts as a latency of that plus the time after
-        planning, so the next full replan gets :data:`LATENCY_FACTOR` times
-        more. Otherwise a formation that takes longer to plan than the
-        latency first expected (a slower computer, more drones) would never
-        get a full replan in flight, since only published ones are measured.
+        recent latencies: until a full replan is published again (and
+        measured), the latency is taken to be at least that plus the time
+        after planning, so the next full replan gets :data:`LATENCY_FACTOR`
+        times more, and more again each time it is cut. Otherwise a formation
+        that takes longer to plan than the latency first expected (a slower
+        computer, more drones) would never get a full replan in flight, since
+        only published ones are measured. One cut does not hold back the
+        replans after the next published one.
         """
         with self.lock:
-            self._latencies.append(float(after_s) + self.post_latency_s())
+            self._cut_latency_s = max(self._cut_latency_s,
+                                      float(after_s) + self.post_latency_s())
 
     def latency_s(self) -> float:
         """Return the expected time [s] of the node clock from a replan's start to its handover."""
         with self.lock:
-            measured = LATENCY_FACTOR * max(self._latencies, default=0.0)
+            measured = LATENCY_FACTOR * max(max(self._latencies, default=0.0),
+                                            self._cut_latency_s)
             return max(self.settings.handover_latency_s, measured) * self.clock_rate()
 
     def ladder_latency_s(self) -> float:

@@ -11,7 +11,7 @@ goes on planning.
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from formation_planner_ros.core.model import Pose2D
-from formation_planner_ros.core.replan import LADDER_AGAIN, LADDER_QUICK
+from formation_planner_ros.core.replan import LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX
 from formation_planner_ros.evaluation.rig import (
     CAUGHT, DRONES, FAR, FaultyPlanner, min_distance, ON_PATH, Rig, stamp, STARTS, TIMEOUT_S)
 from formation_planner_ros.evaluation.ros_harness import (
@@ -319,7 +319,12 @@ def test_a_full_replan_cut_short_gives_the_next_one_more_time():
     assert state.latency_s() == pytest.approx(expected)
     assert state.urgent_reflex()[2] == pytest.approx(expected - FIRST_POST_LATENCY_S)
     state.full_replan_cut(expected)   # again: 1.5 x more each time, until one is on time
-    assert state.latency_s() == pytest.approx(LATENCY_FACTOR * (expected + FIRST_POST_LATENCY_S))
+    longer = LATENCY_FACTOR * (expected + FIRST_POST_LATENCY_S)
+    assert state.latency_s() == pytest.approx(longer)
+    state.published(None, 0, None, 0.6 * longer, ladder=LADDER_REFLEX)   # a ladder's: not yet
+    assert state.latency_s() == pytest.approx(longer)
+    state.published(None, 0, None, 0.1)         # a full replan published in 0.1 s: measured
+    assert state.latency_s() == pytest.approx(floor)
 
 
 def test_a_pose_gets_its_speed_from_the_stamps_and_keeps_it_within_one_clock_tick():
