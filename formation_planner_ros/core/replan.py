@@ -522,15 +522,19 @@ def _swerves(world: Scenario, state: Pose2D, fixed: Sequence[Tuple[str, Curve]] 
         if world.bounds is not None and not (world.bounds.contains_all(xy)
                                              and world.bounds.contains_all(on)):
             continue
-        if any(np.hypot(*(curve(t) - xy).T).min() < world.min_separation_m
-               for _, curve in fixed):
+        if _near_fixed(fixed, t, xy, world.min_separation_m):
             continue
-        close_on = any(np.hypot(*(curve(swerve.duration_s + on_t) - on).T).min()
-                       < world.min_separation_m for _, curve in fixed)
+        close_on = _near_fixed(fixed, swerve.duration_s + on_t, on, world.min_separation_m)
         (later if close_on else first).append(swerve)
         if len(first) >= SWERVE_TRIES:
             break
     return (first + later)[:SWERVE_TRIES]
+
+
+def _near_fixed(fixed: Sequence[Tuple[str, Curve]], t: np.ndarray, xy: np.ndarray,
+                d_min: float) -> bool:
+    """Return True when ``xy`` [m] at ``t`` [s] comes within ``d_min`` [m] of a fixed curve."""
+    return any(np.hypot(*(curve(t) - xy).T).min() < d_min for _, curve in fixed)
 
 
 def _brake(at: np.ndarray, v: np.ndarray, accel: float) -> Accelerating:
@@ -565,9 +569,8 @@ def _swerve_to_stop(world: Scenario, swerve: Accelerating,
         return None
     if world.bounds is not None and not world.bounds.contains_all(xy):
         return None
-    for _, curve in fixed:
-        if np.hypot(*(curve(t + swerve.duration_s) - xy).T).min() < world.min_separation_m:
-            return None
+    if _near_fixed(fixed, t + swerve.duration_s, xy, world.min_separation_m):
+        return None
     return stopped
 
 
@@ -1151,9 +1154,7 @@ def _holds_clear(world: Scenario, stop: Curve, t: np.ndarray, xy: np.ndarray,
         return False
     end = max([t[-1]] + [c.arrival_s for _, c in fixed])
     later = np.append(t, np.arange(t[-1], end + CHECK_DT_S, CHECK_DT_S))
-    here = stop(later)
-    return not any(np.hypot(*(c(later) - here).T).min() < world.min_separation_m
-                   for _, c in fixed)
+    return not _near_fixed(fixed, later, stop(later), world.min_separation_m)
 
 
 def _through_one(world: Scenario, drone: str, state: Optional[Pose2D],

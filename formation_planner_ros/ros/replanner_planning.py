@@ -130,7 +130,7 @@ class PlanningMixin:
                     self.get_logger().warn(
                         f'the full replan was cut short after {out.full_cut_s:.3f} s (the '
                         f'urgent reflex left it less): the next ones expect '
-                        f'{self._state.latency_s():.3f} s to their handover')
+                        f'{self._state.latency_s():.3f} s (node clock) to their handover')
                 delay = out.handover_s - handover_s          # the ladder handed over later
                 samples = ({n: (t - delay, xy) for n, (t, xy) in other_samples.items()}
                            if delay > 0.0 else other_samples)
