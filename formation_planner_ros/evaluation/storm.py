@@ -5,7 +5,9 @@ Used by ``benchmarks/threat_storm.py`` (prints the numbers) and by
 ``test/ros/test_storm.py`` (checks them). This process runs the real
 ``replanner`` (on a NodeExecutor, as its ``main()`` does) in a ROS
 context of its own, and a probe that records ``/diagnostics`` and the paths
-(only what it needs: memory is measured) and calls ``~/replan`` every
+(only what it needs: memory is measured; the paths as their bytes, since the
+probe shares the node's executor thread and a Path object per pose would
+slow the node it measures) and calls ``~/replan`` every
 ``service_period_s`` during the storm. A child process (``python -m
 formation_planner_ros.evaluation.storm publish``, same ROS environment) runs the
 ``mock_formation`` flying the planned paths in real time and the storm
@@ -43,7 +45,8 @@ from formation_planner_ros.evaluation.rig import DRONES, polyline_clearance
 from formation_planner_ros.evaluation.ros_harness import (
     require_localhost, ros_domain_id, ros_environment, stop_process, wait_until)
 from formation_planner_ros.ros.conversions import (
-    diagnostic_values, ns_to_time, path_to_arrays, time_to_ns)
+    diagnostic_values, ns_to_time)
+from formation_planner_ros.ros.path_wire import decode_path
 from formation_planner_ros.ros.replanner import SWITCH_INTERVAL_S
 from formation_planner_ros.ros.threat_markers import threats_to_marker_array
 import numpy as np
@@ -71,6 +74,7 @@ class StormReport:
     service_s: List[float] = field(default_factory=list)
     service_failures: int = 0
     poses_taken: int = 0
+    poses_published: int = 0
     heap_growth_b: int = 0
     rss_growth_b: int = 0
     final_set: Dict[str, Threat] = field(default_factory=dict)
@@ -102,7 +106,8 @@ class StormReport:
             f'service ~/replan [s]: median {q(self.service_s, 50):.3f} '
             f'max {q(self.service_s, 100):.3f} ({len(self.service_s)} calls, '
             f'{self.service_failures} unanswered)',
-            f'poses taken during the storm: {self.poses_taken}',
+            f'poses taken during the storm: {self.poses_taken} '
+            f'(the formation published {self.poses_published})',
             f'memory growth: heap {self.heap_growth_b / 1e6:.2f} MB, '
             f'rss {self.rss_growth_b / 1e6:.2f} MB',
             f'final: node set == last message: {self.node_set == self.final_set} '
@@ -163,7 +168,8 @@ def publish_main(argv=None) -> int:
     Protocol on stdin/stdout (one line each): prints ``ready`` once the
     replanner is discovered; ``warmup`` -> publishes the warm-up events,
     prints ``warm N``; ``storm`` -> publishes the storm, prints ``done N
-    STAMP_NS,STAMP_NS,...`` (every event's stamp); end of input -> exits.
+    POSES STAMP_NS,STAMP_NS,...`` (the poses the mock formation published
+    meanwhile, every event's stamp); end of input -> exits.
     """
     parser = argparse.ArgumentParser(prog='storm publish')
     parser.add_argument('--rate', type=float, required=True)
@@ -224,8 +230,10 @@ def publish_main(argv=None) -> int:
                 publish(n)
                 print(f'warm {n}', flush=True)
             elif command == 'storm':
+                poses0 = formation.poses_published
                 stamps = publish(_storm_events(args.rate, args.duration))
-                print(f'done {len(stamps)} {",".join(map(str, stamps))}', flush=True)
+                poses = formation.poses_published - poses0
+                print(f'done {len(stamps)} {poses} {",".join(map(str, stamps))}', flush=True)
     except KeyboardInterrupt:
         pass
     finally:
@@ -315,7 +323,8 @@ def run_storm(rate_hz: float, duration_s: float, seed: int = 0, warmup_s: float 
         probe.create_subscription(DiagnosticArray, '/diagnostics', on_diag, DIAGNOSTICS_QOS)
         for d in DRONES:
             probe.create_subscription(Path, f'/{d}/planned_path',
-                                      lambda m, d=d: last_paths.__setitem__(d, m), PATH_QOS)
+                                      lambda m, d=d: last_paths.__setitem__(d, m), PATH_QOS,
+                                      raw=True)   # the bytes: decoding is the test's cost
         client = probe.create_client(Trigger, '/replanner/replan')
         spinner = threading.Thread(target=executor.spin, daemon=True)
         spinner.start()
@@ -378,10 +387,11 @@ def run_storm(rate_hz: float, duration_s: float, seed: int = 0, warmup_s: float 
             time.sleep(max(0.0, service_period_s - (time.monotonic() - t_call)))
         report.publish_s = time.monotonic() - t_start
         stats1 = replanner.stats
-        if len(answer) != 3:
+        if len(answer) != 4:
             raise RuntimeError(f'storm publisher: {answer}')
         report.events = int(answer[1])
-        stamps = [int(v) for v in answer[2].split(',')]
+        report.poses_published = int(answer[2])
+        stamps = [int(v) for v in answer[3].split(',')]
         final_stamp = stamps[-1]
         for _ in range(warm + report.events):
             storm.step()
@@ -393,7 +403,7 @@ def run_storm(rate_hz: float, duration_s: float, seed: int = 0, warmup_s: float 
             return (replanner.threats == report.final_set and replanner.idle
                     and last is not None and last[1] >= final_stamp
                     and len(last_paths) == len(DRONES)
-                    and all(time_to_ns(p.header.stamp) == last[4]
+                    and all(decode_path(p).stamp_ns == last[4]
                             for p in list(last_paths.values())))
 
         report.settled = wait_until(settled, settle_timeout_s)
@@ -418,9 +428,9 @@ def run_storm(rate_hz: float, duration_s: float, seed: int = 0, warmup_s: float 
             report.final_plan_stamp_ok = done[-1][1] == final_stamp
         clearances = []
         for d in DRONES:
-            path = last_paths.get(d)
-            if path is not None and time_to_ns(path.header.stamp) > 0:
-                _, xy, _ = path_to_arrays(path)
+            path = decode_path(last_paths[d]) if d in last_paths else None
+            if path is not None and path.stamp_ns > 0:
+                xy = path.xyz[:, :2]
                 clearances += [polyline_clearance(xy, t.center, t.radius)
                                for t in report.final_set.values()]
         report.final_clearance_m = min(clearances) if clearances else float('nan')

@@ -228,6 +228,9 @@ class MockFormation(Node):
         self._paths: Dict[str, Optional[TimedPath]] = dict.fromkeys(self._drones)
         self._sim_time_s = 0.0
         self._last_wall_s: Optional[float] = None
+        #: Pose messages published so far (all drones): what a harness compares the
+        #: replanner's intake with.
+        self.poses_published = 0
         self._wait_for = self.get_parameter('wait_for_subscribers').value
         self._wait_for_clock = (self.get_parameter('wait_for_clock_nodes').value
                                 if self._owns_time else 0)
@@ -387,6 +390,7 @@ class MockFormation(Node):
         for name, altitude in zip(self._drones, self._altitudes):
             self._pose_pubs[name].publish(pose_msg(self._states[name], stamp, self._frame_id,
                                                    altitude))
+        self.poses_published += len(self._drones)
 
 
 def main(args: Optional[Sequence[str]] = None) -> int:

@@ -42,7 +42,9 @@ def test_storm_keeps_the_node_responsive_coalesces_and_loses_nothing():
     # responsive: every service call answered before its deadline, poses taken throughout
     assert report.service_failures == 0, text
     assert len(report.service_s) >= 5, text
-    assert report.poses_taken >= 0.5 * 20.0 * 4 * DURATION_S, text
+    # the formation flew (20 Hz x 4 drones) and the node took most of its poses
+    assert report.poses_published >= 0.5 * 20.0 * 4 * DURATION_S, text
+    assert report.poses_taken >= 0.5 * report.poses_published, text
     # coalescing: far fewer replans than events, but replanning went on
     assert 2 <= report.replans <= report.events / 10, text
     assert 1 <= report.events_taken <= report.events, text
