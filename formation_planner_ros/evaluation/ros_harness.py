@@ -43,6 +43,8 @@ DOMAIN_RANGES: Dict[str, range] = {
     'ros-latency': range(80, 100),  # formation-planner bench ros-latency
 }
 MAX_DOMAIN_ID = 101
+#: A child that did not stop gets this long [s] to print its tracebacks before the kill.
+TRACEBACK_WAIT_S = 1.0
 #: Variables that would widen discovery beyond this machine: never passed on.
 _WIDENING = ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS')
 
@@ -210,7 +212,9 @@ def stop_process(proc: subprocess.Popen, timeout_s: float = 10.0, close_stdin: b
     Stop ``proc`` and return its exit code (``None`` when it had to be killed).
 
     Asks first (closes its stdin, or sends ``signal_number``; SIGINT is
-    Ctrl-C), waits up to ``timeout_s`` [s], then kills it and reaps it.
+    Ctrl-C), waits up to ``timeout_s`` [s], then kills it and reaps it. Before
+    the kill it sends SIGUSR1 and waits :data:`TRACEBACK_WAIT_S`: a node of
+    this package then prints where its threads hang to its stderr.
     """
     if proc.poll() is None:
         if close_stdin and proc.stdin is not None:
@@ -222,6 +226,10 @@ def stop_process(proc: subprocess.Popen, timeout_s: float = 10.0, close_stdin: b
     try:
         return proc.wait(timeout=timeout_s)
     except subprocess.TimeoutExpired:
+        with contextlib.suppress(ProcessLookupError):
+            proc.send_signal(signal.SIGUSR1)   # node_support.TRACEBACK_SIGNAL
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.wait(timeout=TRACEBACK_WAIT_S)
         proc.kill()
         proc.wait(timeout=timeout_s)
         return None

@@ -10,6 +10,8 @@ topics and services).
 """
 
 from dataclasses import dataclass
+import faulthandler
+import signal
 import sys
 import textwrap
 import time
@@ -32,6 +34,12 @@ VERSION_FLAG = '--version'
 HELP_WIDTH = 100
 #: A fault while spinning is a shutdown when the context is down within this long [s].
 SHUTDOWN_GRACE_S = 1.0
+#: Destroying the node and shutting rclpy down may take this long [s]; past it
+#: the process prints every thread's traceback and exits with code 1.
+CLEANUP_TIMEOUT_S = 5.0
+#: On this signal a running node prints every thread's traceback to stderr
+#: (and goes on): a harness asks a node that does not stop where it hangs.
+TRACEBACK_SIGNAL = signal.SIGUSR1
 #: Kinds of :class:`Endpoint`, in the order ``--help`` lists them.
 SUBSCRIBES, PUBLISHES, SERVES = 'subscribes', 'publishes', 'serves'
 
@@ -221,6 +229,12 @@ def run_node(make_node: Callable[[], Node],
     ``after_spin``, when given, then returns the exit code. ``make_executor``
     builds the executor (single-threaded by default); ``input_errors`` are
     further exception types that mean bad input (exit code 2).
+
+    :data:`TRACEBACK_SIGNAL` (SIGUSR1) prints every thread's traceback to
+    stderr. The cleanup after spinning is bounded: should destroying the
+    node or shutting rclpy down hang for :data:`CLEANUP_TIMEOUT_S`, the
+    process prints every thread's traceback and exits with code 1 (a node
+    that ignored Ctrl-C would otherwise have to be killed, saying nothing).
     """
     if node_help is not None:
         code = answer_help(sys.argv if args is None else args, node_help)
@@ -231,6 +245,7 @@ def run_node(make_node: Callable[[], Node],
     except _rclpy.RCLError as error:
         print(f'error: cannot start ROS: {str(error).splitlines()[0]}', file=sys.stderr)
         return EXIT_BAD_INPUT
+    faulthandler.register(TRACEBACK_SIGNAL, all_threads=True, chain=False)
     node = None
     code = EXIT_OK
     try:
@@ -252,7 +267,12 @@ def run_node(make_node: Callable[[], Node],
         print(f'error: {error}', file=sys.stderr)
         code = EXIT_BAD_INPUT
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        faulthandler.dump_traceback_later(CLEANUP_TIMEOUT_S, exit=True)
+        try:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+        finally:
+            faulthandler.cancel_dump_traceback_later()
+            faulthandler.unregister(TRACEBACK_SIGNAL)
     return code

@@ -237,3 +237,46 @@ def test_demo_flies_the_popup_scenario_to_the_goals(tmp_path):
                             timeout=120)
     assert replay.returncode == 0, replay.stderr
     assert all(f'{d}: ' in replay.stdout for d in DRONES)
+
+
+#: A node whose destroy_node never returns, started with ``python -c``.
+HANGING_NODE = """
+import sys, time
+from formation_planner_ros.ros import node_support
+from rclpy.node import Node
+node_support.CLEANUP_TIMEOUT_S = 1.0
+
+class Hanging(Node):
+    def destroy_node(self):
+        time.sleep(60.0)   # a cleanup that never ends
+
+def make():
+    node = Hanging('hanging_node')
+    print('up', flush=True)
+    return node
+
+sys.exit(node_support.run_node(make, ['hanging_node']))
+"""
+
+
+def test_a_node_tells_where_it_hangs_and_its_cleanup_is_bounded(tmp_path):
+    env = ros_env()
+    proc = subprocess.Popen([sys.executable, '-c', HANGING_NODE], env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=open(tmp_path / 'err', 'w'),
+                            stdin=subprocess.DEVNULL)
+    try:
+        assert proc.stdout.readline().strip() == 'up'
+        # SIGUSR1: every thread's traceback on stderr, and the node goes on
+        proc.send_signal(signal.SIGUSR1)
+        with pytest.raises(subprocess.TimeoutExpired):
+            proc.wait(timeout=1.0)
+        # Ctrl-C: the cleanup hangs, and 1 s later the process says where and exits
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30.0) == 1
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+    err = (tmp_path / 'err').read_text(encoding='utf-8')
+    assert err.count('(most recent call first)') >= 2, err
+    assert 'Timeout (0:00:01)!' in err and 'in destroy_node' in err, err
