@@ -17,7 +17,7 @@ from formation_planner_ros.core.curves import Curve, flights_headings, motions, 
 from formation_planner_ros.core.model import Pose2D
 from formation_planner_ros.ros.conversions import (
     all_finite, check_frame, MessageError, planar_pose)
-from formation_planner_ros.ros.path_wire import encode_path, yaw_quaternions
+from formation_planner_ros.ros.path_wire import encode_paths, yaw_quaternions
 from nav_msgs.msg import Odometry
 import numpy as np
 
@@ -41,8 +41,9 @@ def flights_to_path_bytes(curves: Mapping[str, Curve], now_ns: int, from_s: floa
     (:func:`~formation_planner_ros.core.curves.travel_headings`), its ``z``
     the drone's altitude in ``altitudes_m`` [m] (default 0). The flights are
     sampled in one vectorised pass
-    (:func:`~formation_planner_ros.core.curves.motions`), so 64 drones cost a
-    few milliseconds, not one pass each.
+    (:func:`~formation_planner_ros.core.curves.motions`) and encoded in
+    another (:func:`~formation_planner_ros.ros.path_wire.encode_paths`), so
+    64 drones cost a few milliseconds, not one pass each.
     """
     if not (dt > 0.0 and math.isfinite(dt)):
         raise ValueError(f'path_dt must be a finite number > 0 s, got {dt}')
@@ -62,10 +63,9 @@ def flights_to_path_bytes(curves: Mapping[str, Curve], now_ns: int, from_s: floa
     stamps = now_ns + np.round((t - from_s) * _NS_PER_S).astype(np.int64)
     xyz = np.column_stack([xy, np.repeat([float((altitudes_m or {}).get(d, 0.0))
                                           for d in names], sizes)])
-    quat = yaw_quaternions(yaw)
-    return {d: encode_path(frame_id, int(stamps[hi - n]), stamps[hi - n:hi], xyz[hi - n:hi],
-                           quat[hi - n:hi])
-            for d, n, hi in zip(names, sizes, ends)}
+    paths = encode_paths(frame_id, [int(stamps[hi - n]) for n, hi in zip(sizes, ends)], stamps,
+                         xyz, yaw_quaternions(yaw), sizes)
+    return dict(zip(names, paths))
 
 
 def odometry_to_pose2d(msg: Odometry, frame_id: Optional[str] = None) -> Pose2D:

@@ -4,7 +4,9 @@
 Building a Path message pose by pose in Python (a ``PoseStamped`` object per
 pose, then ``serialize_message``) costs tens of microseconds per pose. Here a
 whole path is one numpy structured array laid over the CDR bytes, so a path
-of 300 poses takes a few numpy operations. ``Publisher.publish(bytes)``
+of 300 poses takes a few numpy operations, and so do the Paths of a whole
+formation (:func:`encode_paths`: one array for all their poses).
+``Publisher.publish(bytes)``
 publishes such bytes as they are, and a ``create_subscription(..., raw=True)``
 callback receives them, so nothing else changes on the wire.
 
@@ -53,7 +55,7 @@ from dataclasses import dataclass
 import functools
 import operator
 import struct
-from typing import Optional, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -259,41 +261,76 @@ def _float_rows(values, n: int, widths: Sequence[int], what: str) -> np.ndarray:
 def _encode(order: str, frame_id: str, stamp_ns: int, pose_stamp_ns, xyz, quat_xyzw,
             pose_frame_id: Optional[str]) -> bytes:
     """Return the CDR bytes of a Path in byte order ``order`` (see :func:`encode_path`)."""
+    return _encode_many(order, frame_id, [stamp_ns], pose_stamp_ns, xyz, quat_xyzw, None,
+                        pose_frame_id)[0]
+
+
+def _encode_many(order: str, frame_id: str, stamps_ns: Sequence[int], pose_stamp_ns, xyz,
+                 quat_xyzw, sizes: Optional[Sequence[int]],
+                 pose_frame_id: Optional[str]) -> List[bytes]:
+    """
+    Return the CDR bytes of Paths of one frame id in byte order ``order`` (:func:`encode_paths`).
+
+    ``sizes`` ``None``: one path of all the poses. Every path has the same
+    header layout, so the poses of all of them are laid out in one
+    structured array and each path's bytes are its header, its first pose
+    and a slice of that array.
+    """
     header_name = _name_bytes(frame_id, 'frame_id')
     if pose_frame_id is not None and not isinstance(pose_frame_id, str):
         raise ValueError(f'pose_frame_id must be a str or None, got '
                          f'{type(pose_frame_id).__name__}')
     pose_name = _name_bytes(pose_frame_id or frame_id, 'pose_frame_id')
-    sec, nanosec = _split_stamp(stamp_ns, 'stamp_ns')
+    heads = [_split_stamp(stamp, 'stamp_ns') for stamp in stamps_ns]
     stamps = _stamp_array(pose_stamp_ns)
-    n = len(stamps)
-    xyz = _float_rows(xyz, n, (2, 3), 'xyz')
-    quat = _float_rows(quat_xyzw, n, (4,), 'quat_xyzw')
+    total = len(stamps)
+    counts = [total] if sizes is None else [operator.index(n) for n in sizes]
+    if len(counts) != len(heads) or min(counts, default=0) < 0 or sum(counts) != total:
+        raise ValueError(f'sizes {counts} must be {len(heads)} counts >= 0 of the '
+                         f'{total} pose stamps')
+    xyz = _float_rows(xyz, total, (2, 3), 'xyz')
+    quat = _float_rows(quat_xyzw, total, (4,), 'quat_xyzw')
 
     header_size = len(header_name) + 1
     count_offset = _align(12 + header_size, 4)
     start = count_offset + 4
     name_size = len(pose_name) + 1
+    prefix = _prefix_struct(order, header_size, count_offset)
     first = _first_pose_struct(order, name_size, start % 8)
     rest = _pose_dtype(order, name_size)
-    end = start + first.size + (n - 1) * rest.itemsize if n else start
-    buf = bytearray(4 + end)  # zeroed: the padding stays 0
-    buf[0:4] = CDR_LE_HEADER if order == '<' else b'\x00\x00\x00\x00'
-    struct.pack_into(f'{order}iII{header_size}s', buf, 4, sec, nanosec, header_size,
-                     header_name)
-    struct.pack_into(order + 'I', buf, 4 + count_offset, n)
-    if n:
-        position = xyz[0].tolist() + [0.0] * (3 - xyz.shape[1])
-        first.pack_into(buf, 4 + start, *divmod(int(stamps[0]), NS_PER_S), name_size,
-                        pose_name, *position, *quat[0].tolist())
-        records = np.ndarray((n - 1,), rest, buf, 4 + start + first.size)
-        np.divmod(stamps[1:], NS_PER_S, out=(records['sec'], records['nanosec']),
+    records = np.zeros(total, rest)   # zeroed: the padding stays 0
+    if total:
+        np.divmod(stamps, NS_PER_S, out=(records['sec'], records['nanosec']),
                   casting='unsafe')
         records['tag_void'] = np.void(_tag(order, pose_name))
         pose = records['pose']
-        pose[:, :xyz.shape[1]] = xyz[1:]
-        pose[:, 3:] = quat[1:]
-    return bytes(buf)
+        pose[:, :xyz.shape[1]] = xyz
+        pose[:, 3:] = quat
+    encapsulation = CDR_LE_HEADER if order == '<' else b'\x00\x00\x00\x00'
+    out = []
+    lo = 0
+    for (sec, nanosec), n in zip(heads, counts):
+        head = encapsulation + prefix.pack(sec, nanosec, header_size, header_name, n)
+        if n:
+            position = xyz[lo].tolist() + [0.0] * (3 - xyz.shape[1])
+            head += first.pack(*divmod(int(stamps[lo]), NS_PER_S), name_size, pose_name,
+                               *position, *quat[lo].tolist())
+            out.append(head + records[lo + 1:lo + n].tobytes())
+        else:
+            out.append(head)
+        lo += n
+    return out
+
+
+@functools.lru_cache(maxsize=256)
+def _prefix_struct(order: str, header_size: int, count_offset: int) -> struct.Struct:
+    """
+    Return the struct of a Path's payload up to its first pose.
+
+    Fields: the header's sec, nanosec, frame id length, the frame id (bytes
+    and NUL; padded with zeros to ``count_offset``), the pose count.
+    """
+    return struct.Struct(f'{order}iII{header_size}s{count_offset - 12 - header_size}xI')
 
 
 def encode_path(frame_id: str, stamp_ns: int, pose_stamp_ns, xyz, quat_xyzw,
@@ -310,6 +347,23 @@ def encode_path(frame_id: str, stamp_ns: int, pose_stamp_ns, xyz, quat_xyzw,
     frame ids that are not str or hold a NUL).
     """
     return _encode('<', frame_id, stamp_ns, pose_stamp_ns, xyz, quat_xyzw, pose_frame_id)
+
+
+def encode_paths(frame_id: str, stamps_ns: Sequence[int], pose_stamp_ns, xyz, quat_xyzw,
+                 sizes: Sequence[int], pose_frame_id: Optional[str] = None) -> List[bytes]:
+    """
+    Return the CDR bytes of several nav_msgs/Paths of one frame id, as :func:`encode_path` each.
+
+    Path ``i`` has header stamp ``stamps_ns[i]`` [ns] and the next
+    ``sizes[i]`` poses of ``pose_stamp_ns``, ``xyz`` and ``quat_xyzw`` (the
+    poses of every path one after the other). The bytes are those of
+    :func:`encode_path` on each path's slice, bit for bit, in a few numpy
+    operations for all the paths together (the replanner's 64 drones).
+    Raises ValueError like :func:`encode_path`, and for ``sizes`` that do
+    not split the poses.
+    """
+    return _encode_many('<', frame_id, stamps_ns, pose_stamp_ns, xyz, quat_xyzw, sizes,
+                        pose_frame_id)
 
 
 # ------------------------------------------------------------------------- decode

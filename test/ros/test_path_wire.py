@@ -20,8 +20,8 @@ from builtin_interfaces.msg import Time
 from formation_planner_ros.ros.conversions import (
     MessageError, path_bytes_to_arrays, path_start_ns, path_to_arrays)
 from formation_planner_ros.ros.path_wire import (
-    _encode, CDR_LE_HEADER, decode_path, encode_path, MAX_STAMP_NS, NS_PER_S, PathArrays,
-    yaw_quaternions)
+    _encode, CDR_LE_HEADER, decode_path, encode_path, encode_paths, MAX_STAMP_NS, NS_PER_S,
+    PathArrays, yaw_quaternions)
 from geometry_msgs.msg import PoseStamped
 from hypothesis import given, HealthCheck, settings, strategies as st
 from nav_msgs.msg import Path
@@ -191,6 +191,37 @@ def test_encode_equals_serialize_message(frame_id, pose_frame, stamp_ns, n, seed
     # rclpy reads the bytes back to the same message (re-serialised: NaN != NaN in msg ==).
     assert_same_cdr(serialize_message(deserialize_message(ours, Path)), reference, oracle,
                     zero_padding=False)
+
+
+@SETTINGS
+@given(frame_id=frame_ids, pose_frame=st.one_of(st.none(), frame_ids),
+       heads=st.lists(stamps, max_size=5), data=st.data(), seed=st.integers(0, 2 ** 32 - 1))
+def test_encode_paths_equals_serialize_message_of_every_path(
+        frame_id, pose_frame, heads, data, seed):
+    counts = data.draw(st.lists(st.one_of(st.integers(0, 3), st.integers(4, 60)),
+                                min_size=len(heads), max_size=len(heads)))
+    pose_stamp_ns, xyz, quat = random_poses(seed, sum(counts))
+    ours = encode_paths(frame_id, heads, pose_stamp_ns, xyz, quat, counts, pose_frame)
+    assert len(ours) == len(heads)
+    lo = 0
+    for data_i, stamp_ns, n in zip(ours, heads, counts):
+        part = slice(lo, lo + n)
+        lo += n
+        frames = [pose_frame or frame_id] * n
+        reference = serialize_message(slow_path(frame_id, stamp_ns, pose_stamp_ns[part],
+                                                xyz[part], quat[part], frames))
+        oracle = NaiveCdr()
+        assert oracle.path(frame_id, stamp_ns, pose_stamp_ns[part], xyz[part], quat[part],
+                           frames) == data_i
+        assert_same_cdr(data_i, reference, oracle)
+
+
+@pytest.mark.parametrize('sizes, heads', [([2, 2], [1, 2]), ([3], [1, 2]), ([-1, 4], [1, 2]),
+                                          ([3, 2], [1])])
+def test_encode_paths_refuses_sizes_that_do_not_split_the_poses(sizes, heads):
+    stamps_ns, xyz, quat = random_poses(1, 3, nan=False)
+    with pytest.raises(ValueError, match='sizes .* of the 3 pose stamps'):
+        encode_paths('map', heads, stamps_ns, xyz, quat, sizes)
 
 
 @pytest.mark.parametrize('frame_id,n', [('map', 301), ('', 1), ('abcde', 2), ('wörld', 10_000),
