@@ -44,8 +44,7 @@ from formation_planner_ros.evaluation.package_files import formation_params_file
 from formation_planner_ros.evaluation.rig import DRONES, polyline_clearance
 from formation_planner_ros.evaluation.ros_harness import (
     require_localhost, ros_domain_id, ros_environment, stop_process, wait_until)
-from formation_planner_ros.ros.conversions import (
-    diagnostic_values, ns_to_time)
+from formation_planner_ros.ros.conversions import diagnostic_values, ns_to_time
 from formation_planner_ros.ros.path_wire import decode_path
 from formation_planner_ros.ros.replanner import SWITCH_INTERVAL_S
 from formation_planner_ros.ros.threat_markers import threats_to_marker_array
