@@ -110,7 +110,7 @@ from typing import Callable, Dict, Iterator, List, Mapping, Optional, Sequence, 
 
 from formation_planner_ros.core import geometry
 from formation_planner_ros.core.curves import (
-    Accelerating, Curve, Shifted, Spliced, Straight, tail)
+    Accelerating, Curve, sample_times, Shifted, Spliced, Straight, tail)
 from formation_planner_ros.core.escape import BRAKE_SHARES, BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import (
     Pose2D, RELAX_ARRIVAL, RELAX_BOUNDS, RELAX_GOAL, RELAX_LENGTH, Scenario, STRIKE)
@@ -485,35 +485,63 @@ def _swerves(world: Scenario, state: Pose2D, fixed: Sequence[Tuple[str, Curve]] 
     strike = geometry.circles_array(world.strike_zones)
     on_t = np.linspace(0.0, SWERVE_ON_S, 50)
 
-    def measure(angle: float, side: float) -> Optional[Tuple[float, Accelerating, np.ndarray,
-                                                             np.ndarray, np.ndarray]]:
-        """Return the clearance [m] of a swerve and its flight on, it, t, xy, the flight on."""
-        u = np.array([math.cos(heading + side * angle), math.sin(heading + side * angle)])
-        duration = -float(v @ u) / accel
-        if duration <= 1e-3 or (side < 0.0 and angle >= math.pi - 1e-9):
-            return None
-        swerve = Accelerating(np.array([state.x, state.y]), v, duration, accel * u)
-        end_v = swerve.velocity(np.array([duration]))[0]
-        if float(np.hypot(*end_v)) < world.min_speed_mps:
-            return None
-        t, xy = swerve.sample(0.05)
-        # and the planner needs room to fly on from where it ends
-        on = xy[-1] + on_t[:, None] * end_v
-        both = np.vstack([xy, on])
-        gap = (float(geometry.points_clearance_each(both, strike).min()) if len(strike)
-               else math.inf)
-        return gap, swerve, t, xy, on
+    def measure(directions: Sequence[Tuple[float, float]]) -> List[Optional[tuple]]:
+        """
+        Return ``(clearance [m], swerve, t, xy, flight on)`` of each ``(angle, side)``.
+
+        ``None`` for a direction without a swerve (too short, too slow at its
+        end). The swerves are sampled every 0.05 s and checked in one pass:
+        the numbers of ``Accelerating.sample`` and ``velocity``, bit for bit.
+        """
+        out: List[Optional[tuple]] = [None] * len(directions)
+        made = []       # (index, swerve, its times, its end velocity)
+        for i, (angle, side) in enumerate(directions):
+            u = np.array([math.cos(heading + side * angle), math.sin(heading + side * angle)])
+            duration = -float(v @ u) / accel
+            if duration <= 1e-3 or (side < 0.0 and angle >= math.pi - 1e-9):
+                continue
+            swerve = Accelerating(np.array([state.x, state.y]), v, duration, accel * u)
+            end_v = v + duration * swerve.accel_mps2
+            if float(np.hypot(*end_v)) < world.min_speed_mps:
+                continue
+            made.append((i, swerve, sample_times(duration, 0.05), end_v))
+        if not made:
+            return out
+        sizes = np.array([len(t) for _, _, t, _ in made])
+        bounds = np.concatenate([[0], np.cumsum(sizes)])
+        t_all = np.clip(np.concatenate([t for _, _, t, _ in made]), 0.0,
+                        np.repeat([s.duration_s for _, s, _, _ in made], sizes))[:, None]
+        a_all = np.repeat([s.accel_mps2 for _, s, _, _ in made], sizes, axis=0)
+        origin = np.array([state.x, state.y])
+        xy_all = origin + t_all * v + 0.5 * t_all * t_all * a_all
+        xy_all[bounds[:-1]] = origin
+        # and the planner needs room to fly on from where each ends
+        on_all = xy_all[bounds[1:] - 1][:, None, :] + on_t[None, :, None] * np.array(
+            [e for _, _, _, e in made])[:, None, :]
+        if len(strike):
+            gaps = np.minimum(
+                np.minimum.reduceat(geometry.points_clearance_each(xy_all, strike).min(axis=1),
+                                    bounds[:-1]),
+                geometry.points_clearance_each(on_all.reshape(-1, 2), strike).min(
+                    axis=1).reshape(len(made), -1).min(axis=1))
+        else:
+            gaps = np.full(len(made), math.inf)
+        for (i, swerve, t, _), lo, hi, on, gap in zip(made, bounds[:-1], bounds[1:], on_all,
+                                                      gaps):
+            out[i] = (float(gap), swerve, t, xy_all[lo:hi], on)
+        return out
 
     grid = [(angle, side) for angle in SWERVE_ANGLES for side in (1.0, -1.0)]
-    measured = [(m, a, sd) for a, sd in grid for m in [measure(a, sd)] if m is not None]
+    measured = [(m, a, sd) for (a, sd), m in zip(grid, measure(grid)) if m is not None]
     if measured and max(m[0] for m, _, _ in measured) <= SWERVE_CLEARANCE_M:
         closest = sorted(measured, key=lambda m: -m[0][0])[:SWERVE_REFINE]
         step = SWERVE_ANGLES[1] - SWERVE_ANGLES[0]
-        for _, angle, side in closest:
-            for a in angle + np.linspace(-step, step, 21):
-                m = measure(float(min(max(a, SWERVE_ANGLES[0]), math.pi)), side)
-                if m is not None:
-                    measured.append((m, float(a), side))
+        finer = [(float(a), side) for _, angle, side in closest
+                 for a in angle + np.linspace(-step, step, 21)]
+        clamped = [(min(max(a, SWERVE_ANGLES[0]), math.pi), side) for a, side in finer]
+        for (a, side), m in zip(finer, measure(clamped)):
+            if m is not None:
+                measured.append((m, a, side))
     clear = sorted((m for m, _, _ in measured if m[0] > SWERVE_CLEARANCE_M),
                    key=lambda m: -m[0])
     first: List[Accelerating] = []     # their flight on keeps d_min from the fixed drones
