@@ -110,7 +110,7 @@ from typing import Callable, Dict, Iterator, List, Mapping, Optional, Sequence, 
 
 from formation_planner_ros.core import geometry
 from formation_planner_ros.core.curves import (
-    Accelerating, Curve, sample_times, Shifted, Spliced, Straight, tail)
+    Accelerating, Curve, Shifted, Spliced, Straight, tail)
 from formation_planner_ros.core.escape import BRAKE_SHARES, BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import (
     Pose2D, RELAX_ARRIVAL, RELAX_BOUNDS, RELAX_GOAL, RELAX_LENGTH, Scenario, STRIKE)
@@ -148,6 +148,7 @@ SWERVE_CLEARANCE_M = 0.01
 SWERVE_REFINE = 3            # directions the grid is refined round when none is clear
 SWERVE_TRIES = 4             # swerves planned from, most clearance first
 SWERVE_ON_S = 5.0            # ... with this long straight on after it kept clear too [s]
+SWERVE_DT_S = 0.05           # a swerve is checked at samples this far apart [s]
 #: Sampling of a committed flight when checking it against a new threat set [s].
 CHECK_DT_S = 0.1
 #: Sampling of the check whether a new threat set touches a committed flight [s].
@@ -490,11 +491,12 @@ def _swerves(world: Scenario, state: Pose2D, fixed: Sequence[Tuple[str, Curve]] 
         Return ``(clearance [m], swerve, t, xy, flight on)`` of each ``(angle, side)``.
 
         ``None`` for a direction without a swerve (too short, too slow at its
-        end). The swerves are sampled every 0.05 s and checked in one pass:
-        the numbers of ``Accelerating.sample`` and ``velocity``, bit for bit.
+        end). The swerves are sampled every :data:`SWERVE_DT_S` and checked in
+        one pass: the numbers of ``Accelerating.sample`` and ``velocity``, bit
+        for bit.
         """
         out: List[Optional[tuple]] = [None] * len(directions)
-        made = []       # (index, swerve, its times, its end velocity)
+        made = []       # (index, swerve, its end velocity)
         for i, (angle, side) in enumerate(directions):
             u = np.array([math.cos(heading + side * angle), math.sin(heading + side * angle)])
             duration = -float(v @ u) / accel
@@ -504,20 +506,24 @@ def _swerves(world: Scenario, state: Pose2D, fixed: Sequence[Tuple[str, Curve]] 
             end_v = v + duration * swerve.accel_mps2
             if float(np.hypot(*end_v)) < world.min_speed_mps:
                 continue
-            made.append((i, swerve, sample_times(duration, 0.05), end_v))
+            made.append((i, swerve, end_v))
         if not made:
             return out
-        sizes = np.array([len(t) for _, _, t, _ in made])
+        # every swerve's sample_times(duration, SWERVE_DT_S), end to end
+        durations = np.array([s.duration_s for _, s, _ in made])
+        n = np.floor(durations / SWERVE_DT_S + 1e-9).astype(int)
+        sizes = n + 1 + (durations - n * SWERVE_DT_S > 1e-9)
         bounds = np.concatenate([[0], np.cumsum(sizes)])
-        t_all = np.clip(np.concatenate([t for _, _, t, _ in made]), 0.0,
-                        np.repeat([s.duration_s for _, s, _, _ in made], sizes))[:, None]
-        a_all = np.repeat([s.accel_mps2 for _, s, _, _ in made], sizes, axis=0)
+        times = (np.arange(bounds[-1]) - np.repeat(bounds[:-1], sizes)) * SWERVE_DT_S
+        times[bounds[1:] - 1] = durations
+        t_all = np.clip(times, 0.0, np.repeat(durations, sizes))[:, None]
+        a_all = np.repeat([s.accel_mps2 for _, s, _ in made], sizes, axis=0)
         origin = np.array([state.x, state.y])
         xy_all = origin + t_all * v + 0.5 * t_all * t_all * a_all
         xy_all[bounds[:-1]] = origin
         # and the planner needs room to fly on from where each ends
         on_all = xy_all[bounds[1:] - 1][:, None, :] + on_t[None, :, None] * np.array(
-            [e for _, _, _, e in made])[:, None, :]
+            [e for _, _, e in made])[:, None, :]
         if len(strike):
             gaps = np.minimum(
                 np.minimum.reduceat(geometry.points_clearance_each(xy_all, strike).min(axis=1),
@@ -526,9 +532,8 @@ def _swerves(world: Scenario, state: Pose2D, fixed: Sequence[Tuple[str, Curve]] 
                     axis=1).reshape(len(made), -1).min(axis=1))
         else:
             gaps = np.full(len(made), math.inf)
-        for (i, swerve, t, _), lo, hi, on, gap in zip(made, bounds[:-1], bounds[1:], on_all,
-                                                      gaps):
-            out[i] = (float(gap), swerve, t, xy_all[lo:hi], on)
+        for (i, swerve, _), lo, hi, on, gap in zip(made, bounds[:-1], bounds[1:], on_all, gaps):
+            out[i] = (float(gap), swerve, times[lo:hi], xy_all[lo:hi], on)
         return out
 
     grid = [(angle, side) for angle in SWERVE_ANGLES for side in (1.0, -1.0)]
