@@ -17,10 +17,11 @@ from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import Drone, Pose2D, RELAX_ARRIVAL, STRIKE, Threat
 from formation_planner_ros.core.planner import plan
 from formation_planner_ros.core.reach import disc_covered, proven_unavoidable
-from formation_planner_ros.core.replan import _hold_one, _keep_one, ahead as ahead_of
+from formation_planner_ros.core.replan import _hold_one, _keep_one, _swerves, ahead as ahead_of
 from formation_planner_ros.core.replan import (
     BRAKE_SHARES, Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LADDER_URGENT,
-    LadderSlot, replan, STEP_EVASIVE, STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE, touched)
+    LadderSlot, replan, STEP_EVASIVE, STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE,
+    SWERVE_CLEARANCE_M, SWERVE_ON_S, SWERVE_TRIES, touched)
 from formation_planner_ros.core.result import STATUS_FAILED
 from formation_planner_ros.core.speed_profile import Limits
 from formation_planner_ros.evaluation.closed_loop import run_mission
@@ -509,6 +510,49 @@ def test_a_zone_that_leaves_a_way_past_of_a_centimetre_is_kept_out_of():
     t = np.arange(49.7, out.start_s + out.flown['uav2'].arrival_s, 0.001)
     flown = out.flown['uav2'](t - out.start_s)
     assert 0.0 < np.hypot(flown[:, 0] - centre[0], flown[:, 1] - centre[1]).min() - 150.0 < 0.05
+
+
+def test_every_swerve_found_keeps_out_sampled_one_by_one():
+    """
+    The swerves, checked in one pass, keep out when each is sampled on its own.
+
+    Drones of scenario 1 at random speeds, a zone just ahead (and sometimes
+    more): every swerve ``_swerves`` returns, sampled with
+    ``Accelerating.sample`` and flown straight on for ``SWERVE_ON_S``, stays
+    ``SWERVE_CLEARANCE_M`` out of every strike zone, ends no slower than
+    ``min_speed_mps``, and is a braking one; at most ``SWERVE_TRIES``.
+    """
+    committed = first_plan()
+    rng = np.random.default_rng(7)
+    found = 0
+    for k in range(40):
+        drone = f'uav{k % 4 + 1}'
+        at = float(rng.uniform(5.0, 120.0))
+        state = committed.state(drone, at)
+        state = Pose2D(state.x, state.y, state.heading_rad, float(rng.uniform(4.0, 25.0)))
+        zones = []
+        for z in range(int(rng.integers(1, 4))):
+            angle = state.heading_rad + rng.normal(0.0, 0.5 if z == 0 else 1.5)
+            radius, edge = float(rng.uniform(20.0, 150.0)), float(rng.uniform(0.5, 40.0))
+            zones.append(Threat(f'z{z}', STRIKE, (state.x + (edge + radius) * math.cos(angle),
+                                                  state.y + (edge + radius) * math.sin(angle)),
+                                radius, at))
+        world = dataclasses.replace(SCENARIO, threats=tuple(zones))
+        circles = geometry.circles_array(world.strike_zones)
+        swerves = _swerves(world, state)
+        assert len(swerves) <= SWERVE_TRIES
+        found += bool(swerves)
+        v0 = state.speed_mps * np.array([math.cos(state.heading_rad),
+                                         math.sin(state.heading_rad)])
+        for swerve in swerves:
+            _, xy = swerve.sample(0.05)
+            end_v = swerve.velocity(np.array([swerve.duration_s]))[0]
+            on = xy[-1] + np.linspace(0.0, SWERVE_ON_S, 50)[:, None] * end_v
+            gap = geometry.points_clearance_each(np.vstack([xy, on]), circles).min()
+            assert gap > SWERVE_CLEARANCE_M, (k, gap)
+            assert math.hypot(*end_v) >= world.min_speed_mps
+            assert float(swerve.accel_mps2 @ v0) < 0.0      # against the flight: it brakes
+    assert found >= 10, 'most of these drones have a swerve'
 
 
 def test_a_drone_whose_turn_after_a_swerve_runs_into_a_zone_stops_and_turns_from_rest():
