@@ -110,7 +110,7 @@ from typing import Callable, Dict, Iterator, List, Mapping, Optional, Sequence, 
 
 from formation_planner_ros.core import geometry
 from formation_planner_ros.core.curves import (
-    Accelerating, Curve, Shifted, Spliced, Straight, tail)
+    Accelerating, Curve, sample_times, Shifted, Spliced, Straight, tail)
 from formation_planner_ros.core.escape import BRAKE_SHARES, BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import (
     Pose2D, RELAX_ARRIVAL, RELAX_BOUNDS, RELAX_GOAL, RELAX_LENGTH, Scenario, STRIKE)
@@ -153,6 +153,8 @@ SWERVE_DT_S = 0.05           # a swerve is checked at samples this far apart [s]
 CHECK_DT_S = 0.1
 #: Sampling of the check whether a new threat set touches a committed flight [s].
 TOUCH_DT_S = 0.02
+#: :func:`touched` checks the samples of a flight against the zones in windows this long.
+TOUCH_WINDOW = 64
 #: The braked turns a drone that cannot keep out of a zone may cross it by in the urgent
 #: reflex: off the heading [rad], after braking to these shares of its speed [-].
 THROUGH_TURNS = tuple(math.radians(a) for a in (120.0, 150.0))
@@ -330,7 +332,8 @@ def measured_states(committed: Optional[Committed], poses: Mapping[str, Pose2D],
 
 def touched(scenario: Scenario, committed: Committed, at_s: float) -> List[str]:
     """Return the drones whose committed flight from ``at_s`` [s] the scenario refuses."""
-    zones = [t for t in scenario.threats if t.kind == STRIKE]
+    circles = np.array([[z.center[0], z.center[1], z.radius] for z in scenario.threats
+                        if z.kind == STRIKE], dtype=float).reshape(-1, 3)
     out = []
     for d in scenario.drones:
         if d.id not in committed.curves:
@@ -340,15 +343,40 @@ def touched(scenario: Scenario, committed: Committed, at_s: float) -> List[str]:
         if np.hypot(*(rest.end_xy - np.asarray(d.goal))) > 1e-6:
             out.append(d.id)
             continue
-        t, xy = rest.sample(TOUCH_DT_S)
-        speed = np.hypot(*rest.velocity(t).T)
+        # rest.sample(TOUCH_DT_S) and rest.velocity at its times, from one lookup
+        t = sample_times(rest.arrival_s, TOUCH_DT_S)
+        xy, velocity, _ = rest.kinematics(t)
+        xy[0], xy[-1] = rest.start_xy, rest.end_xy
+        speed = np.hypot(*velocity.T)
         slack = 0.5 * TOUCH_DT_S * (float(speed.max()) if len(speed) else 0.0) + 1e-6
-        for z in zones:
-            if np.any(np.hypot(xy[:, 0] - z.center[0], xy[:, 1] - z.center[1])
-                      < z.radius + slack):
-                out.append(d.id)
-                break
+        if len(circles) and len(xy) and _comes_within(xy, circles, slack):
+            out.append(d.id)
     return out
+
+
+def _comes_within(xy: np.ndarray, circles: np.ndarray, slack: float) -> bool:
+    """
+    Return True when a point of ``xy`` [m] lies within ``radius + slack`` [m] of a circle.
+
+    ``circles`` is ``(k, 3)`` ``[cx, cy, radius]``. Exactly ``hypot(x - cx,
+    y - cy) < radius + slack`` for some point and circle, computed only for
+    the windows of :data:`TOUCH_WINDOW` points whose bounding box comes within
+    a metre more of the circle along both axes: a point of another window is
+    farther than that along one axis, so farther in all.
+    """
+    starts = np.arange(0, len(xy), TOUCH_WINDOW)
+    lo = np.minimum.reduceat(xy, starts)                 # (w, 2) per window
+    hi = np.maximum.reduceat(xy, starts)
+    reach = circles[:, 2] + slack                        # (k,)
+    centre = circles[:, :2]
+    gap = np.maximum(np.maximum(lo[:, None, :] - centre[None], centre[None] - hi[:, None, :]),
+                     0.0)                                # (w, k, 2)
+    near = np.all(gap < reach[None, :, None] + 1.0, axis=2)
+    for w, k in zip(*np.nonzero(near)):
+        part = xy[starts[w]:starts[w] + TOUCH_WINDOW]
+        if np.any(np.hypot(part[:, 0] - centre[k, 0], part[:, 1] - centre[k, 1]) < reach[k]):
+            return True
+    return False
 
 
 def _arrive_late(kept: Mapping[str, Curve], horizon_s: Optional[float]) -> List[str]:
