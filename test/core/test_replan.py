@@ -17,7 +17,8 @@ from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import Drone, Pose2D, RELAX_ARRIVAL, STRIKE, Threat
 from formation_planner_ros.core.planner import plan
 from formation_planner_ros.core.reach import disc_covered, proven_unavoidable
-from formation_planner_ros.core.replan import _hold_one, _keep_one, _swerves, ahead as ahead_of
+from formation_planner_ros.core.replan import (
+    _comes_within, _hold_one, _keep_one, _swerves, ahead as ahead_of)
 from formation_planner_ros.core.replan import (
     BRAKE_SHARES, Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LADDER_URGENT,
     LadderSlot, replan, STEP_EVASIVE, STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE,
@@ -553,6 +554,28 @@ def test_every_swerve_found_keeps_out_sampled_one_by_one():
             assert math.hypot(*end_v) >= world.min_speed_mps
             assert float(swerve.accel_mps2 @ v0) < 0.0      # against the flight: it brakes
     assert found >= 10, 'most of these drones have a swerve'
+
+
+def test_the_windowed_zone_check_of_touched_is_the_point_by_point_one():
+    """``_comes_within`` (windows with a broad phase) answers as every point checked alone."""
+    rng = np.random.default_rng(3)
+    for k in range(300):
+        n = int(rng.integers(1, 400))
+        xy = np.cumsum(rng.normal(0.0, 3.0, (n, 2)), axis=0) + rng.uniform(-500.0, 500.0, 2)
+        m = int(rng.integers(1, 6))
+        circles = np.column_stack([rng.uniform(-600.0, 600.0, (m, 2)), rng.uniform(1.0, 200.0, m)])
+        slack = float(rng.uniform(0.0, 0.5))
+        if k % 3 == 0:      # a zone whose reach ends at a point, to the last bit
+            i, j = int(rng.integers(n)), int(rng.integers(m))
+            d = float(np.hypot(xy[i, 0] - circles[j, 0], xy[i, 1] - circles[j, 1]))
+            circles[j, 2] = d - slack + float(rng.choice([-1e-9, 0.0, 1e-9]))
+        elif k % 3 == 1:    # ... straight along an axis from a lone point (the broad phase's edge)
+            xy = xy[:1]
+            reach = float(circles[0, 2]) + slack + float(rng.choice([-1e-9, 0.0, 1e-9]))
+            circles[0, :2] = xy[0] + (reach if k % 2 else 0.0, 0.0 if k % 2 else -reach)
+        brute = any(bool(np.any(np.hypot(xy[:, 0] - cx, xy[:, 1] - cy) < r + slack))
+                    for cx, cy, r in circles)
+        assert _comes_within(xy, circles, slack) == brute, k
 
 
 def test_a_drone_whose_turn_after_a_swerve_runs_into_a_zone_stops_and_turns_from_rest():
