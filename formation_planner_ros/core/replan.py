@@ -332,8 +332,7 @@ def measured_states(committed: Optional[Committed], poses: Mapping[str, Pose2D],
 
 def touched(scenario: Scenario, committed: Committed, at_s: float) -> List[str]:
     """Return the drones whose committed flight from ``at_s`` [s] the scenario refuses."""
-    circles = np.array([[z.center[0], z.center[1], z.radius] for z in scenario.threats
-                        if z.kind == STRIKE], dtype=float).reshape(-1, 3)
+    circles = geometry.circles_array(scenario.strike_zones)
     out = []
     for d in scenario.drones:
         if d.id not in committed.curves:
@@ -349,7 +348,7 @@ def touched(scenario: Scenario, committed: Committed, at_s: float) -> List[str]:
         xy[0], xy[-1] = rest.start_xy, rest.end_xy
         speed = np.hypot(*velocity.T)
         slack = 0.5 * TOUCH_DT_S * (float(speed.max()) if len(speed) else 0.0) + 1e-6
-        if len(circles) and len(xy) and _comes_within(xy, circles, slack):
+        if len(circles) and _comes_within(xy, circles, slack):
             out.append(d.id)
     return out
 

@@ -11,6 +11,7 @@ with SIGINT and must exit cleanly.
 
 import math
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -265,6 +266,7 @@ def test_a_node_tells_where_it_hangs_and_its_cleanup_is_bounded(tmp_path):
                             stdout=subprocess.PIPE, stderr=open(tmp_path / 'err', 'w'),
                             stdin=subprocess.DEVNULL)
     try:
+        assert select.select([proc.stdout], [], [], 60.0)[0], 'the node did not come up'
         assert proc.stdout.readline().strip() == 'up'
         # SIGUSR1: every thread's traceback on stderr, and the node goes on
         proc.send_signal(signal.SIGUSR1)
