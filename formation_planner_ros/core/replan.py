@@ -976,11 +976,13 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
 
     Every drone whose committed flight from ``handover_s`` [s] enters a
     strike zone brakes to a stop outside every zone (:func:`_hold_one`,
-    nearest the zones first); one too close to stop outside is planned
-    against them, one at a time (:func:`_one_by_one`: priority, evasive,
-    unavoidable), or when ``urgent`` and no flight from its state keeps out
-    (:func:`~.reach.proven_unavoidable`) crosses where it is shortest and
-    stops beyond it (:func:`_through_one`); the others keep their flights.
+    nearest the zones first); one too close to stop outside crosses where
+    it is shortest and stops beyond it (:func:`_through_one`) when no flight
+    from its state keeps out (:func:`~.reach.proven_unavoidable`: planning
+    could find it nothing better, and the reflex must not wait for that),
+    and is planned against them otherwise, one at a time
+    (:func:`_one_by_one`: priority, evasive, unavoidable); the others keep
+    their flights.
     When ``urgent``, a drone inside a zone whose flight leaves it and keeps
     out keeps that flight for now (:func:`_out_on_its_flight`), and the
     reflex answers only when a drone outside every zone stops outside them
@@ -1021,28 +1023,25 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
         fixed.append((drone, one.drones[0].trajectory))
     if urgent and not saved:
         return None             # nothing the full replan's time would cost
+    # no flight keeps a proven one out: it crosses where it is shortest; the rest plan
+    strike = [t for t in world.threats if t.kind == STRIKE]
+    for drone in list(close):
+        state = states.get(drone)
+        if state is None or out_of_time():
+            return None
+        v = (state.speed_mps or 0.0) * np.array([math.cos(state.heading_rad or 0.0),
+                                                 math.sin(state.heading_rad or 0.0)])
+        if not proven_unavoidable(np.array([state.x, state.y]), v, strike,
+                                  world.max_accel_mps2):
+            continue
+        one = _through_one(world, drone, state, fixed)
+        if one is None:
+            return None
+        close.remove(drone)
+        parts.append(one)
+        fixed.append((drone, one.drones[0].trajectory))
     if not close:
         return STEP_HOLD, parts, kept
-    if urgent:
-        # no flight keeps a proven one out: it crosses where it is shortest; the rest plan
-        strike = [t for t in world.threats if t.kind == STRIKE]
-        for drone in list(close):
-            state = states.get(drone)
-            if state is None or out_of_time():
-                return None
-            v = (state.speed_mps or 0.0) * np.array([math.cos(state.heading_rad or 0.0),
-                                                     math.sin(state.heading_rad or 0.0)])
-            if not proven_unavoidable(np.array([state.x, state.y]), v, strike,
-                                      world.max_accel_mps2):
-                continue
-            one = _through_one(world, drone, state, fixed)
-            if one is None:
-                return None
-            close.remove(drone)
-            parts.append(one)
-            fixed.append((drone, one.drones[0].trajectory))
-        if not close:
-            return STEP_HOLD, parts, kept
     held = [(p.drones[0].id, p.drones[0].trajectory) for p in parts]
     rest = _one_by_one(world, close, kept, list(others) + held, states, attempt, True, {},
                        horizon_s=horizon_s)

@@ -243,18 +243,60 @@ def test_a_failed_full_replan_first_brakes_the_drone_flying_into_the_zone_then_r
         assert math.dist(again.flown[d.id].end_xy, d.goal) < 1e-6
 
 
-def test_in_the_reflex_a_drone_too_close_to_stop_is_planned_against_the_ones_that_stop():
-    """A drone that cannot stop short of the zone gets a plan; the others still brake."""
+def _reflex_only(world, committed, planned):
+    """Replan at 50 s with the full replan failing and no urgent reflex; record every plan."""
+    def counting(scenario, **kwargs):
+        planned.append(tuple(d.id for d in scenario.drones))
+        return no_full_plan(scenario, **kwargs)
+
+    return replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=counting,
+                  ladder_handover=lambda phase: (None if phase == LADDER_URGENT
+                                                 else LadderSlot(50.1, 99.9, 5.0)))
+
+
+def test_in_the_reflex_a_drone_that_cannot_keep_out_crosses_at_once_and_the_others_stop():
+    """No flight keeps it out (proven): it crosses where it is shortest, with no planning."""
     committed = first_plan()
     # 15 m ahead at about 15 m/s: braking at max_accel_mps2 takes 22 m
     world = zone_ahead(committed, 'uav2', 50.0, 15.0)
-
-    out = replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=no_full_plan,
-                 ladder_handover=lambda phase: (None if phase == LADDER_URGENT
-                                                else LadderSlot(50.1, 99.9, 5.0)))
+    state = committed.state('uav2', 50.1)
+    v = committed.curves['uav2'].velocity(np.array([50.1]))[0]
+    assert proven_unavoidable(np.array([state.x, state.y]), v, world.threats,
+                              world.max_accel_mps2)
+    planned = []
+    out = _reflex_only(world, committed, planned)
     assert out.ok and out.ladder == LADDER_REFLEX, (out.ladder, out.plan.failure)
+    assert planned == [tuple(d.id for d in world.drones)], 'only the (failed) full replan'
+    uav2 = out.plan.drone('uav2')
+    assert uav2.unavoidable == ('pop',) and 'uav2' in out.plan.held
+    assert any('uav2: cannot stop outside strike zone pop' in w for w in out.plan.warnings)
+    assert len(out.plan.held) > 1, 'the drones that can stop, stop'
+    judge(out, world, committed, 50.1)
+    states = {d.id: committed.state(d.id, 50.1) for d in world.drones}
+    assert safety_gate(out.plan, world, states, 99.9)[0] == []
+    stop = out.flown['uav2']
+    assert math.hypot(*stop.velocity(np.array([stop.arrival_s + 20.0]))[0]) < 1e-6
+
+
+def test_in_the_reflex_a_drone_too_close_to_stop_that_may_evade_is_planned():
+    """It cannot stop outside, but no proof says it must enter: it gets a plan of its own."""
+    committed = first_plan()
+    state = committed.state('uav2', 50.1)
+    heading = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
+    left = np.array([-heading[1], heading[0]])
+    here = np.array([state.x, state.y])
+    # three small zones ahead (forward, left, radius [m]): every stop ends in one
+    zones = tuple(Threat(f'pop{k}', STRIKE, tuple(here + f * heading + s * left), r, 49.7)
+                  for k, (f, s, r) in enumerate(((44.9, -10.6, 19.7), (25.7, -17.3, 11.5),
+                                                 (37.1, 6.1, 18.1))))
+    world = dataclasses.replace(SCENARIO, threats=zones)
+    v = committed.curves['uav2'].velocity(np.array([50.1]))[0]
+    assert not proven_unavoidable(here, v, zones, world.max_accel_mps2)
+    planned = []
+    out = _reflex_only(world, committed, planned)
+    assert out.ok and out.ladder == LADDER_REFLEX, (out.ladder, out.plan.failure)
+    assert ('uav2',) in planned
     assert 'uav2' not in out.plan.held and 'uav2' not in out.kept
-    assert out.plan.held, 'the drones that can stop, stop'
     judge(out, world, committed, 50.1)
     states = {d.id: committed.state(d.id, 50.1) for d in world.drones}
     assert safety_gate(out.plan, world, states, 99.9)[0] == []
