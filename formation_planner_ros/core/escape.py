@@ -42,6 +42,12 @@ BRAKE_SHARES = (0.5, 0.25, 0.1, 0.03)
 #: The lead-in that brakes straight ahead to (almost) a stop, then turns any way.
 STOP = 'stop'
 MAX_BRAKE_TURN_RAD = math.radians(150.0)   # the largest turn of a braked corner [rad]
+#: The screening of every heading's lead-in at once (:func:`_shortlist`) is sure of a
+#: result when nothing lies within this of a threshold [m] (its rounding and that of the
+#: line-arc path differ by far less) ...
+SCREEN_MARGIN_M = 1e-6
+#: ... and then finds the length of a lead-in to within this [m].
+SCREEN_LENGTH_TOL_M = 1e-6
 #: Lead-ins remembered: a replan's ladder asks for the same drone's way out
 #: again with every attempt (priority, evasive turns, unavoidable) [-].
 CACHE_SIZE = 512
@@ -222,7 +228,9 @@ def _way_out(xy: np.ndarray, heading: Optional[float], speed: float, strike: np.
     if flying and heading is not None:
         headings.append(heading)
     best = None
-    for candidate in headings:
+    # the lead-ins the screening cannot rule out, in the order of the headings
+    for candidate in _shortlist(xy, heading if flying else None, radius, headings, strike,
+                                clearance, bounds):
         lead = _lead(xy, heading if flying else None, radius, candidate, strike, clearance,
                      bounds)
         if lead is not None and (best is None or (lead.entered_m, lead.inside_m, lead.length_m)
@@ -239,6 +247,190 @@ def _way_out(xy: np.ndarray, heading: Optional[float], speed: float, strike: np.
                         < (best.entered_m, best.inside_m, best.length_m)):
                     best = lead
     return best
+
+
+def _shortlist(xy: np.ndarray, heading: Optional[float], radius: float,
+               headings: List[float], strike: np.ndarray, clearance: float,
+               bounds: Optional[Bounds]) -> List[float]:
+    """
+    Return the headings [rad] whose lead-in may be the best one, in their order.
+
+    :func:`_screen` measures every heading's lead-in at once. Where it is
+    certain, its lengths inside zones are exactly those of :func:`_lead` and
+    its length within :data:`SCREEN_LENGTH_TOL_M`: of those, only the best
+    ones are kept (the same lengths inside zones, no longer than the
+    shortest by twice the tolerance). Every heading it is not certain of is
+    kept. The best lead-in among the kept headings is then the best of all.
+    """
+    keys, certain = _screen(xy, heading, radius, np.asarray(headings, dtype=float), strike,
+                            clearance, bounds)
+    sure = certain & np.isfinite(keys[:, 2])
+    keep = ~certain
+    if sure.any():
+        best = min(tuple(k) for k in keys[sure])
+        keep |= (sure & (keys[:, 0] == best[0]) & (keys[:, 1] == best[1])
+                 & (keys[:, 2] <= best[2] + 2.0 * SCREEN_LENGTH_TOL_M))
+    return [h for h, k in zip(headings, keep) if k]
+
+
+def _screen(xy: np.ndarray, heading: Optional[float], radius: float, psi: np.ndarray,
+            strike: np.ndarray, clearance: float, bounds: Optional[Bounds]
+            ) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return what :func:`_lead` would find for every heading ``psi`` [rad], and where it is sure.
+
+    The lead-ins are computed together in closed form (a turn on the circle
+    of ``radius`` [m], then straight on, sampled every
+    :data:`SAMPLE_STEP_M`), as :func:`_lead` does with a line-arc path:
+    ``keys`` ``(c, 3)`` hold ``entered_m``, ``inside_m`` and ``length_m``
+    [m] (``inf`` where there is no lead-in). ``certain`` marks the headings
+    for which no sample, stop test or bounds test lies within
+    :data:`SCREEN_MARGIN_M` of its threshold, no turn is within a
+    milliradian of half a circle: there the rounding of the two computations
+    cannot part them.
+    """
+    c = len(psi)
+    u = np.stack([np.cos(psi), np.sin(psi)], axis=1)
+    here = np.asarray(xy, dtype=float)
+    certain = np.ones(c, dtype=bool)
+    if heading is not None and radius > 0.0:
+        turn = np.remainder(psi - heading + math.pi, 2.0 * math.pi) - math.pi
+        mag = np.abs(turn)
+        certain &= (mag < math.pi - 1e-3) & ((mag < 1e-12) | (mag > 1e-6))
+        turn = np.where(mag < 1e-9, 0.0, turn)
+        side = np.where(turn >= 0.0, 1.0, -1.0)
+        normal = np.array([-math.sin(heading), math.cos(heading)])
+        centre = here[None] + (side * radius)[:, None] * normal[None]
+        a0 = np.arctan2(here[1] - centre[:, 1], here[0] - centre[:, 0])
+        end = centre + radius * np.stack([np.cos(a0 + turn), np.sin(a0 + turn)], axis=1)
+        arc = radius * np.abs(turn)
+    else:
+        side = np.ones(c)
+        centre = np.repeat(here[None], c, axis=0)
+        a0 = np.zeros(c)
+        end = np.repeat(here[None], c, axis=0)
+        arc = np.zeros(c)
+    straight = np.full(c, max(MIN_STRAIGHT_M, TURN_STRAIGHT_FACTOR * radius))
+    keys = np.full((c, 3), math.inf)
+    if not len(strike):
+        length = arc + straight
+        ok = _screen_bounds(here, end, end + straight[:, None] * u, centre, a0, side, arc,
+                            radius, bounds, certain)
+        keys[ok] = np.stack([np.zeros(c), np.zeros(c), length], axis=1)[ok]
+        return keys, certain
+    grown = strike.copy()
+    grown[:, 2] += clearance
+    start_gap = geometry.points_clearance_each(here[None], strike)[0]
+    open_ = np.ones(c, dtype=bool)
+    for _ in range(3):
+        rows = np.nonzero(open_)[0]
+        if not len(rows):
+            break
+        total = arc[rows] + straight[rows]
+        # a sample count the rounding may change differs by a sample at the end, which is
+        # clear of every zone when the lead-in ends there (or inside one with its last)
+        count = np.ceil(total / SAMPLE_STEP_M)
+        j = np.arange(int(count.max()) + 1)
+        p = np.where(j[None] < count[:, None], j[None] * SAMPLE_STEP_M, total[:, None])
+        used = j[None] <= count[:, None]
+        on_arc = p < arc[rows, None]
+        along = p - arc[rows, None]             # on the straight
+        x = end[rows, 0, None] + along * u[rows, 0, None]
+        y = end[rows, 1, None] + along * u[rows, 1, None]
+        if radius > 0.0:
+            # the turn is on one of two circles: sample j of it is the same for every heading
+            # that turns that way (the last sample, at the end, is on the straight)
+            left = side[rows] > 0.0
+            for turning, sign in ((left, 1.0), (~left, -1.0)):
+                if not turning.any():
+                    continue
+                k = int(np.nonzero(turning)[0][0])
+                angle = a0[rows[k]] + sign * j * SAMPLE_STEP_M / radius
+                cx, cy = centre[rows[k]]
+                mask = on_arc & turning[:, None]
+                x = np.where(mask, (cx + radius * np.cos(angle))[None], x)
+                y = np.where(mask, (cy + radius * np.sin(angle))[None], y)
+        # zone by zone (z, c, n): the broadcast stays along the samples
+        dx = x[None] - strike[:, 0, None, None]
+        dy = y[None] - strike[:, 1, None, None]
+        gap = np.sqrt(dx * dx + dy * dy) - strike[:, 2, None, None]
+        gap[:, :, 0] = start_gap[:, None]     # where the drone is: the very numbers of _lead
+        inside = (gap < 0.0) & used[None]
+        near = (np.abs(gap[:, :, 1:]) <= SCREEN_MARGIN_M) & used[None, :, 1:]
+        certain[rows] &= ~near.any(axis=(0, 2))
+        hit = inside.any(axis=2).T
+        via = end[rows] + straight[rows, None] * u[rows]
+        needed, sure = _screen_clear(via, u[rows], grown, hit)
+        certain[rows] &= sure
+        done = needed <= 1e-6
+        into = inside[:, done]
+        new = start_gap >= 0.0                      # zones the drone is not in already
+        keys[rows[done]] = np.stack([
+            into[new].any(axis=0).sum(axis=1) * SAMPLE_STEP_M,
+            into.any(axis=0).sum(axis=1) * SAMPLE_STEP_M,
+            arc[rows[done]] + straight[rows[done]]], axis=1)
+        open_[rows[done]] = False
+        straight[rows[~done]] += needed[~done]
+    ok = np.isfinite(keys[:, 2])
+    ok &= _screen_bounds(here, end, end + straight[:, None] * u, centre, a0, side, arc,
+                         radius, bounds, certain)
+    keys[~ok] = math.inf
+    return keys, certain
+
+
+def _screen_clear(via: np.ndarray, u: np.ndarray, grown: np.ndarray, hit: np.ndarray
+                  ) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return :func:`_clear_distance` [m] of every ``via`` along ``u`` from its ``hit`` zones.
+
+    And whether it is sure: no containment test within :data:`SCREEN_MARGIN_M`
+    of the boundary, no result within it of :func:`_lead`'s stop test.
+    """
+    t = np.zeros(len(via))
+    sure = np.ones(len(via), dtype=bool)
+    r2 = grown[None, :, 2] ** 2 - 1e-9
+    for _ in range(len(grown) + 1):
+        w = via[:, None] + t[:, None, None] * u[:, None] - grown[None, :, :2]
+        d2 = np.einsum('czk,czk->cz', w, w)
+        sure &= ~(hit & (np.abs(d2 - r2) <= SCREEN_MARGIN_M * grown[None, :, 2])).any(axis=1)
+        containing = hit & (d2 < r2)
+        if not containing.any():
+            break
+        b = np.einsum('czk,ck->cz', w, u)
+        s = -b + np.sqrt(np.maximum(b * b - d2 + grown[None, :, 2] ** 2, 0.0))
+        step = np.where(containing, s, -np.inf).max(axis=1)
+        t = np.where(containing.any(axis=1), t + step + 1e-6, t)
+    sure &= (t == 0.0) | (t > 1e-6 + SCREEN_MARGIN_M)
+    return t, sure
+
+
+def _screen_bounds(here: np.ndarray, end: np.ndarray, via: np.ndarray, centre: np.ndarray,
+                   a0: np.ndarray, side: np.ndarray, arc: np.ndarray, radius: float,
+                   bounds: Optional[Bounds], certain: np.ndarray) -> np.ndarray:
+    """
+    Return which lead-ins (a turn to ``end``, then to ``via`` [m]) keep inside ``bounds``.
+
+    As :meth:`~.line_arc.LineArcPath.inside` finds from the exact extent of
+    the path; ``certain`` is cleared where the answer is within
+    :data:`SCREEN_MARGIN_M` of changing.
+    """
+    if bounds is None:
+        return np.ones(len(via), dtype=bool)
+    lo = np.minimum(np.minimum(here[None], end), via)
+    hi = np.maximum(np.maximum(here[None], end), via)
+    if radius > 0.0:
+        sweep = arc / radius
+        for axis_angle in (0.0, 0.5 * math.pi, math.pi, -0.5 * math.pi):
+            along = np.remainder((axis_angle - a0) * side, 2.0 * math.pi)
+            reached = (along <= sweep) & (arc > 0.0)
+            point = centre + radius * np.array([math.cos(axis_angle), math.sin(axis_angle)])
+            # (an extreme point at either end of the arc is that end: in the box already)
+            lo = np.where(reached[:, None], np.minimum(lo, point), lo)
+            hi = np.where(reached[:, None], np.maximum(hi, point), hi)
+    margin = np.minimum.reduce([lo[:, 0] - bounds.x_min, lo[:, 1] - bounds.y_min,
+                                bounds.x_max - hi[:, 0], bounds.y_max - hi[:, 1]])
+    certain &= np.abs(margin + 1e-9) > SCREEN_MARGIN_M
+    return margin >= -1e-9
 
 
 def brake_turn(xy: np.ndarray, heading: Optional[float], speed: float, turn: BrakeTurn,

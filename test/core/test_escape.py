@@ -3,7 +3,7 @@
 import dataclasses
 import math
 
-from formation_planner_ros.core import load_scenario, plan, Pose2D
+from formation_planner_ros.core import escape, load_scenario, plan, Pose2D
 from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import Bounds
 from formation_planner_ros.core.result import FAIL_INPUT
@@ -82,6 +82,75 @@ def test_a_way_out_leaves_every_zone_it_enters(px, py, circles, clearance, headi
     if is_flying(heading, speed):
         assert abs(math.remainder(float(lead.path.heading(np.array([0.0]))[0]) - heading,
                                   2.0 * math.pi)) < 1e-9
+
+
+def _random_way_outs(seed: int, count: int):
+    """Yield ``count`` random drones, zones (some touching the drone) and areas."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        xy = rng.uniform(0.0, 1000.0, 2)
+        flying = rng.random() < 0.85
+        heading = float(rng.uniform(-math.pi, math.pi)) if flying else None
+        speed = float(rng.uniform(3.0, 20.0)) if flying else 0.0
+        zones = []
+        for _ in range(int(rng.integers(0, 6))):
+            r = float(rng.uniform(5.0, 200.0))
+            d = float(rng.uniform(-0.8, 2.5)) * r
+            a = float(rng.uniform(-math.pi, math.pi))
+            zones.append((xy[0] + d * math.cos(a), xy[1] + d * math.sin(a), r))
+        zones = np.array(zones).reshape(-1, 3)
+        if len(zones) and rng.random() < 0.1:           # the drone on a zone's edge
+            zones[0, 2] = float(np.hypot(*(xy - zones[0, :2])))
+        bounds = (Bounds(*(xy - rng.uniform(10.0, 400.0, 2)), *(xy + rng.uniform(10.0, 400.0, 2)))
+                  if rng.random() < 0.6 else None)
+        yield xy, heading, speed, zones, float(rng.uniform(0.0, 10.0)), bounds
+
+
+def test_the_screened_way_out_is_the_one_every_heading_tried_finds(monkeypatch):
+    """The screening of all headings at once never changes the answer, to the last bit."""
+    cases = list(_random_way_outs(7, 120))
+    screened = [escape._way_out(*c, LIMITS) for c in cases]
+    shortlists = []
+    original = escape._shortlist
+
+    def counting(*args):
+        shortlists.append((len(args[3]), len(original(*args))))
+        return original(*args)
+
+    monkeypatch.setattr(escape, '_shortlist', counting)
+    for c in cases:
+        escape._way_out(*c, LIMITS)
+    monkeypatch.setattr(escape, '_shortlist', lambda xy, heading, radius, headings, *a:
+                        list(headings))
+    for c, lead in zip(cases, screened):
+        every = escape._way_out(*c, LIMITS)
+        assert (lead is None) == (every is None), c
+        if lead is not None:
+            assert (lead.heading, lead.length_m, lead.inside_m, lead.entered_m, lead.crosses) \
+                == (every.heading, every.length_m, every.inside_m, every.entered_m, every.crosses)
+            assert np.array_equal(lead.via, every.via)
+    tried, kept = np.sum(shortlists, axis=0)
+    assert kept < 0.2 * tried, 'the screening lets (almost) every heading through'
+
+
+def test_where_the_screening_is_sure_it_measures_as_the_lead_in_does():
+    """Its lengths inside zones are _lead's exactly, its length to within the tolerance."""
+    sure = 0
+    for xy, heading, speed, zones, clearance, bounds in _random_way_outs(11, 40):
+        flying = is_flying(heading, speed)
+        radius = escape.START_RADIUS_FACTOR * LIMITS.turn_radius_m(speed) if flying else 0.0
+        psi = np.linspace(-math.pi, math.pi, escape.DIRECTIONS, endpoint=False)
+        keys, certain = escape._screen(xy, heading if flying else None, radius, psi, zones,
+                                       clearance, bounds)
+        for k in np.nonzero(certain)[0]:
+            lead = escape._lead(xy, heading if flying else None, radius, float(psi[k]), zones,
+                                clearance, bounds)
+            assert (lead is None) == (not np.isfinite(keys[k, 2]))
+            if lead is not None:
+                assert (keys[k, 0], keys[k, 1]) == (lead.entered_m, lead.inside_m)
+                assert abs(keys[k, 2] - lead.length_m) <= escape.SCREEN_LENGTH_TOL_M
+            sure += 1
+    assert sure > 0.8 * 40 * escape.DIRECTIONS
 
 
 def test_at_rest_the_way_out_of_one_zone_is_radial():
