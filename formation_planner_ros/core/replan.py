@@ -58,8 +58,10 @@ phases, each with its handover and the wall time to meet it:
 - the *reflex* (:data:`LADDER_REFLEX`, about a millisecond a drone): every
   drone whose committed flight enters a strike zone brakes to a stop
   outside every zone and holds (step 7's stop), the others keep their
-  flights. It answers only when all of them can stop outside the zones and
-  no other drone needs a new plan; the caller publishes it and replans at
+  flights; one too close to stop that no flight keeps out crosses where it
+  is shortest and stops beyond it, and only one that may still evade (or
+  finds no such crossing) is planned. It
+  answers only when no other drone needs a new plan; the caller publishes it and replans at
   once from it (the held drones are then short of their goals: they are
   planned by step 2 on, and the reflex does not answer again, as no
   committed flight enters a zone any more);
@@ -981,8 +983,8 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     from its state keeps out (:func:`~.reach.proven_unavoidable`: planning
     could find it nothing better, and the reflex must not wait for that),
     and is planned against them otherwise, one at a time
-    (:func:`_one_by_one`: priority, evasive, unavoidable); the others keep
-    their flights.
+    (:func:`_one_by_one`: priority, evasive, unavoidable), as is one that
+    finds no such crossing; the others keep their flights.
     When ``urgent``, a drone inside a zone whose flight leaves it and keeps
     out keeps that flight for now (:func:`_out_on_its_flight`), and the
     reflex answers only when a drone outside every zone stops outside them
@@ -1036,7 +1038,7 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
             continue
         one = _through_one(world, drone, state, fixed)
         if one is None:
-            return None
+            continue                # no such way: it is planned, with the others
         close.remove(drone)
         parts.append(one)
         fixed.append((drone, one.drones[0].trajectory))

@@ -51,10 +51,12 @@ MAX_CLOCK_RATE = 100.0
 #: 16 and 92 ms p90; those that end unavoidable 146 ms p50 (they start again).
 QUICK_LADDER_S = 0.15
 #: Wall time [s] the reflex (the drones flying into a zone brake and hold) may take
-#: after a failed full replan: about 1 ms a drone that stops, 5-100 ms one too close to
-#: stop (it is planned: priority, evasive, unavoidable; in ROS mission 9 at 4x: 66 ms
-#: (37 warm) on the core API, 101-109 ms in the node, where the executor's threads
-#: share the interpreter).
+#: after a failed full replan: about 1 ms a drone that stops, a few ms one too close to
+#: stop that no flight keeps out (it crosses where it is shortest), 5-100 ms one that
+#: may still evade (it is planned: priority, evasive, unavoidable). In ROS mission 9 at
+#: 4x on a computer 3.3x slower than that of docs/RESULTS.md, a reflex that planned
+#: such a crossing took 51 ms on the core API and more than 0.15 s in the node, where
+#: the executor's threads share the interpreter; crossing at once, 16 ms.
 REFLEX_S = 0.15
 #: Wall time [s] the urgent reflex (a drone flies into a zone within ``URGENT_S`` of
 #: flight: the reflex before the full replan, no planning) may take: 25 ms for the four

@@ -12,6 +12,7 @@ import pathlib
 import time
 
 from formation_planner_ros.core import geometry, load_scenario
+from formation_planner_ros.core import replan as replan_module
 from formation_planner_ros.core.curves import Accelerating, Shifted, Spliced, Straight
 from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import Drone, Pose2D, RELAX_ARRIVAL, STRIKE, Threat
@@ -276,6 +277,19 @@ def test_in_the_reflex_a_drone_that_cannot_keep_out_crosses_at_once_and_the_othe
     assert safety_gate(out.plan, world, states, 99.9)[0] == []
     stop = out.flown['uav2']
     assert math.hypot(*stop.velocity(np.array([stop.arrival_s + 20.0]))[0]) < 1e-6
+
+
+def test_in_the_reflex_a_drone_that_finds_no_crossing_is_planned_not_given_up(monkeypatch):
+    """Without a crossing that stops outside, the proven one is planned; the reflex answers."""
+    committed = first_plan()
+    world = zone_ahead(committed, 'uav2', 50.0, 15.0)
+    monkeypatch.setattr(replan_module, '_through_one', lambda *args: None)
+    planned = []
+    out = _reflex_only(world, committed, planned)
+    assert out.ok and out.ladder == LADDER_REFLEX, (out.ladder, out.plan.failure)
+    assert ('uav2',) in planned and 'uav2' not in out.plan.held
+    assert len(out.plan.held) > 1, 'the drones that can stop, stop'
+    judge(out, world, committed, 50.1)
 
 
 def test_in_the_reflex_a_drone_too_close_to_stop_that_may_evade_is_planned():
