@@ -46,8 +46,10 @@ MAX_BRAKE_TURN_RAD = math.radians(150.0)   # the largest turn of a braked corner
 #: result when nothing lies within this of a threshold [m] (its rounding and that of the
 #: line-arc path differ by far less) ...
 SCREEN_MARGIN_M = 1e-6
-#: ... and then finds the length of a lead-in to within this [m].
+#: ... and then finds the length of a lead-in to within this [m]. A lead-in longer
+#: than SCREEN_MAX_M [m] is not screened: the screening samples every heading as far.
 SCREEN_LENGTH_TOL_M = 1e-6
+SCREEN_MAX_M = 5000.0
 #: Lead-ins remembered: a replan's ladder asks for the same drone's way out
 #: again with every attempt (priority, evasive turns, unavoidable) [-].
 CACHE_SIZE = 512
@@ -327,6 +329,13 @@ def _screen(xy: np.ndarray, heading: Optional[float], radius: float, psi: np.nda
         if not len(rows):
             break
         total = arc[rows] + straight[rows]
+        long = ~(total <= SCREEN_MAX_M)     # (NaN too) left to _lead, which samples it alone
+        if long.any():
+            certain[rows[long]] = False
+            open_[rows[long]] = False
+            rows, total = rows[~long], total[~long]
+            if not len(rows):
+                break
         # a sample count the rounding may change differs by a sample at the end, which is
         # clear of every zone when the lead-in ends there (or inside one with its last)
         count = np.ceil(total / SAMPLE_STEP_M)

@@ -153,6 +153,20 @@ def test_where_the_screening_is_sure_it_measures_as_the_lead_in_does():
     assert sure > 0.8 * 40 * escape.DIRECTIONS
 
 
+def test_lead_ins_too_long_to_screen_are_left_to_the_exact_one(monkeypatch):
+    """A way out of a zone kilometres wide is not sampled for every heading at once."""
+    here, zone = np.array([0.0, 0.0]), np.array([[100.0, 0.0, 8000.0]])
+    psi = np.linspace(-math.pi, math.pi, escape.DIRECTIONS, endpoint=False)
+    keys, certain = escape._screen(here, 0.0, 60.0, psi, zone, 5.0, None)
+    assert not certain.any() and np.isinf(keys).all()
+    lead = escape._way_out(here, 0.0, 15.0, zone, 5.0, None, LIMITS)
+    monkeypatch.setattr(escape, '_shortlist', lambda xy, heading, radius, headings, *a:
+                        list(headings))
+    every = escape._way_out(here, 0.0, 15.0, zone, 5.0, None, LIMITS)
+    assert (lead.heading, lead.length_m, lead.inside_m) == \
+        (every.heading, every.length_m, every.inside_m)
+
+
 def test_at_rest_the_way_out_of_one_zone_is_radial():
     lead = way_out(np.array([3.0, 4.0]), None, 0.0, np.array([[0.0, 0.0, 20.0]]), 2.0, None,
                    LIMITS)
