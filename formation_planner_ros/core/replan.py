@@ -115,7 +115,7 @@ from formation_planner_ros.core.curves import (
     Accelerating, Curve, sample_times, Shifted, Spliced, Straight, tail)
 from formation_planner_ros.core.escape import BRAKE_SHARES, BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import (
-    Pose2D, RELAX_ARRIVAL, RELAX_BOUNDS, RELAX_GOAL, RELAX_LENGTH, Scenario, STRIKE)
+    Pose2D, RELAX_ARRIVAL, RELAX_BOUNDS, RELAX_GOAL, RELAX_LENGTH, Scenario, STRIKE, Threat)
 from formation_planner_ros.core.planner import ESCAPE_CLEARANCE_FACTOR, plan
 from formation_planner_ros.core.reach import proven_unavoidable
 from formation_planner_ros.core.result import (
@@ -692,8 +692,8 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
            horizon_s: Optional[float] = None, time_budget_s: Optional[float] = None,
            others: Sequence[Tuple[str, Curve]] = (), plan_fn: Callable[..., Plan] = plan,
            measured_s: Optional[float] = None,
-           ladder_handover: Optional[Callable[[str], Optional[LadderSlot]]] = None
-           ) -> Replan:
+           ladder_handover: Optional[Callable[[str], Optional[LadderSlot]]] = None,
+           cancelled: Optional[Callable[[], bool]] = None) -> Replan:
     """
     Replan the formation from the handover instant ``handover_s`` [s]; see the module docstring.
 
@@ -716,8 +716,11 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     when its instant is later than ``handover_s``, the phase plans from
     there (``others`` moved with it, a drone planned from its pose flown
     straight on to it). Without it the ladder runs once, from
-    ``handover_s``, and there is no reflex. Never raises, except when
-    ``plan_fn`` raises or returns something that is not a plan.
+    ``handover_s``, and there is no reflex. Once ``cancelled()`` returns
+    True (newer input makes the answer moot), every attempt from then on is
+    cut short: the replan fails as out of time at its next attempt. Never
+    raises, except when ``plan_fn`` raises or returns something that is not
+    a plan.
     """
     started = perf_counter()
     deadline = None if time_budget_s is None else started + time_budget_s
@@ -737,6 +740,8 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
 
     def limit() -> Optional[float]:
         """Return the instant (perf_counter [s]) the current attempts must end by."""
+        if cancelled is not None and cancelled():
+            return started              # past: nothing more is tried
         if phase_deadline is None or deadline is None:
             return deadline if phase_deadline is None else phase_deadline
         return min(deadline, phase_deadline)
@@ -1055,25 +1060,34 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
 
 def _urgent(world: Scenario, committed: Optional[Committed], handover_s: float,
             names: Sequence[str]) -> bool:
-    """
-    Return True when a drone outside every strike zone flies into one within URGENT_S.
+    """Return True when a drone outside every strike zone flies into one within URGENT_S."""
+    return bool(bound_for(committed, world.strike_zones, handover_s, names))
 
-    A zone its flight was planned to cross (``Committed.crosses``) does not
-    count: the replan that planned it knew it.
+
+def bound_for(committed: Optional[Committed], zones: Sequence[Threat], at_s: float,
+              names: Optional[Sequence[str]] = None) -> List[str]:
     """
-    strike = geometry.circles_array(world.strike_zones)
+    Return the drones that fly into one of the strike ``zones`` within URGENT_S of ``at_s``.
+
+    Each from outside every one of them, on its committed flight from
+    ``at_s`` [s] (``names``: these drones only). A zone its flight was
+    planned to cross (``Committed.crosses``) does not count: the replan that
+    planned it knew it.
+    """
+    zones = [z for z in zones if z.kind == STRIKE]
+    strike = geometry.circles_array(zones)
     if committed is None or not len(strike):
-        return False
-    ids = np.array([z.id for z in world.strike_zones])
+        return []
+    ids = np.array([z.id for z in zones])
     t = np.arange(0.0, URGENT_S + CHECK_DT_S, CHECK_DT_S)
-    for d in names:
+    out = []
+    for d in (committed.curves if names is None else names):
         if d in committed.curves:
-            inside = geometry.points_clearance_each(committed.rest(d, handover_s)(t),
-                                                    strike) < 0.0
+            inside = geometry.points_clearance_each(committed.rest(d, at_s)(t), strike) < 0.0
             new = ~np.isin(ids, committed.crosses.get(d, ()))
             if not inside[0].any() and inside[:, new].any():
-                return True
-    return False
+                out.append(d)
+    return out
 
 
 def _stops(world: Scenario, state: Pose2D) -> Iterator[Curve]:

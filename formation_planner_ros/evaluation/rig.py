@@ -13,6 +13,7 @@ when it passes.
 
 import dataclasses
 import threading
+import time
 from typing import Callable, Dict, List, Optional, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -276,6 +277,8 @@ class FaultyPlanner:
         self.release = threading.Event()
         self.budgets = []
         self.hung_returned = threading.Event()
+        self.slow_s = 1.0
+        self.slowed = threading.Event()
 
     def __call__(self, scenario, **kwargs):
         """Plan like :func:`formation_planner_ros.core.plan`, unless a fault is set."""
@@ -298,6 +301,11 @@ class FaultyPlanner:
             failed = core.plan(scenario, **kwargs)
             return dataclasses.replace(failed, status=STATUS_FAILED, drones=(),
                                        failure='no plan of all drones (injected)')
+        if mode == 'slow':   # once: a plan that takes slow_s longer (a loaded machine)
+            self.mode = 'ok'
+            self.slowed.set()
+            time.sleep(self.slow_s)
+            return core.plan(scenario, **kwargs)
         if mode == 'hang':   # once: the next call plans again
             self.mode = 'ok'
             self.release.wait(30.0)

@@ -11,6 +11,10 @@ thread, so that the abandoned thread's result is never published (the node
 publishes only while :meth:`PlanWorker.is_current` holds for the token of
 the thread that planned). After a fault the same state is planned again
 later: :meth:`PlanWorker.schedule_retry` and :meth:`PlanWorker.take_due_retry`.
+A running plan that newer input makes moot can be cut short
+(:meth:`PlanWorker.preempt`; the planner reads :attr:`PlanWorker.preempted`
+between its attempts), once: the plan that replaces it (trigger
+:data:`TRIGGER_PREEMPT`) runs to its end.
 
 The worker shares the node's (re-entrant) lock, so the node can read its
 state and the worker's in one consistent snapshot. It holds no ROS entities
@@ -28,6 +32,9 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 MAX_HUNG_PLANNERS = 3
 #: Errors that a thread sees when the ROS context goes down under it.
 SHUTDOWN_ERRORS = (_rclpy.RCLError, RuntimeError)
+
+#: The trigger of the replan that replaces one cut short (:meth:`PlanWorker.preempt`).
+TRIGGER_PREEMPT = 'preempt'
 
 #: What a replan returns: the plan (``None`` when there is none) and a text.
 Outcome = Tuple[Optional[Plan], str]
@@ -97,6 +104,8 @@ class PlanWorker:
         self._stopping = False
         self._thread: Optional[threading.Thread] = None
         self._retry_at_ns: Optional[int] = None
+        self._preempt = threading.Event()       # the running plan is to be cut short
+        self._preemptible = False
         self.hung = 0   # planning threads abandoned so far
 
     # ----------------------------------------------------------------- threads
@@ -138,6 +147,30 @@ class PlanWorker:
         with self._lock:
             return not self._jobs and self._busy_since_ns is None
 
+    @property
+    def preempted(self) -> bool:
+        """Return True when the running plan is to be cut short (:meth:`preempt`)."""
+        return self._preempt.is_set()
+
+    @property
+    def preemptible(self) -> bool:
+        """
+        Return True when the running plan may be cut short (:meth:`preempt`).
+
+        Only a plan of the replan timer's jobs (no ``~/replan`` call waits
+        for it) that does not replace one cut short already, and only once.
+        """
+        with self._lock:
+            return self._busy_since_ns is not None and self._preemptible and not self.preempted
+
+    def preempt(self) -> bool:
+        """Ask the running plan to stop at its next attempt; return True if it will."""
+        with self._lock:
+            if not self.preemptible:
+                return False
+            self._preempt.set()
+            return True
+
     # -------------------------------------------------------------------- jobs
 
     def submit(self, trigger: str, waits_for_inputs: bool) -> PlanJob:
@@ -162,6 +195,9 @@ class PlanWorker:
                 jobs, self._jobs = self._jobs, []
                 self._running = jobs
                 self._busy_since_ns = self._steady.now().nanoseconds
+                self._preempt.clear()
+                self._preemptible = all(j.waits_for_inputs and j.trigger != TRIGGER_PREEMPT
+                                        for j in jobs)
             answered = [j for j in jobs if not j.waits_for_inputs]
             trigger = answered[0].trigger if answered else jobs[0].trigger
             try:

@@ -66,12 +66,13 @@ from formation_planner_ros.ros.other_formations import OtherFormations, PRIORITY
 from formation_planner_ros.ros.params import (
     declare_replanner_parameters, PARAMETER_NAMES, ParameterError, PARAMETERS,
     POSE_INPUT_ODOMETRY, ReplannerSettings, settings_from_values, values_with)
-from formation_planner_ros.ros.plan_worker import Outcome, PlanWorker, SHUTDOWN_ERRORS
+from formation_planner_ros.ros.plan_worker import (
+    Outcome, PlanWorker, SHUTDOWN_ERRORS, TRIGGER_PREEMPT)
 from formation_planner_ros.ros.qos import (
     DIAGNOSTICS_QOS, GOAL_QOS, PATH_QOS, POSE_SUB_QOS, THREATS_SUB_QOS)
 from formation_planner_ros.ros.replanner_inputs import DIAG_INPUT, DIAG_MISSING, InputsMixin
 from formation_planner_ros.ros.replanner_planning import (
-    DIAG_PLAN, NOT_ACTIVE, PlanningMixin, WAITING)
+    DIAG_PLAN, NOT_ACTIVE, PlanningMixin, PREEMPTED, WAITING)
 from formation_planner_ros.ros.replanner_state import ReplannerState
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
@@ -353,8 +354,9 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
 
         Messages taken (``threat_msgs``, ``pose_msgs``, ``goal_msgs``),
         ``rejected`` input items, ``replans`` attempted, ``published``
-        plans, ``faults`` (planner raised, audit refused, hung), ``hung`` and
-        ``other_path_msgs`` (paths of other formations taken).
+        plans, ``faults`` (planner raised, audit refused, hung), ``preempted``
+        replans (cut short for a new strike zone across the committed flights),
+        ``hung`` and ``other_path_msgs`` (paths of other formations taken).
         """
         with self._state.lock:
             others = 0 if self._others is None else self._others.received
@@ -397,7 +399,10 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
         if outcome[1] == WAITING:
             return      # inputs missing: they arm the timer as they come (or the health timer)
         try:
-            if not self._submit_if_dirty():
+            # one cut short for a new zone: the next one at once (it cannot be cut short)
+            preempted = outcome[1] == PREEMPTED
+            if not self._submit_if_dirty(TRIGGER_PREEMPT if preempted else 'event',
+                                         at_once=preempted):
                 with self._state.lock:
                     if self._replan_pending():
                         self._arm_replan_timer()
@@ -411,14 +416,15 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
         """Plan a new threat set or goal at once (trigger ``input``; see the module doc)."""
         self._submit_if_dirty('input')
 
-    def _submit_if_dirty(self, trigger: str = 'event', first: bool = False) -> bool:
+    def _submit_if_dirty(self, trigger: str = 'event', first: bool = False,
+                         at_once: bool = False) -> bool:
         """
         Hand a replan to the worker when the state changed and the worker is idle.
 
         Only once the last one was handed over a ``replan_period_s`` ago;
         the ``first`` one (the health timer's) whenever it comes, and one
-        that refines a reflex at once (trigger ``refine``). Returns True
-        when a replan was handed over.
+        that refines a reflex (trigger ``refine``) or is ``at_once`` at
+        once. Returns True when a replan was handed over.
         """
         now_ns = self.get_clock().now().nanoseconds
         with self._submit_lock:
@@ -430,10 +436,12 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
             if first:
                 due = due and last is None
             else:
-                due = due and last is not None and (refine or not 0 <= now_ns - last < period_ns)
+                due = due and last is not None and (refine or at_once
+                                                    or not 0 <= now_ns - last < period_ns)
             if due:
                 self._last_submit_ns = now_ns
-                self._worker.submit('refine' if refine else trigger, waits_for_inputs=True)
+                self._worker.submit('refine' if refine and not at_once else trigger,
+                                    waits_for_inputs=True)
             return due
 
     def _on_replan_service(self, request, response):

@@ -44,6 +44,7 @@ class InputsMixin:
                                              default=0))
         if rejected:
             self._report_rejected('threats', [str(r) for r in rejected])
+        self._preempt_if_bound()
         self._plan_soon()
 
     def _on_pose(self, drone: str, msg) -> None:

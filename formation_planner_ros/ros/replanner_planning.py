@@ -15,13 +15,13 @@ Nothing is published unless the lifecycle node is active. It holds no
 planning logic of its own.
 """
 
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, FrozenSet, List, Optional, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from formation_planner_ros.core.model import Pose2D
+from formation_planner_ros.core.model import Pose2D, Threat
 from formation_planner_ros.core.replan import (
-    Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LADDER_URGENT, LadderSlot,
-    measured_states, Replan, replan as replan_in_flight)
+    bound_for, Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LADDER_URGENT,
+    LadderSlot, measured_states, Replan, replan as replan_in_flight)
 from formation_planner_ros.core.result import FAIL_INTERNAL, FAIL_TIMEOUT, Plan
 from formation_planner_ros.ros.conversions import plan_to_diagnostic_status
 from formation_planner_ros.ros.flight_messages import flights_to_path_bytes
@@ -37,8 +37,34 @@ NOT_ACTIVE = 'not active: the replanner plans only in the lifecycle state active
 WAITING = 'waiting'
 
 
+#: The outcome of a replan cut short for a new strike zone across the committed flights.
+PREEMPTED = 'cut short: a new strike zone lies across the committed flights'
+
+
 class PlanningMixin:
     """Replans and publishes; mixed into the replanner node (see the module docstring)."""
+
+    _planning_threats: FrozenSet[Threat] = frozenset()   # those of the running replan
+
+    def _preempt_if_bound(self) -> None:
+        """
+        Cut the running replan short when a strike zone it does not know lies ahead.
+
+        That is, when a committed flight enters a new (or changed) strike
+        zone within ``URGENT_S`` of flight from now: the running replan's
+        answer would not know it, and the one after it would come that much
+        later (see :meth:`~.plan_worker.PlanWorker.preempt`).
+        """
+        if not self._worker.preemptible:
+            return
+        with self._state.lock:
+            committed = self._state.committed
+            new = [t for t in self._state.threats.values() if t not in self._planning_threats]
+        bound = bound_for(committed, new, self.get_clock().now().nanoseconds * 1e-9)
+        if bound and self._worker.preempt():
+            self.get_logger().warn(
+                f'a new strike zone lies across the committed flights of {", ".join(bound)}: '
+                f'the running replan is cut short, the next one starts at once')
 
     @property
     def hardware_id(self) -> str:
@@ -68,6 +94,8 @@ class PlanningMixin:
                 self._report_missing(missing, settings)
                 return None, WAITING
             inputs = None if missing else self._state.take_inputs(settings)
+            if inputs is not None:      # what a new threat set is compared with (preempt)
+                self._planning_threats = frozenset(inputs.threats)
         if inputs is None:
             text = f'cannot plan yet: waiting for {", ".join(missing)}'
             self._publish_status(DiagnosticStatus.WARN, DIAG_PLAN, text, {'trigger': trigger})
@@ -123,7 +151,11 @@ class PlanningMixin:
                 out = replan_in_flight(
                     scenario, inputs.committed, handover_s, poses=poses, seed=settings.seed,
                     horizon_s=horizon, time_budget_s=settings.plan_timeout_s, others=others,
-                    plan_fn=self._planner, measured_s=now_s, ladder_handover=ladder_handover)
+                    plan_fn=self._planner, measured_s=now_s, ladder_handover=ladder_handover,
+                    cancelled=lambda: self._worker.preempted)
+                if self._worker.preempted:      # a new zone across the flights: moot
+                    self._state.count('preempted')
+                    return None, PREEMPTED
                 planned_steady_ns = self._steady.now().nanoseconds
                 if out.full_cut_s is not None:
                     self._state.full_replan_cut(out.full_cut_s)

@@ -165,7 +165,7 @@ class ReplannerState:
         self._cut_latency_s = 0.0   # a full replan cut short since the last one published [s]
         self._clock_marks: Deque[Tuple[int, int]] = collections.deque(maxlen=CLOCK_MARKS)
         self._stats = {'threat_msgs': 0, 'pose_msgs': 0, 'goal_msgs': 0, 'rejected': 0,
-                       'replans': 0, 'published': 0, 'faults': 0}
+                       'replans': 0, 'published': 0, 'faults': 0, 'preempted': 0}
         self._rejections = ReportThrottle(REPORT_PERIOD_NS, MAX_THROTTLE_KEYS)
         self._stale: Dict[str, int] = {}   # stale drone -> steady time it went stale [ns]
         self._stale_status_ns: Optional[int] = None   # last pose-age status while stale

@@ -15,16 +15,17 @@ from formation_planner_ros.core import geometry, load_scenario
 from formation_planner_ros.core import replan as replan_module
 from formation_planner_ros.core.curves import Accelerating, Shifted, Spliced, Straight
 from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
-from formation_planner_ros.core.model import Drone, Pose2D, RELAX_ARRIVAL, STRIKE, Threat
+from formation_planner_ros.core.model import (
+    DETECTION, Drone, Pose2D, RELAX_ARRIVAL, STRIKE, Threat)
 from formation_planner_ros.core.planner import plan
 from formation_planner_ros.core.reach import disc_covered, proven_unavoidable
 from formation_planner_ros.core.replan import (
     _comes_within, _hold_one, _keep_one, _swerves, ahead as ahead_of)
 from formation_planner_ros.core.replan import (
-    BRAKE_SHARES, Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LADDER_URGENT,
+    bound_for, BRAKE_SHARES, Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LADDER_URGENT,
     LadderSlot, replan, STEP_EVASIVE, STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE,
     SWERVE_CLEARANCE_M, SWERVE_ON_S, SWERVE_TRIES, touched)
-from formation_planner_ros.core.result import STATUS_FAILED
+from formation_planner_ros.core.result import FAIL_TIMEOUT, STATUS_FAILED
 from formation_planner_ros.core.speed_profile import Limits
 from formation_planner_ros.evaluation.closed_loop import run_mission
 from formation_planner_ros.safety import safety_gate
@@ -835,3 +836,44 @@ def test_a_committed_flight_short_of_its_goal_is_named():
     assert out.ladder == LADDER_URGENT
     held = Committed(out.flown, out.start_s).rebase(60.0)
     assert held.short_of(goals) == sorted(out.plan.held) and 'uav2' in held.short_of(goals)
+
+
+def test_a_cancelled_replan_tries_nothing_more_and_fails_as_out_of_time():
+    committed = first_plan()
+    world = zone_ahead(committed, 'uav2', 50.0, 35.0)
+    calls = []
+
+    def counting(scenario, **kwargs):
+        calls.append(len(scenario.drones))
+        return no_full_plan(scenario, **kwargs)
+
+    def run(cancelled=None):
+        calls.clear()
+        return replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=counting,
+                      ladder_handover=lambda phase: (
+                          None if phase in (LADDER_URGENT, LADDER_REFLEX)
+                          else LadderSlot(50.1, 99.9, 2.0)),
+                      cancelled=cancelled)
+
+    assert run().ok and len(calls) > 1            # the ladder plans after the full replan
+    out = run(lambda: len(calls) >= 1)            # cancelled while the full replan runs
+    assert not out.ok and calls == [len(world.drones)]
+    assert out.plan.failure_code == FAIL_TIMEOUT
+
+
+def test_bound_for_names_the_drones_flying_into_a_zone_soon():
+    committed = first_plan()
+    state = committed.state('uav2', 50.0)
+    heading = np.array([math.cos(state.heading_rad), math.sin(state.heading_rad)])
+
+    def zone(edge_m, kind=STRIKE, radius=10.0):
+        centre = np.array([state.x, state.y]) + (edge_m + radius) * heading
+        return Threat('pop', kind, tuple(centre), radius)
+
+    assert bound_for(committed, [zone(40.0)], 50.0) == ['uav2']       # in under 3 s
+    assert bound_for(committed, [zone(200.0)], 50.0) == []            # 13 s ahead
+    assert bound_for(committed, [zone(40.0, DETECTION)], 50.0) == []
+    assert bound_for(committed, [zone(40.0)], 50.0, names=['uav1']) == []
+    crossing = Committed(committed.curves, committed.start_s, {'uav2': ('pop',)})
+    assert bound_for(crossing, [zone(40.0)], 50.0) == []              # planned to cross it
+    assert bound_for(None, [zone(40.0)], 50.0) == []

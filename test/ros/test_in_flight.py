@@ -331,3 +331,28 @@ def test_drones_that_hold_are_planned_again_until_they_fly_to_their_goals(ros_co
             _, xy, _ = path_to_arrays(path)
             assert math.dist(xy[-1], rig.replanner.settings.goal_of(drone)) < 1.0, drone
             assert min_distance(path, zone.center) >= zone.radius, drone
+
+
+def test_a_new_zone_across_the_flights_cuts_the_running_replan_short(ros_context):
+    """The replan that cannot know the zone is dropped; the next one starts at once."""
+    planner = FaultyPlanner()
+    with Rig(ros_context, planner=planner) as rig:
+        first = rig.wait_paths(1)
+        zone = _zone_just_ahead(first['uav1'])
+        far = Threat('far', STRIKE, (1950.0, 50.0), 20.0)       # across no flight
+        assert all(min_distance(p, far.center) > far.radius + 100.0 for p in first.values())
+        planner.mode = 'slow'           # the next plan takes a second longer
+        count, mark = rig.publications(), rig.mark()
+        rig.publish_threats([far])
+        assert spin_until(rig.executor, planner.slowed.is_set, TIMEOUT_S)
+        rig.publish_threats([far, zone])     # while it plans: a zone just ahead of uav1
+        paths = rig.wait_paths(count + 1)
+        assert spin_until(rig.executor, lambda: _plan_statuses(rig, mark), TIMEOUT_S)
+        statuses = _plan_statuses(rig, mark)
+        assert statuses[0]['trigger'] == 'preempt', statuses
+        assert int(statuses[0]['threats']) == 2, statuses[0]
+        assert rig.replanner.stats['preempted'] == 1
+        for drone, path in paths.items():
+            assert min_distance(path, zone.center) >= zone.radius, drone
+        assert spin_until(rig.executor, lambda: rig.replanner.idle, TIMEOUT_S)
+        assert rig.replanner.stats['preempted'] == 1    # its own ones ran to their ends
