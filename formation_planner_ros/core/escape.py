@@ -50,6 +50,9 @@ SCREEN_MARGIN_M = 1e-6
 #: than SCREEN_MAX_M [m] is not screened: the screening samples every heading as far.
 SCREEN_LENGTH_TOL_M = 1e-6
 SCREEN_MAX_M = 5000.0
+#: Samples x headings x zones within reach screened at once, at most (about 16 MB an
+#: array); more are left to _lead, heading by heading [-].
+SCREEN_MAX_VALUES = 2_000_000
 #: Lead-ins remembered: a replan's ladder asks for the same drone's way out
 #: again with every attempt (priority, evasive turns, unavoidable) [-].
 CACHE_SIZE = 512
@@ -295,6 +298,9 @@ def _screen(xy: np.ndarray, heading: Optional[float], radius: float, psi: np.nda
     u = np.stack([np.cos(psi), np.sin(psi)], axis=1)
     here = np.asarray(xy, dtype=float)
     certain = np.ones(c, dtype=bool)
+    if not (np.isfinite(here).all() and math.isfinite(radius)
+            and (heading is None or math.isfinite(heading))):
+        return np.full((c, 3), math.inf), ~certain      # left to _lead
     if heading is not None and radius > 0.0:
         turn = np.remainder(psi - heading + math.pi, 2.0 * math.pi) - math.pi
         mag = np.abs(turn)
@@ -323,6 +329,7 @@ def _screen(xy: np.ndarray, heading: Optional[float], radius: float, psi: np.nda
     grown = strike.copy()
     grown[:, 2] += clearance
     start_gap = geometry.points_clearance_each(here[None], strike)[0]
+    centre_gap = np.nan_to_num(start_gap, nan=-math.inf)   # no sample is nearer a zone
     open_ = np.ones(c, dtype=bool)
     for _ in range(3):
         rows = np.nonzero(open_)[0]
@@ -339,6 +346,12 @@ def _screen(xy: np.ndarray, heading: Optional[float], radius: float, psi: np.nda
         # a sample count the rounding may change differs by a sample at the end, which is
         # clear of every zone when the lead-in ends there (or inside one with its last)
         count = np.ceil(total / SAMPLE_STEP_M)
+        # only zones within reach of a lead-in can hold one of its samples
+        reach = np.nonzero(centre_gap <= total.max() + 1.0)[0]
+        if len(rows) * (count.max() + 1.0) * max(len(reach), 1) > SCREEN_MAX_VALUES:
+            certain[rows] = False       # too much to sample at once: left to _lead
+            keys[rows] = math.inf
+            break
         j = np.arange(int(count.max()) + 1)
         p = np.where(j[None] < count[:, None], j[None] * SAMPLE_STEP_M, total[:, None])
         used = j[None] <= count[:, None]
@@ -360,20 +373,22 @@ def _screen(xy: np.ndarray, heading: Optional[float], radius: float, psi: np.nda
                 x = np.where(mask, (cx + radius * np.cos(angle))[None], x)
                 y = np.where(mask, (cy + radius * np.sin(angle))[None], y)
         # zone by zone (z, c, n): the broadcast stays along the samples
-        dx = x[None] - strike[:, 0, None, None]
-        dy = y[None] - strike[:, 1, None, None]
-        gap = np.sqrt(dx * dx + dy * dy) - strike[:, 2, None, None]
-        gap[:, :, 0] = start_gap[:, None]     # where the drone is: the very numbers of _lead
+        zones = strike[reach]
+        dx = x[None] - zones[:, 0, None, None]
+        dy = y[None] - zones[:, 1, None, None]
+        gap = np.sqrt(dx * dx + dy * dy) - zones[:, 2, None, None]
+        gap[:, :, 0] = start_gap[reach, None]   # where the drone is: the very numbers of _lead
         inside = (gap < 0.0) & used[None]
         near = (np.abs(gap[:, :, 1:]) <= SCREEN_MARGIN_M) & used[None, :, 1:]
         certain[rows] &= ~near.any(axis=(0, 2))
-        hit = inside.any(axis=2).T
+        hit = np.zeros((len(rows), len(strike)), dtype=bool)
+        hit[:, reach] = inside.any(axis=2).T
         via = end[rows] + straight[rows, None] * u[rows]
         needed, sure = _screen_clear(via, u[rows], grown, hit)
         certain[rows] &= sure
         done = needed <= 1e-6
         into = inside[:, done]
-        new = start_gap >= 0.0                      # zones the drone is not in already
+        new = start_gap[reach] >= 0.0               # zones the drone is not in already
         keys[rows[done]] = np.stack([
             into[new].any(axis=0).sum(axis=1) * SAMPLE_STEP_M,
             into.any(axis=0).sum(axis=1) * SAMPLE_STEP_M,

@@ -12,9 +12,10 @@ publishes only while :meth:`PlanWorker.is_current` holds for the token of
 the thread that planned). After a fault the same state is planned again
 later: :meth:`PlanWorker.schedule_retry` and :meth:`PlanWorker.take_due_retry`.
 A running plan that newer input makes moot can be cut short
-(:meth:`PlanWorker.preempt`; the planner reads :attr:`PlanWorker.preempted`
-between its attempts), once: the plan that replaces it (trigger
-:data:`TRIGGER_PREEMPT`) runs to its end.
+(:meth:`PlanWorker.preempt`; the planner reads its
+:meth:`PlanWorker.preemption` flag between its attempts and
+:meth:`PlanWorker.settle` once it has its answer), once: the plan after it
+(trigger :data:`TRIGGER_PREEMPT`) runs to its end.
 
 The worker shares the node's (re-entrant) lock, so the node can read its
 state and the worker's in one consistent snapshot. It holds no ROS entities
@@ -106,6 +107,7 @@ class PlanWorker:
         self._retry_at_ns: Optional[int] = None
         self._preempt = threading.Event()       # the running plan is to be cut short
         self._preemptible = False
+        self._after_preempt = False             # the last plan was cut short
         self.hung = 0   # planning threads abandoned so far
 
     # ----------------------------------------------------------------- threads
@@ -147,10 +149,24 @@ class PlanWorker:
         with self._lock:
             return not self._jobs and self._busy_since_ns is None
 
-    @property
-    def preempted(self) -> bool:
-        """Return True when the running plan is to be cut short (:meth:`preempt`)."""
-        return self._preempt.is_set()
+    def preemption(self) -> threading.Event:
+        """Return the running plan's flag, set when it is to be cut short (:meth:`preempt`)."""
+        with self._lock:
+            return self._preempt
+
+    def settle(self, preemption: threading.Event) -> bool:
+        """
+        Return True when the plan of flag ``preemption`` is cut short, else make sure it is not.
+
+        The planner asks once it has its answer: from then on a new zone
+        is planned by the next replan, as any change.
+        """
+        with self._lock:
+            if preemption.is_set():
+                return True
+            if preemption is self._preempt:
+                self._preemptible = False
+            return False
 
     @property
     def preemptible(self) -> bool:
@@ -158,10 +174,12 @@ class PlanWorker:
         Return True when the running plan may be cut short (:meth:`preempt`).
 
         Only a plan of the replan timer's jobs (no ``~/replan`` call waits
-        for it) that does not replace one cut short already, and only once.
+        for it), not the one right after a plan cut short, only once, and
+        only until it has its answer (:meth:`settle`).
         """
         with self._lock:
-            return self._busy_since_ns is not None and self._preemptible and not self.preempted
+            return (self._busy_since_ns is not None and self._preemptible
+                    and not self._preempt.is_set())
 
     def preempt(self) -> bool:
         """Ask the running plan to stop at its next attempt; return True if it will."""
@@ -195,9 +213,9 @@ class PlanWorker:
                 jobs, self._jobs = self._jobs, []
                 self._running = jobs
                 self._busy_since_ns = self._steady.now().nanoseconds
-                self._preempt.clear()
-                self._preemptible = all(j.waits_for_inputs and j.trigger != TRIGGER_PREEMPT
-                                        for j in jobs)
+                self._preempt = threading.Event()      # this plan's own (a thread keeps it)
+                self._preemptible = not self._after_preempt and all(
+                    j.waits_for_inputs and j.trigger != TRIGGER_PREEMPT for j in jobs)
             answered = [j for j in jobs if not j.waits_for_inputs]
             trigger = answered[0].trigger if answered else jobs[0].trigger
             try:
@@ -213,6 +231,7 @@ class PlanWorker:
                 if current:
                     self._busy_since_ns = None
                     self._running = []
+                    self._after_preempt = self._preempt.is_set()
             for job in jobs:
                 job.finish(result)
             if current:

@@ -100,6 +100,7 @@ class PlanningMixin:
             text = f'cannot plan yet: waiting for {", ".join(missing)}'
             self._publish_status(DiagnosticStatus.WARN, DIAG_PLAN, text, {'trigger': trigger})
             return None, text
+        preemption = self._worker.preemption()      # this plan's flag (preempt)
         started_ns = self.get_clock().now().nanoseconds
         steady_ns = self._steady.now().nanoseconds
         now_s = started_ns * 1e-9
@@ -152,9 +153,10 @@ class PlanningMixin:
                     scenario, inputs.committed, handover_s, poses=poses, seed=settings.seed,
                     horizon_s=horizon, time_budget_s=settings.plan_timeout_s, others=others,
                     plan_fn=self._planner, measured_s=now_s, ladder_handover=ladder_handover,
-                    cancelled=lambda: self._worker.preempted)
-                if self._worker.preempted:      # a new zone across the flights: moot
+                    cancelled=preemption.is_set)
+                if self._worker.settle(preemption):     # a new zone across the flights
                     self._state.count('preempted')
+                    self._state.mark_dirty()    # its inputs are planned again, at once
                     return None, PREEMPTED
                 planned_steady_ns = self._steady.now().nanoseconds
                 if out.full_cut_s is not None:

@@ -167,6 +167,23 @@ def test_lead_ins_too_long_to_screen_are_left_to_the_exact_one(monkeypatch):
         (every.heading, every.length_m, every.inside_m)
 
 
+def test_the_screening_samples_only_zones_within_reach_and_so_much_at_once(monkeypatch):
+    """Far zones cost it nothing; more values than it may hold leave every heading to _lead."""
+    here = np.array([500.0, 500.0])
+    near = [[560.0, 500.0, 30.0]]
+    far = [[5000.0 + 40.0 * k, 9000.0, 10.0] for k in range(300)]      # out of reach
+    psi = np.linspace(-math.pi, math.pi, escape.DIRECTIONS, endpoint=False)
+    alone = escape._screen(here, 0.3, 50.0, psi, np.array(near), 2.0, None)
+    keys, certain = escape._screen(here, 0.3, 50.0, psi, np.array(near + far), 2.0, None)
+    assert certain.all() and np.array_equal(certain, alone[1])
+    assert np.array_equal(keys, alone[0])
+    monkeypatch.setattr(escape, 'SCREEN_MAX_VALUES', 1000)
+    keys, certain = escape._screen(here, 0.3, 50.0, psi, np.array(near), 2.0, None)
+    assert not certain.any()
+    nan = escape._screen(np.array([math.nan, 0.0]), 0.3, 50.0, psi, np.array(near), 2.0, None)
+    assert not nan[1].any()
+
+
 def test_at_rest_the_way_out_of_one_zone_is_radial():
     lead = way_out(np.array([3.0, 4.0]), None, 0.0, np.array([[0.0, 0.0, 20.0]]), 2.0, None,
                    LIMITS)
