@@ -320,12 +320,30 @@ def _screen(xy: np.ndarray, heading: Optional[float], radius: float, psi: np.nda
         arc = np.zeros(c)
     straight = np.full(c, max(MIN_STRAIGHT_M, TURN_STRAIGHT_FACTOR * radius))
     keys = np.full((c, 3), math.inf)
-    if not len(strike):
-        length = arc + straight
-        ok = _screen_bounds(here, end, end + straight[:, None] * u, centre, a0, side, arc,
-                            radius, bounds, certain)
-        keys[ok] = np.stack([np.zeros(c), np.zeros(c), length], axis=1)[ok]
-        return keys, certain
+    if len(strike):
+        _screen_zones(here, u, end, centre, a0, side, arc, straight, radius, strike,
+                      clearance, keys, certain)
+    else:
+        keys[:] = np.stack([np.zeros(c), np.zeros(c), arc + straight], axis=1)
+    ok = np.isfinite(keys[:, 2])
+    ok &= _screen_bounds(here, end, end + straight[:, None] * u, centre, a0, side, arc,
+                         radius, bounds, certain)
+    keys[~ok] = math.inf
+    return keys, certain
+
+
+def _screen_zones(here: np.ndarray, u: np.ndarray, end: np.ndarray, centre: np.ndarray,
+                  a0: np.ndarray, side: np.ndarray, arc: np.ndarray, straight: np.ndarray,
+                  radius: float, strike: np.ndarray, clearance: float, keys: np.ndarray,
+                  certain: np.ndarray) -> None:
+    """
+    Fill in the lengths inside zones and the length [m] of :func:`_screen`'s lead-ins.
+
+    The straights grow (``straight`` [m], in place) as :func:`_lead`'s do until
+    they end ``clearance`` [m] outside every zone they entered; ``keys`` and
+    ``certain`` are :func:`_screen`'s, filled in place.
+    """
+    c = len(u)
     grown = strike.copy()
     grown[:, 2] += clearance
     start_gap = geometry.points_clearance_each(here[None], strike)[0]
@@ -350,7 +368,6 @@ def _screen(xy: np.ndarray, heading: Optional[float], radius: float, psi: np.nda
         reach = np.nonzero(centre_gap <= total.max() + 1.0)[0]
         if len(rows) * (count.max() + 1.0) * max(len(reach), 1) > SCREEN_MAX_VALUES:
             certain[rows] = False       # too much to sample at once: left to _lead
-            keys[rows] = math.inf
             break
         j = np.arange(int(count.max()) + 1)
         p = np.where(j[None] < count[:, None], j[None] * SAMPLE_STEP_M, total[:, None])
@@ -395,11 +412,6 @@ def _screen(xy: np.ndarray, heading: Optional[float], radius: float, psi: np.nda
             arc[rows[done]] + straight[rows[done]]], axis=1)
         open_[rows[done]] = False
         straight[rows[~done]] += needed[~done]
-    ok = np.isfinite(keys[:, 2])
-    ok &= _screen_bounds(here, end, end + straight[:, None] * u, centre, a0, side, arc,
-                         radius, bounds, certain)
-    keys[~ok] = math.inf
-    return keys, certain
 
 
 def _screen_clear(via: np.ndarray, u: np.ndarray, grown: np.ndarray, hit: np.ndarray

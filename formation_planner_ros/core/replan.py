@@ -60,8 +60,8 @@ phases, each with its handover and the wall time to meet it:
   outside every zone and holds (step 7's stop), the others keep their
   flights; one too close to stop that no flight keeps out crosses where it
   is shortest and stops beyond it, and only one that may still evade (or
-  finds no such crossing) is planned. It
-  answers only when no other drone needs a new plan; the caller publishes it and replans at
+  finds no such crossing) is planned. It answers only when no other drone
+  needs a new plan; the caller publishes it and replans at
   once from it (the held drones are then short of their goals: they are
   planned by step 2 on, and the reflex does not answer again, as no
   committed flight enters a zone any more);
@@ -1031,7 +1031,7 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     if urgent and not saved:
         return None             # nothing the full replan's time would cost
     # no flight keeps a proven one out: it crosses where it is shortest; the rest plan
-    strike = [t for t in world.threats if t.kind == STRIKE]
+    strike = world.strike_zones
     for drone in list(close):
         state = states.get(drone)
         if state is None or out_of_time():
