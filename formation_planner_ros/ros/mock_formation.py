@@ -39,6 +39,7 @@ from formation_planner_ros.ros.node_support import (
 from formation_planner_ros.ros.parameter_table import (
     declare_parameter_table, ParameterSpec, Type)
 from formation_planner_ros.ros.qos import CLOCK_QOS, CLOCK_SUB_QOS, PATH_QOS, POSE_QOS
+from formation_planner_ros.ros.qos_watch import publisher_events, QosWatch, subscription_events
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 import numpy as np
@@ -235,20 +236,25 @@ class MockFormation(Node):
         self._wait_for_clock = (self.get_parameter('wait_for_clock_nodes').value
                                 if self._owns_time else 0)
         # Relative names: a namespace (-r __ns:=/alpha) moves the formation; /clock is global.
-        self._pose_pubs = {name: self.create_publisher(PoseStamped, f'{name}/pose', POSE_QOS)
+        self._pose_pubs = {name: self.create_publisher(PoseStamped, f'{name}/pose', POSE_QOS,
+                                                       event_callbacks=publisher_events())
                            for name in self._drones}
         for name in self._drones:
             self.create_subscription(   # raw: read without a Python object per pose
                 Path, f'{name}/planned_path',
-                lambda data, drone=name: self._on_path(drone, data), PATH_QOS, raw=True)
-        self._clock_pub = (self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
+                lambda data, drone=name: self._on_path(drone, data), PATH_QOS, raw=True,
+                event_callbacks=subscription_events())
+        self._clock_pub = (self.create_publisher(ClockMsg, '/clock', CLOCK_QOS,
+                                                 event_callbacks=publisher_events())
                            if self._owns_time else None)
         if self._follows_clock:
             self._timer = None
-            self.create_subscription(ClockMsg, '/clock', self._on_clock, CLOCK_SUB_QOS)
+            self.create_subscription(ClockMsg, '/clock', self._on_clock, CLOCK_SUB_QOS,
+                                     event_callbacks=subscription_events())
         else:
             self._timer = self.create_timer(1.0 / rate_hz, self.step,
                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._qos_watch = QosWatch(self)    # peers that cannot match a topic, told once
         mode = (f'simulated time at {self._time_scale:g}x, publishing /clock'
                 if self._owns_time else 'following /clock' if self._follows_clock
                 else 'node clock time')

@@ -37,6 +37,7 @@ from formation_planner_ros.ros.conversions import (
     EmptyPathError, MessageError, path_bytes_to_arrays)
 from formation_planner_ros.ros.path_wire import NS_PER_S
 from formation_planner_ros.ros.qos import PATH_QOS, PRIORITY_QOS
+from formation_planner_ros.ros.qos_watch import publisher_events, subscription_events
 from nav_msgs.msg import Path
 import numpy as np
 from std_msgs.msg import Int32
@@ -119,13 +120,14 @@ class OtherFormations:
         for name in self.topics:
             self._entities.append(node.create_subscription(
                 Path, name, lambda data, t=name: self._on_path(t, data), PATH_QOS,
-                callback_group=callback_group, raw=True))
+                callback_group=callback_group, raw=True, event_callbacks=subscription_events()))
         for formation in sorted({formation_of(t) for t in self.topics}):
             self._entities.append(node.create_subscription(
                 Int32, priority_topic(formation),
                 lambda msg, f=formation: self._on_priority(f, msg), PRIORITY_QOS,
-                callback_group=callback_group))
-        self._publisher = node.create_lifecycle_publisher(Int32, PRIORITY_TOPIC, PRIORITY_QOS)
+                callback_group=callback_group, event_callbacks=subscription_events()))
+        self._publisher = node.create_lifecycle_publisher(Int32, PRIORITY_TOPIC, PRIORITY_QOS,
+                                                          event_callbacks=publisher_events())
 
     # ------------------------------------------------------------------ reading
 

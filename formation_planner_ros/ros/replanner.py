@@ -70,6 +70,7 @@ from formation_planner_ros.ros.plan_worker import (
     Outcome, PlanWorker, SHUTDOWN_ERRORS, TRIGGER_PREEMPT)
 from formation_planner_ros.ros.qos import (
     DIAGNOSTICS_QOS, GOAL_QOS, PATH_QOS, POSE_SUB_QOS, THREATS_SUB_QOS)
+from formation_planner_ros.ros.qos_watch import publisher_events, QosWatch, subscription_events
 from formation_planner_ros.ros.replanner_inputs import DIAG_INPUT, DIAG_MISSING, InputsMixin
 from formation_planner_ros.ros.replanner_planning import (
     DIAG_PLAN, NOT_ACTIVE, PlanningMixin, PREEMPTED, WAITING)
@@ -199,7 +200,8 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
         # Relative names: a namespace (-r __ns:=/alpha) moves the whole node.
         add(self.create_subscription(MarkerArray, 'threats',
                                      self._guarded('threats', self._on_threats),
-                                     THREATS_SUB_QOS, callback_group=input_group))
+                                     THREATS_SUB_QOS, callback_group=input_group,
+                                     event_callbacks=subscription_events()))
         # Other formations first: the priority publisher is announced before the paths.
         self._others = OtherFormations(
             self, settings.other_paths, settings.priority, settings.frame_id, self._state.lock,
@@ -211,15 +213,15 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
                 Odometry if odometry else PoseStamped,
                 f'{drone}/odom' if odometry else f'{drone}/pose',
                 self._guarded('poses', lambda msg, d=drone: self._on_pose(d, msg)), POSE_SUB_QOS,
-                callback_group=input_group))
+                callback_group=input_group, event_callbacks=subscription_events()))
             add(self.create_subscription(
                 PoseStamped, f'{drone}/goal',
                 self._guarded('goals', lambda msg, d=drone: self._on_goal(d, msg)), GOAL_QOS,
-                callback_group=input_group))
+                callback_group=input_group, event_callbacks=subscription_events()))
             self._path_pubs[drone] = self.create_lifecycle_publisher(
-                Path, f'{drone}/planned_path', PATH_QOS)
-        self._diag_pub = self.create_lifecycle_publisher(DiagnosticArray, '/diagnostics',
-                                                         DIAGNOSTICS_QOS)
+                Path, f'{drone}/planned_path', PATH_QOS, event_callbacks=publisher_events())
+        self._diag_pub = self.create_lifecycle_publisher(
+            DiagnosticArray, '/diagnostics', DIAGNOSTICS_QOS, event_callbacks=publisher_events())
         add(self.create_service(Trigger, '~/replan', self._on_replan_service,
                                 callback_group=WaitingCallbackGroup()))
         add(self.create_service(Trigger, '~/start', self._on_start_service,
@@ -233,6 +235,8 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
         self._replan_timer = self.create_timer(tick_s, self._guarded('timer', self._on_timer),
                                                callback_group=timer_group)
         add(self._replan_timer)
+        # Peers that cannot match a topic, told once (its timer is on steady time).
+        add(QosWatch(self, callback_group=timer_group).timer)
         # Watchdog, retries and pose ages on steady time: they must run even
         # when simulated time stops.
         add(self.create_timer(HEALTH_PERIOD_S, self._guarded('timer', self._on_health),
