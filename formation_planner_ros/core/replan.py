@@ -341,18 +341,27 @@ def touched(scenario: Scenario, committed: Committed, at_s: float) -> List[str]:
             out.append(d.id)
             continue
         rest = committed.rest(d.id, at_s)
-        if np.hypot(*(rest.end_xy - np.asarray(d.goal))) > 1e-6:
-            out.append(d.id)
-            continue
-        # rest.sample(TOUCH_DT_S) and rest.velocity at its times, from one lookup
-        t = sample_times(rest.arrival_s, TOUCH_DT_S)
-        xy, velocity, _ = rest.kinematics(t)
-        xy[0], xy[-1] = rest.start_xy, rest.end_xy
-        speed = np.hypot(*velocity.T)
-        slack = 0.5 * TOUCH_DT_S * (float(speed.max()) if len(speed) else 0.0) + 1e-6
-        if len(circles) and _comes_within(xy, circles, slack):
+        if _off_goal(rest, d.goal) or _near_zone(rest, circles):
             out.append(d.id)
     return out
+
+
+def _off_goal(flight: Curve, goal) -> bool:
+    """Return True when ``flight`` ends elsewhere than at ``goal`` [m] (it holds short of it)."""
+    return bool(np.hypot(*(flight.end_xy - np.asarray(goal))) > 1e-6)
+
+
+def _near_zone(flight: Curve, circles: np.ndarray) -> bool:
+    """Return True when ``flight`` comes within a sample step of one of ``circles``."""
+    if not len(circles):
+        return False
+    # flight.sample(TOUCH_DT_S) and flight.velocity at its times, from one lookup
+    t = sample_times(flight.arrival_s, TOUCH_DT_S)
+    xy, velocity, _ = flight.kinematics(t)
+    xy[0], xy[-1] = flight.start_xy, flight.end_xy
+    speed = np.hypot(*velocity.T)
+    slack = 0.5 * TOUCH_DT_S * (float(speed.max()) if len(speed) else 0.0) + 1e-6
+    return _comes_within(xy, circles, slack)
 
 
 def _comes_within(xy: np.ndarray, circles: np.ndarray, slack: float) -> bool:
@@ -400,10 +409,12 @@ def _merge(scenario: Scenario, parts: Sequence[Plan], kept: Mapping[str, Curve],
 
     A kept flight that arrives after ``horizon_s`` [s] (an earlier replan
     gave the arrival by ``T`` up, or the horizon shrank) gives it up in this
-    plan too where ``relax`` allows it, and says so.
+    plan too where ``relax`` allows it, and says so; one that ends short of
+    its goal (a drone that holds there) gives the goal up.
     """
     by_id = {d.id: d for p in parts for d in p.drones}
     drones = []
+    short: List[str] = []
     for d in scenario.drones:
         if d.id in by_id:
             drones.append(by_id[d.id])
@@ -412,16 +423,21 @@ def _merge(scenario: Scenario, parts: Sequence[Plan], kept: Mapping[str, Curve],
             _, xy = curve.sample(CHECK_DT_S)
             length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
             drones.append(DronePlan(d.id, xy[[0, -1]], curve, length, 0.0, length))
+            if _off_goal(curve, d.goal):
+                short.append(d.id)
     first = parts[0]
-    warnings = tuple(w for p in parts for w in p.warnings)
-    relaxed = tuple(dict.fromkeys(r for p in parts for r in p.relaxed))
+    warnings = tuple(w for p in parts for w in p.warnings) + tuple(
+        f'{d}: keeps its flight, which holds at ({kept[d].end_xy[0]:.1f}, '
+        f'{kept[d].end_xy[1]:.1f}) short of its goal' for d in short)
+    relaxed = tuple(dict.fromkeys([r for p in parts for r in p.relaxed]
+                                  + ([RELAX_GOAL] if short else [])))
     late = _arrive_late(kept, horizon_s) if RELAX_ARRIVAL in scenario.planner.relax else []
     if late:
         relaxed = tuple(dict.fromkeys(relaxed + (RELAX_ARRIVAL,)))
         warnings += tuple(f'{d}: keeps its flight, which arrives {kept[d].arrival_s:.1f} s '
                           f'from now, after the {horizon_s:.1f} s left: gave up the arrival'
                           for d in late)
-    held = tuple(d for p in parts for d in p.held)
+    held = tuple(d for p in parts for d in p.held) + tuple(short)
     return dataclasses.replace(first, drones=tuple(drones), warnings=warnings, relaxed=relaxed,
                                held=held, planning_time_s=perf_counter() - started)
 
@@ -996,17 +1012,23 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     and could not from ``fallback_s`` [s] on (the one thing the full
     replan's time would cost). ``None`` when no
     drone flies into a zone, when one finds nothing, when another one may
-    not keep its flight (off its plan, its goal moved, or it arrives after
+    not keep its flight (off its plan, near a zone, or it arrives after
     ``horizon_s`` [s] and ``relax`` keeps the arrival), or when
-    ``out_of_time`` says so before a drone.
+    ``out_of_time`` says so before a drone. A drone whose flight ends short
+    of its goal (it holds there after an earlier reflex) keeps it
+    (:func:`_merge` gives its goal up).
     """
     if committed is None or any(d not in committed.curves for d in names) or \
             any(d in off_plan for d in names):
         return None
     rests = {d: committed.rest(d, handover_s) for d in names}
     into = [d for d in names if _enters_zone(world, rests[d])]
-    if not into or any(d not in into for d in touched(world, committed, handover_s)):
+    if not into:
         return None
+    circles = geometry.circles_array(world.strike_zones)
+    if any(d not in into and _near_zone(rests[d], circles)
+           for d in touched(world, committed, handover_s)):
+        return None                 # the others (held short of the goal, too) keep theirs
     kept = {d: rests[d] for d in names if d not in into}
     if RELAX_ARRIVAL not in world.planner.relax and _arrive_late(kept, horizon_s):
         return None                 # a kept flight would arrive after T

@@ -16,7 +16,7 @@ from formation_planner_ros.core import replan as replan_module
 from formation_planner_ros.core.curves import Accelerating, Shifted, Spliced, Straight
 from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import (
-    DETECTION, Drone, Pose2D, RELAX_ARRIVAL, STRIKE, Threat)
+    DETECTION, Drone, Pose2D, RELAX_ARRIVAL, RELAX_GOAL, STRIKE, Threat)
 from formation_planner_ros.core.planner import plan
 from formation_planner_ros.core.reach import disc_covered, proven_unavoidable
 from formation_planner_ros.core.replan import (
@@ -243,6 +243,34 @@ def test_a_failed_full_replan_first_brakes_the_drone_flying_into_the_zone_then_r
     judge(again, world, braking, 51.1)
     for d in world.drones:
         assert math.dist(again.flown[d.id].end_xy, d.goal) < 1e-6
+
+
+def test_after_a_reflex_the_held_drones_keep_their_holds_in_the_next_reflex():
+    """A second zone ahead of the one drone still flying: the reflex answers again at once."""
+    committed = first_plan()
+    world = zone_ahead(committed, 'uav2', 50.0, 60.0)
+
+    def reflex_slot(at_s):
+        return lambda phase: None if phase == LADDER_URGENT else LadderSlot(at_s, 99.9, 1.0)
+
+    first = replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=no_full_plan,
+                   ladder_handover=reflex_slot(50.1))
+    assert first.ladder == LADDER_REFLEX and sorted(first.plan.held) == ['uav1', 'uav2', 'uav3']
+    braking = Committed(first.flown, first.start_s)
+    pop = zone_ahead(braking, 'uav4', 51.0, 60.0, 100.0).threats[0]
+    world = dataclasses.replace(world, threats=world.threats + (
+        dataclasses.replace(pop, id='pop2'),))
+    assert touched(world, braking, 51.1) == ['uav1', 'uav2', 'uav3', 'uav4']   # off their goals
+    out = replan(world, braking, 51.0, seed=5, horizon_s=99.0, plan_fn=no_full_plan,
+                 ladder_handover=reflex_slot(51.1))
+    assert out.ok and out.ladder == LADDER_REFLEX and out.step == STEP_HOLD, out.ladder
+    assert sorted(out.kept) == ['uav1', 'uav2', 'uav3'] and sorted(out.plan.held) == [
+        'uav1', 'uav2', 'uav3', 'uav4']
+    assert RELAX_GOAL in out.plan.relaxed
+    assert any(w.startswith('uav1: keeps its flight, which holds at') for w in out.plan.warnings)
+    for drone in ('uav1', 'uav2', 'uav3'):         # where they hold, bit for bit
+        np.testing.assert_array_equal(out.flown[drone].end_xy, first.flown[drone].end_xy)
+    judge(out, world, braking, 51.1)
 
 
 def _reflex_only(world, committed, planned):
