@@ -427,8 +427,8 @@ def _merge(scenario: Scenario, parts: Sequence[Plan], kept: Mapping[str, Curve],
                 short.append(d.id)
     first = parts[0]
     warnings = tuple(w for p in parts for w in p.warnings) + tuple(
-        f'{d}: keeps its flight, which holds at ({kept[d].end_xy[0]:.1f}, '
-        f'{kept[d].end_xy[1]:.1f}) short of its goal' for d in short)
+        f'{d}: keeps its flight, which ends at ({kept[d].end_xy[0]:.1f}, '
+        f'{kept[d].end_xy[1]:.1f}), not at its goal' for d in short)
     relaxed = tuple(dict.fromkeys([r for p in parts for r in p.relaxed]
                                   + ([RELAX_GOAL] if short else [])))
     late = _arrive_late(kept, horizon_s) if RELAX_ARRIVAL in scenario.planner.relax else []

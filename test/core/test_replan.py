@@ -267,7 +267,7 @@ def test_after_a_reflex_the_held_drones_keep_their_holds_in_the_next_reflex():
     assert sorted(out.kept) == ['uav1', 'uav2', 'uav3'] and sorted(out.plan.held) == [
         'uav1', 'uav2', 'uav3', 'uav4']
     assert RELAX_GOAL in out.plan.relaxed
-    assert any(w.startswith('uav1: keeps its flight, which holds at') for w in out.plan.warnings)
+    assert any(w.startswith('uav1: keeps its flight, which ends at (') for w in out.plan.warnings)
     for drone in ('uav1', 'uav2', 'uav3'):         # where they hold, bit for bit
         np.testing.assert_array_equal(out.flown[drone].end_xy, first.flown[drone].end_xy)
     judge(out, world, braking, 51.1)
