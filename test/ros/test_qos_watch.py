@@ -9,6 +9,7 @@ another message type on one of its topics.
 
 from formation_planner_ros.evaluation.rig import Rig, TIMEOUT_S
 from formation_planner_ros.evaluation.ros_harness import Collector, spin_for, spin_until
+from formation_planner_ros.ros.mock_formation import MockFormation
 from formation_planner_ros.ros.qos import PATH_QOS, THREATS_QOS, THREATS_SUB_QOS
 from formation_planner_ros.ros.qos_watch import mismatch, type_name, WATCH_PERIOD_S
 from nav_msgs.msg import Path
@@ -16,6 +17,7 @@ from rcl_interfaces.msg import Log
 import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
@@ -37,6 +39,18 @@ def test_the_replanners_endpoints_have_no_rclpy_event_handlers(rig):
            if e.topic_name != '/parameter_events']       # rclpy's own publisher keeps them
     assert len(own) >= 14 and not [e.topic_name for e in own if e.event_handlers]
     assert len(list(node.waitables)) <= 2, list(node.waitables)
+
+
+def test_the_mock_formations_endpoints_have_no_rclpy_event_handlers(ros_context):
+    mock = MockFormation(context=ros_context,
+                         parameter_overrides=[Parameter('time_scale', value=4.0)])
+    try:
+        own = [e for e in [*mock.publishers, *mock.subscriptions]
+               if e.topic_name != '/parameter_events']
+        assert len(own) >= 9 and '/clock' in [e.topic_name for e in own]
+        assert not [e.topic_name for e in own if e.event_handlers]
+    finally:
+        mock.destroy_node()
 
 
 def test_peers_that_cannot_match_a_topic_are_told_once_each(ros_context):
