@@ -347,7 +347,7 @@ def touched(scenario: Scenario, committed: Committed, at_s: float) -> List[str]:
 
 
 def _off_goal(flight: Curve, goal) -> bool:
-    """Return True when ``flight`` ends elsewhere than at ``goal`` [m] (it holds short of it)."""
+    """Return True when ``flight`` ends elsewhere than at ``goal`` [m] (short, or it moved)."""
     return bool(np.hypot(*(flight.end_xy - np.asarray(goal))) > 1e-6)
 
 
@@ -1026,9 +1026,8 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     if not into:
         return None
     circles = geometry.circles_array(world.strike_zones)
-    if any(d not in into and _near_zone(rests[d], circles)
-           for d in touched(world, committed, handover_s)):
-        return None                 # the others (held short of the goal, too) keep theirs
+    if any(_near_zone(rests[d], circles) for d in names if d not in into):
+        return None                 # the others (short of their goals, too) keep theirs
     kept = {d: rests[d] for d in names if d not in into}
     if RELAX_ARRIVAL not in world.planner.relax and _arrive_late(kept, horizon_s):
         return None                 # a kept flight would arrive after T
