@@ -33,6 +33,9 @@ import numpy as np
 DIRECTIONS = 36            # candidate headings of a way out
 MIN_STRAIGHT_M = 20.0      # straight flight after the turn, at least [m]
 SAMPLE_STEP_M = 0.5        # resolution of the length inside zones [m]
+#: A lead-in is sampled at most this many times (every SAMPLE_STEP_M up to 10 km, more
+#: coarsely beyond: a zone kilometres wide made one lead-in allocate gigabytes).
+MAX_LEAD_SAMPLES = 20000
 START_RADIUS_FACTOR = 1.02
 BRAKE_FACTOR = 1.02        # a stop's straight is this much longer than the braking distance [-]
 TURN_STRAIGHT_FACTOR = 0.6  # after a turn, fly straight at least this x its radius [-]
@@ -143,7 +146,8 @@ def _lead(xy: np.ndarray, heading: Optional[float], radius: float, psi: float,
                 path = line_arc_path(np.array([start, xy, via]), [0.0, corner_radius, 0.0])
         except PathError:
             return None
-        p = np.append(np.arange(0.0, path.total_length, SAMPLE_STEP_M), path.total_length)
+        step = max(SAMPLE_STEP_M, path.total_length / MAX_LEAD_SAMPLES)
+        p = np.append(np.arange(0.0, path.total_length, step), path.total_length)
         pts = path(p)
         if not len(strike):
             break
@@ -164,8 +168,8 @@ def _lead(xy: np.ndarray, heading: Optional[float], radius: float, psi: float,
     new = gap[0] >= 0.0                        # zones the drone is not in already
     entered = (gap[:, new] < 0.0).any(axis=1) if new.any() else np.zeros(len(p), dtype=bool)
     crosses = tuple(int(k) for k in np.nonzero((gap < 0.0).any(axis=0))[0])
-    return Lead(via, psi, path.total_length, crosses, float(inside.sum() * SAMPLE_STEP_M),
-                path, float(entered.sum() * SAMPLE_STEP_M), corner, corner_radius)
+    return Lead(via, psi, path.total_length, crosses, float(inside.sum() * step),
+                path, float(entered.sum() * step), corner, corner_radius)
 
 
 _LEADS = Memo(CACHE_SIZE)

@@ -2,6 +2,7 @@
 
 import dataclasses
 import math
+import tracemalloc
 
 from formation_planner_ros.core import escape, load_scenario, plan, Pose2D
 from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
@@ -165,6 +166,25 @@ def test_lead_ins_too_long_to_screen_are_left_to_the_exact_one(monkeypatch):
     every = escape._way_out(here, 0.0, 15.0, zone, 5.0, None, LIMITS)
     assert (lead.heading, lead.length_m, lead.inside_m) == \
         (every.heading, every.length_m, every.inside_m)
+
+
+def test_a_way_out_of_a_zone_a_thousand_kilometres_wide_is_sampled_coarsely():
+    """At most MAX_LEAD_SAMPLES samples a lead-in: its lengths to a step, its memory bounded."""
+    here, zone = np.array([0.0, 0.0]), np.array([[0.0, 0.0, 1.0e6]])
+    tracemalloc.start()
+    try:
+        lead = escape._way_out(here, None, 0.0, zone, 5.0, None, LIMITS)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 20e6, f'{peak / 1e6:.0f} MB'         # 0.5 m samples: about 1 GB
+    step = lead.length_m / escape.MAX_LEAD_SAMPLES
+    assert lead.crosses == (0,) and lead.entered_m == 0.0
+    assert 1.0e6 <= lead.inside_m <= 1.0e6 + 2.0 * step
+    assert lead.length_m >= 1.0e6 + 5.0                # out of it, and its clearance
+    short = escape._way_out(here, None, 0.0, np.array([[0.0, 0.0, 4000.0]]), 5.0, None, LIMITS)
+    assert short.inside_m == round(short.inside_m / escape.SAMPLE_STEP_M) * \
+        escape.SAMPLE_STEP_M                           # 0.5 m samples up to 10 km
 
 
 def test_the_screening_samples_only_zones_within_reach_and_so_much_at_once(monkeypatch):
