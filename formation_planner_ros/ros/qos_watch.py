@@ -44,11 +44,6 @@ def subscription_events() -> SubscriptionEventCallbacks:
     return SubscriptionEventCallbacks(use_default_callbacks=False)
 
 
-def type_name(msg_type) -> str:
-    """Return the ROS name of a message class, e.g. ``'nav_msgs/msg/Path'``."""
-    return f'{msg_type.__module__.split(".")[0]}/msg/{msg_type.__name__}'
-
-
 def _node_name(info) -> str:
     """Return the fully qualified name of the node of a graph endpoint."""
     return f'{info.node_namespace.rstrip("/")}/{info.node_name}'

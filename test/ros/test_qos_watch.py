@@ -11,7 +11,7 @@ from formation_planner_ros.evaluation.rig import Rig, TIMEOUT_S
 from formation_planner_ros.evaluation.ros_harness import Collector, spin_for, spin_until
 from formation_planner_ros.ros.mock_formation import MockFormation
 from formation_planner_ros.ros.qos import PATH_QOS, THREATS_QOS, THREATS_SUB_QOS
-from formation_planner_ros.ros.qos_watch import mismatch, type_name, WATCH_PERIOD_S
+from formation_planner_ros.ros.qos_watch import mismatch, WATCH_PERIOD_S
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import Log
 import rclpy
@@ -92,6 +92,11 @@ def test_peers_that_cannot_match_a_topic_are_told_once_each(ros_context):
         rig.destroy()
 
 
+def type_name(msg_type) -> str:
+    """Return the ROS name of a message class, e.g. ``'nav_msgs/msg/Path'``."""
+    return f'{msg_type.__module__.split(".")[0]}/msg/{msg_type.__name__}'
+
+
 class _Info:
     """The fields of a ``TopicEndpointInfo`` that :func:`mismatch` reads."""
 
@@ -101,7 +106,6 @@ class _Info:
 
 
 def test_mismatch_names_what_keeps_a_peer_away():
-    assert type_name(MarkerArray) == 'visualization_msgs/msg/MarkerArray'
     # a subscription of this node: the peer publishes
     own = _Info(MarkerArray, THREATS_SUB_QOS, 'replanner')
     assert mismatch(False, own, _Info(MarkerArray, THREATS_QOS)) is None
