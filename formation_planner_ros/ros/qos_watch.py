@@ -30,8 +30,10 @@ from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import qos_check_compatible, QoSCompatibility
 
-#: The graph is checked this often [s] (steady time).
+#: Each topic's peers are checked this often [s] (steady time) ...
 WATCH_PERIOD_S = 1.0
+#: ... a slice of the topics at a time: the timer ticks this many times a period.
+WATCH_SLICES = 10
 
 
 def publisher_events() -> PublisherEventCallbacks:
@@ -79,45 +81,52 @@ class QosWatch:
     It watches the node's publishers and subscriptions that have no event
     handlers of their own (those made with :func:`publisher_events` and
     :func:`subscription_events`; rclpy's own, such as ``/parameter_events``,
-    keep its default ones) on a timer of steady time, every
-    :data:`WATCH_PERIOD_S`.
+    keep its default ones) on a timer of steady time: each topic once a
+    :data:`WATCH_PERIOD_S`, one in :data:`WATCH_SLICES` of them a tick, so
+    that a formation of 64 drones (about 200 topics, 0.15 ms each) does not
+    hold the executor for 30 ms at once.
     """
 
     def __init__(self, node: Node, callback_group=None) -> None:
         """Watch the peers of ``node``'s endpoints from now on."""
         self._node = node
-        self._told: Set[Tuple[str, bytes]] = set()
-        self.timer = node.create_timer(WATCH_PERIOD_S, self.check, callback_group=callback_group,
+        self._told: Dict[Tuple[str, bool], Set[bytes]] = {}    # pairs told, per endpoint
+        self._tick = 0
+        self.timer = node.create_timer(WATCH_PERIOD_S / WATCH_SLICES, self.check,
+                                       callback_group=callback_group,
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
 
-    def _topics(self) -> Set[Tuple[bool, str]]:
-        """Return ``(is publisher, topic)`` of every watched endpoint."""
-        return {(isinstance(e, Publisher), e.topic_name)
-                for e in [*self._node.publishers, *self._node.subscriptions]
-                if not e.event_handlers}
+    def _topics(self) -> List[Tuple[bool, str]]:
+        """Return ``(is publisher, topic)`` of every watched endpoint, sorted."""
+        return sorted({(isinstance(e, Publisher), e.topic_name)
+                       for e in [*self._node.publishers, *self._node.subscriptions]
+                       if not e.event_handlers})
 
     def check(self) -> List[str]:
-        """Log (WARN) and return the mismatches not told before."""
+        """Log (WARN) and return the mismatches of this tick's topics not told before."""
         node = self._node
         name, namespace = node.get_name(), node.get_namespace()
-        seen: Set[Tuple[str, bytes]] = set()
-        found: Dict[Tuple[str, bytes], str] = {}
-        for is_publisher, topic in sorted(self._topics()):
+        topics = self._topics()[self._tick % WATCH_SLICES::WATCH_SLICES]
+        self._tick += 1
+        out = []
+        for is_publisher, topic in topics:
             publishers = node.get_publishers_info_by_topic(topic)
             subscriptions = node.get_subscriptions_info_by_topic(topic)
             mine, peers = (publishers, subscriptions) if is_publisher else \
                 (subscriptions, publishers)
+            told = self._told.get((topic, is_publisher), set())
+            seen = set()
             for own in mine:
                 if (own.node_name, own.node_namespace) != (name, namespace):
                     continue
                 for peer in peers:
-                    key = (topic, bytes(own.endpoint_gid) + bytes(peer.endpoint_gid))
+                    key = bytes(own.endpoint_gid) + bytes(peer.endpoint_gid)
                     seen.add(key)
-                    why = None if key in self._told else mismatch(is_publisher, own, peer)
+                    why = None if key in told else mismatch(is_publisher, own, peer)
                     if why is not None:
-                        found[key] = f'{topic}: {why}'
-        self._told &= seen          # a peer gone and back is told again
-        self._told |= set(found)
-        for text in found.values():
+                        told.add(key)
+                        out.append(f'{topic}: {why}')
+            self._told[(topic, is_publisher)] = told & seen   # gone and back: told again
+        for text in out:
             node.get_logger().warning(text)
-        return list(found.values())
+        return out
