@@ -34,6 +34,8 @@ from rclpy.qos import qos_check_compatible, QoSCompatibility
 WATCH_PERIOD_S = 1.0
 #: ... a slice of the topics at a time: the timer ticks this many times a period.
 WATCH_SLICES = 10
+#: The node name the graph gives an endpoint whose node is not discovered yet.
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 
 
 def publisher_events() -> PublisherEventCallbacks:
@@ -122,6 +124,8 @@ class QosWatch:
                 for peer in peers:
                     key = bytes(own.endpoint_gid) + bytes(peer.endpoint_gid)
                     seen.add(key)
+                    if peer.node_name == UNKNOWN_NODE:
+                        continue        # discovered before its node: told once it is known
                     why = None if key in told else mismatch(is_publisher, own, peer)
                     if why is not None:
                         told.add(key)
