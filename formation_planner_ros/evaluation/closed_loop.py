@@ -138,8 +138,13 @@ def _jumps(before: Curve, after: Curve, t: float) -> Tuple[float, float]:
 
 
 def run_mission(base: Scenario, seed: int, kind: str, popups: int = 4,
-                latency_s: float = 0.3, hindsight: bool = True) -> MissionResult:
-    """Fly one mission of ``base`` with ``popups`` zones of ``kind``; return what was flown."""
+                latency_s: float = 0.3, hindsight: bool = True,
+                time_budget_s: float = 5.0) -> MissionResult:
+    """
+    Fly one mission of ``base`` with ``popups`` zones of ``kind``; return what was flown.
+
+    Each replan may plan for ``time_budget_s`` [s] of wall time.
+    """
     rng = np.random.default_rng(np.random.SeedSequence([seed, 17 if kind == 'far' else 29]))
     result = MissionResult(seed, kind, 0)
     horizon = base.horizon_s
@@ -165,7 +170,7 @@ def run_mission(base: Scenario, seed: int, kind: str, popups: int = 4,
         handover = float(t_pop) + latency_s
         left = max(horizon - handover, 10.0)
         outcome = replan(world, committed, handover, seed=seed + n + 1, horizon_s=left,
-                         time_budget_s=5.0)
+                         time_budget_s=time_budget_s)
         if not outcome.ok:
             result.failed.append(f'{outcome.plan.failure_code}: {outcome.plan.failure}')
             result.failed_zones.append(zone.id)

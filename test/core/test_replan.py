@@ -845,9 +845,13 @@ def test_close_missions_whose_entries_were_avoidable_keep_out(seed, drone):
     with the same limits) kept out where the replan had it cross: in 341 and
     213 its swerves came within d_min of neighbours that cross the zone
     themselves, until a crosser other than the first could be planned first;
-    in 87 the turn at its speed after a swerve ran into the zone.
+    in 87 the turn at its speed after a swerve ran into the zone. What is
+    planned is tested, not how fast: a replan of 341 takes 4.3 s on the
+    2-core test machine, near the missions' 5 s budget, so a loaded machine
+    cut it short (a budget of a minute here).
     """
-    result = run_mission(SCENARIO, seed, 'close', popups=5, hindsight=False)
+    result = run_mission(SCENARIO, seed, 'close', popups=5, hindsight=False,
+                         time_budget_s=60.0)
     assert result.safe_or_unavoidable
     assert all(e.proven_unavoidable for e in result.entries if e.drone == drone)
     assert not result.failed
