@@ -22,7 +22,7 @@ that names the topic, the peer node and what is wrong; a peer that goes
 away and comes back is told again.
 """
 
-from typing import Dict, List, Optional, Set, Tuple
+from typing import Callable, Dict, List, Optional, Set, Tuple
 
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
@@ -89,12 +89,13 @@ class QosWatch:
     hold the executor for 30 ms at once.
     """
 
-    def __init__(self, node: Node, callback_group=None) -> None:
-        """Watch the peers of ``node``'s endpoints from now on."""
+    def __init__(self, node: Node, callback_group=None,
+                 guard: Callable[[Callable], Callable] = lambda check: check) -> None:
+        """Watch the peers of ``node``'s endpoints from now on (``guard`` wraps each check)."""
         self._node = node
         self._told: Dict[Tuple[str, bool], Set[bytes]] = {}    # pairs told, per endpoint
         self._tick = 0
-        self.timer = node.create_timer(WATCH_PERIOD_S / WATCH_SLICES, self.check,
+        self.timer = node.create_timer(WATCH_PERIOD_S / WATCH_SLICES, guard(self.check),
                                        callback_group=callback_group,
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
 
