@@ -19,13 +19,14 @@ up, drones may arrive earlier.
 """
 
 from dataclasses import dataclass, field
-from typing import List, Mapping, Optional, Sequence, Tuple
+from typing import Callable, List, Mapping, Optional, Sequence, Tuple
 
 from formation_planner_ros.core.curves import Curve
 from formation_planner_ros.core.line_arc import MIN_RADIUS_M
 from formation_planner_ros.core.model import RELAX_ARRIVAL, RELAX_TIMING, Scenario
 from formation_planner_ros.core.result import (
-    DronePlan, FAIL_HORIZON, FAIL_PATH_LENGTH, FAIL_SEPARATION, FAIL_TRAJECTORY)
+    CUT_SHORT, DronePlan, FAIL_HORIZON, FAIL_PATH_LENGTH, FAIL_SEPARATION, FAIL_TIMEOUT,
+    FAIL_TRAJECTORY)
 from formation_planner_ros.core.self_check import exposure_length
 from formation_planner_ros.core.speed_profile import (
     fastest, is_flying, Limits, ProfileError, SpeedPlan)
@@ -127,7 +128,8 @@ def _speed_plan(scenario: Scenario, name: str, waypoints: np.ndarray, start: Fli
 
 def fly(scenario: Scenario, names: Sequence[str], waypoints: Sequence[np.ndarray],
         starts: Sequence[FlightStart], horizon: float, strike: np.ndarray,
-        fixed: Sequence[Tuple[str, Curve]] = ()) -> Flights:
+        fixed: Sequence[Tuple[str, Curve]] = (),
+        cancelled: Optional[Callable[[], bool]] = None) -> Flights:
     """
     Return the timed flights of drones ``names`` along their node polylines.
 
@@ -136,7 +138,8 @@ def fly(scenario: Scenario, names: Sequence[str], waypoints: Sequence[np.ndarray
     radii [m]; ``fixed`` named curves other drones fly (kept plans, other
     formations) that every flight keeps ``d_min`` from. Raises
     :class:`FlightFailure` with the code and reason when no safe flight
-    exists.
+    exists, or with ``timeout`` once ``cancelled()`` returns True (checked
+    at every round of time coordination).
     """
     limits = Limits.of(scenario)
     relax = scenario.planner.relax
@@ -169,10 +172,13 @@ def fly(scenario: Scenario, names: Sequence[str], waypoints: Sequence[np.ndarray
         timings = [cruising(p, arrival) for p in plans]
         outcome = coordinate(timings, names, scenario.min_separation_m,
                              PAIR_DT_S, latest, limits.max_accel_mps2,
-                             fixed_curves, fixed_names, at_rest, earliest_s=earliest)
-        if outcome.ok:
+                             fixed_curves, fixed_names, at_rest, earliest_s=earliest,
+                             cancelled=cancelled)
+        if outcome.ok or outcome.cut:
             break
     assert outcome is not None  # _timing_windows gives at least one window
+    if outcome.cut:
+        raise FlightFailure(FAIL_TIMEOUT, f'{CUT_SHORT} during time coordination')
     if not outcome.ok:
         raise FlightFailure(FAIL_SEPARATION, outcome.reason)
     if earliest < (1.0 - FORMATION_SPREAD) * arrival - 1e-9:

@@ -38,7 +38,7 @@ from formation_planner_ros.core.path_nodes import DroneTask, plan_nodes
 from formation_planner_ros.core.placement import placement_problems
 from formation_planner_ros.core.qp import DeviationQP
 from formation_planner_ros.core.result import (
-    Diagnostics, DronePlan, FAIL_INPUT, FAIL_INTERNAL, FAIL_NO_DIRECTION, FAIL_NO_ROUTE,
+    CUT_SHORT, Diagnostics, DronePlan, FAIL_INPUT, FAIL_INTERNAL, FAIL_NO_DIRECTION, FAIL_NO_ROUTE,
     FAIL_PATH_LENGTH, FAIL_TIMEOUT, Plan, STATUS_FAILED, STATUS_OK)
 from formation_planner_ros.core.speed_profile import is_flying, Limits
 import numpy as np
@@ -93,7 +93,8 @@ def plan(scenario: Scenario, seed: int = 0,
          horizon_s: Optional[float] = None,
          time_budget_s: Optional[float] = None,
          fixed: Sequence[Tuple[str, Curve]] = (),
-         leads: Optional[Mapping[str, object]] = None) -> Plan:
+         leads: Optional[Mapping[str, object]] = None,
+         cancelled: Optional[Callable[[], bool]] = None) -> Plan:
     """
     Plan safe trajectories for every drone of ``scenario``; return the plan.
 
@@ -110,8 +111,10 @@ def plan(scenario: Scenario, seed: int = 0,
     in the plan (``DronePlan.unavoidable``) and its warnings.
     ``time_budget_s`` [s] bounds the planning time: past it, the planner
     stops at the next stage and fails with ``timeout`` (stages are short,
-    so it overruns by a stage at most). The same scenario, seed and poses
-    always give the same plan.
+    so it overruns by a stage at most). Once ``cancelled()`` returns True
+    (newer input makes the plan moot), the planner stops at the next stage
+    or round of time coordination and fails with ``timeout``. The same
+    scenario, seed and poses always give the same plan.
     """
     t0 = perf_counter()
     deadline = None if time_budget_s is None else t0 + float(time_budget_s)
@@ -133,7 +136,7 @@ def plan(scenario: Scenario, seed: int = 0,
             diag.node_attempts = attempt + 1
             try:
                 drones, flights = _plan_once(scenario, starts, horizon, seed, attempt, diag,
-                                             deadline, fixed)
+                                             deadline, fixed, cancelled)
             except PlanningFailure as exc:
                 failure = exc
                 if not exc.retry:
@@ -255,12 +258,16 @@ def _check_inputs(scenario: Scenario, starts: Sequence[_Start], horizon: float) 
 
 def _plan_once(scenario: Scenario, starts: Sequence[_Start], horizon: float, seed: int,
                attempt: int, diag: Diagnostics, deadline: Optional[float],
-               fixed: Sequence[Tuple[str, Curve]]) -> Tuple[List[DronePlan], Flights]:
+               fixed: Sequence[Tuple[str, Curve]],
+               cancelled: Optional[Callable[[], bool]]) -> Tuple[List[DronePlan], Flights]:
     """Run all stages once with the random stream of ``attempt``; return the drone plans."""
     def on_time(stage: str) -> None:
         if deadline is not None and perf_counter() > deadline:
             raise PlanningFailure(FAIL_TIMEOUT, f'planning time budget exceeded before the '
                                   f'{stage} stage (attempt {attempt + 1})', retry=False)
+        if cancelled is not None and cancelled():
+            raise PlanningFailure(FAIL_TIMEOUT, f'{CUT_SHORT} before the {stage} stage '
+                                  f'(attempt {attempt + 1})', retry=False)
 
     cfg = scenario.planner
     margin = cfg.safety_margin_m
@@ -336,9 +343,9 @@ def _plan_once(scenario: Scenario, starts: Sequence[_Start], horizon: float, see
             FlightStart(s.xy, s.heading, s.speed, s.escape_from, s.stop_first, s.escape_m > 0.0,
                         s.corner_radius_m if s.corner is not None else None)
             for s in starts],
-            horizon, strike, fixed)
+            horizon, strike, fixed, cancelled)
     except FlightFailure as exc:
-        raise PlanningFailure(exc.code, exc.reason) from None
+        raise PlanningFailure(exc.code, exc.reason, retry=exc.code != FAIL_TIMEOUT) from None
     finally:
         stage['flights'] = stage.get('flights', 0.0) + perf_counter() - t_fly
     diag.trajectory_repairs += flights.repairs

@@ -733,8 +733,9 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     there (``others`` moved with it, a drone planned from its pose flown
     straight on to it). Without it the ladder runs once, from
     ``handover_s``, and there is no reflex. Once ``cancelled()`` returns
-    True (newer input makes the answer moot), every attempt from then on is
-    cut short: the replan fails as out of time at its next attempt. Never
+    True (newer input makes the answer moot), the running attempt stops at
+    its next stage (``plan_fn`` is given ``cancelled``) and every attempt
+    from then on is cut short: the replan fails as out of time. Never
     raises, except when ``plan_fn`` raises or returns something that is not
     a plan.
     """
@@ -789,7 +790,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
             fixed = [(n, Shifted(c, swerve.arrival_s)) for n, c in fixed]
             horizon = None if horizon_s is None else max(horizon_s - swerve.arrival_s, 1.0)
         result = plan_fn(_sub(world, which), seed=seed, poses=poses, horizon_s=horizon,
-                         time_budget_s=left(), fixed=fixed, leads=leads)
+                         time_budget_s=left(), fixed=fixed, leads=leads, cancelled=cancelled)
         if not isinstance(result, Plan):
             raise TypeError(f'the planner returned {type(result).__name__}, not a Plan')
         if result.ok:

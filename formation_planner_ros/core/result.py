@@ -23,6 +23,9 @@ FAIL_INTERNAL = 'internal'
 FAIL_TIMEOUT = 'timeout'
 FAIL_HORIZON = 'horizon'
 
+#: How a ``timeout`` failure of a plan cut short by its caller begins.
+CUT_SHORT = 'cut short: newer input makes this plan moot'
+
 
 @dataclass(frozen=True)
 class DronePlan:

@@ -86,7 +86,8 @@ class TimingOutcome:
     Result of :func:`coordinate`: the timed curves and their separation.
 
     ``min_separation_m`` is the closest approach [m] of any checked pair;
-    ``reason`` names the pair and the time of the conflict when not ``ok``.
+    ``reason`` names the pair and the time of the conflict when not ``ok``;
+    ``cut`` tells a coordination its caller cut short.
     """
 
     ok: bool
@@ -95,6 +96,7 @@ class TimingOutcome:
     iterations: int
     retimed: List[int]
     reason: str = ''
+    cut: bool = False
 
 
 class PairTable:
@@ -347,7 +349,8 @@ def cruising(plan: SpeedPlan, arrival_s: float, delay_s: float = 0.0) -> Timing:
 def coordinate(timings: Sequence[Timing], names: Sequence[str], d_min: float, dt: float,
                latest_s: float, accel_mps2: float, fixed: Sequence[Curve] = (),
                fixed_names: Sequence[str] = (), at_rest: Sequence[bool] = (),
-               earliest_s: float = 0.0, max_rounds: Optional[int] = None) -> TimingOutcome:
+               earliest_s: float = 0.0, max_rounds: Optional[int] = None,
+               cancelled: Optional[Callable[[], bool]] = None) -> TimingOutcome:
     """
     Re-time ``timings`` until every pair keeps ``d_min`` [m], or fail with a reason.
 
@@ -355,6 +358,8 @@ def coordinate(timings: Sequence[Timing], names: Sequence[str], d_min: float, dt
     arrives after ``latest_s`` [s] because of a re-timing (a drone whose
     fastest profile is later stays as it is) or flies faster to arrive
     before ``earliest_s`` [s]; ``at_rest[i]`` lets drone ``i`` start later.
+    Once ``cancelled()`` returns True (checked before every round), it
+    stops: not ``ok``, ``cut``.
     """
     timings = list(timings)
     n = len(timings)
@@ -370,6 +375,10 @@ def coordinate(timings: Sequence[Timing], names: Sequence[str], d_min: float, dt
     labels = list(names) + list(fixed_names)
     rounds = 0
     while current > 0.0 and rounds < max_rounds:
+        if cancelled is not None and cancelled():
+            return TimingOutcome(False, curves, table.min_separation(), rounds,
+                                 [k for k in range(n) if timings[k].changes],
+                                 f'cut short after {rounds} re-timing rounds', cut=True)
         rounds += 1
         accepted = None
         ranked: List[Tuple[float, int, int, Timing, TimedPath]] = []

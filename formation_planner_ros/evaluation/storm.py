@@ -294,7 +294,9 @@ def run_storm(rate_hz: float, duration_s: float, seed: int = 0, warmup_s: float 
             if getattr(result, 'failure_code', None) == FAIL_INTERNAL:
                 if not report.internal_failures and dump_failures:
                     with open(dump_failures, 'wb') as f:
-                        pickle.dump((scenario, kwargs), f)
+                        # the caller's cancel flag is a live threading object: not kept
+                        pickle.dump((scenario, {k: v for k, v in kwargs.items()
+                                                if k != 'cancelled'}), f)
                 report.internal_failures.append(result.failure)
             return result
 

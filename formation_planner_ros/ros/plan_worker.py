@@ -13,7 +13,7 @@ the thread that planned). After a fault the same state is planned again
 later: :meth:`PlanWorker.schedule_retry` and :meth:`PlanWorker.take_due_retry`.
 A running plan that newer input makes moot can be cut short
 (:meth:`PlanWorker.preempt`; the planner reads its
-:meth:`PlanWorker.preemption` flag between its attempts and
+:meth:`PlanWorker.preemption` flag at each of its stages and
 :meth:`PlanWorker.settle` once it has its answer), once: the plan after it
 (trigger :data:`TRIGGER_PREEMPT`) runs to its end.
 

@@ -152,7 +152,7 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
         Declare and check parameters; with ``autostart``, configure and activate.
 
         ``planner`` is called as ``planner(scenario, seed=, poses=,
-        horizon_s=, time_budget_s=)`` and returns a
+        horizon_s=, time_budget_s=, fixed=, leads=, cancelled=)`` and returns a
         :class:`~formation_planner_ros.core.result.Plan` (default
         :func:`formation_planner_ros.core.plan`; tests inject faults here).
         Raises :class:`~formation_planner_ros.ros.params.ParameterError`

@@ -14,6 +14,7 @@ import math
 from formation_planner_ros.core import plan
 from formation_planner_ros.core.model import (
     METHOD_GUIDED, METHOD_PAPER, Pose2D, STRIKE, Threat)
+from formation_planner_ros.core.result import CUT_SHORT, FAIL_TIMEOUT
 from formation_planner_ros.evaluation.scenarios import paper_scenario, with_method
 from formation_planner_ros.safety.audit import audit_plan
 import numpy as np
@@ -68,6 +69,37 @@ def test_plans_depend_on_the_seed_only():
         assert np.array_equal(a.trajectory.sample(0.1)[1], b.trajectory.sample(0.1)[1])
     assert any(not np.array_equal(a.waypoints, b.waypoints)
                for a, b in zip(first.drones, other.drones))
+
+
+def _cancelled_at(call):
+    """Return a ``cancelled`` callable that turns True at its ``call``-th call, and its calls."""
+    calls = []
+
+    def cancelled():
+        calls.append(1)
+        return len(calls) >= call
+    return cancelled, calls
+
+
+def test_a_plan_cut_short_stops_at_its_next_stage_or_re_timing_round():
+    """A caller's ``cancelled`` flag ends the plan as out of time; unset, it changes nothing."""
+    scenario = paper_scenario(1)
+    reference = plan(scenario, seed=3)
+    never, checks = _cancelled_at(10 ** 6)
+    same = plan(scenario, seed=3, cancelled=never)
+    assert reference.ok and same.ok and reference.diagnostics.retiming_iterations > 1
+    for a, b in zip(reference.drones, same.drones):
+        assert np.array_equal(a.trajectory.sample(0.1)[1], b.trajectory.sample(0.1)[1])
+    stages = len(checks) - reference.diagnostics.retiming_iterations   # before coordination
+    assert stages == 3                               # route, nodes, trajectory
+    at_once, _ = _cancelled_at(1)
+    cut = plan(scenario, seed=3, cancelled=at_once)
+    assert cut.failure_code == FAIL_TIMEOUT and cut.failure.startswith(CUT_SHORT)
+    assert 'before the route stage' in cut.failure and not cut.drones
+    in_flights, calls = _cancelled_at(stages + 2)      # after the first re-timing round
+    cut = plan(scenario, seed=3, cancelled=in_flights)
+    assert cut.failure == f'{CUT_SHORT} during time coordination', cut.failure
+    assert len(calls) == stages + 2 and cut.diagnostics.node_attempts == 1
 
 
 def _poses_at(result, t_s):

@@ -25,7 +25,7 @@ from formation_planner_ros.core.replan import (
     bound_for, BRAKE_SHARES, Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LADDER_URGENT,
     LadderSlot, replan, STEP_EVASIVE, STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE,
     SWERVE_CLEARANCE_M, SWERVE_ON_S, SWERVE_TRIES, touched)
-from formation_planner_ros.core.result import FAIL_TIMEOUT, STATUS_FAILED
+from formation_planner_ros.core.result import CUT_SHORT, FAIL_TIMEOUT, STATUS_FAILED
 from formation_planner_ros.core.speed_profile import Limits
 from formation_planner_ros.evaluation.closed_loop import run_mission
 from formation_planner_ros.safety import safety_gate
@@ -891,6 +891,23 @@ def test_a_cancelled_replan_tries_nothing_more_and_fails_as_out_of_time():
     out = run(lambda: len(calls) >= 1)            # cancelled while the full replan runs
     assert not out.ok and calls == [len(world.drones)]
     assert out.plan.failure_code == FAIL_TIMEOUT
+
+
+def test_a_replan_cancelled_while_it_plans_stops_inside_that_plan():
+    """The running plan itself is cut short at its next stage, not only the attempts after it."""
+    committed = first_plan()
+    world = zone_ahead(committed, 'uav2', 50.0, 35.0)
+    calls = []
+
+    def planning(scenario, **kwargs):
+        calls.append(kwargs)
+        return plan(scenario, **kwargs)
+
+    out = replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=planning,
+                 cancelled=lambda: len(calls) >= 1)
+    assert len(calls) == 1 and not out.ok
+    assert out.plan.failure_code == FAIL_TIMEOUT
+    assert out.plan.failure.startswith(f'{CUT_SHORT} before the route stage'), out.plan.failure
 
 
 def test_bound_for_names_the_drones_flying_into_a_zone_soon():

@@ -29,7 +29,7 @@ def plans(paths, v0=0.0):
             for p in paths]
 
 
-def run(paths, d_min, names=None, fixed=(), at_rest=None, v0=0.0):
+def run(paths, d_min, names=None, fixed=(), at_rest=None, v0=0.0, cancelled=None):
     """Cruise every path to arrive at HORIZON and coordinate them."""
     speed_plans = plans(paths, v0)
     names = names or [f'uav{i + 1}' for i in range(len(paths))]
@@ -38,7 +38,7 @@ def run(paths, d_min, names=None, fixed=(), at_rest=None, v0=0.0):
     before = [t.curve() for t in timings]
     outcome = coordinate(timings, names, d_min, DT, HORIZON, LIMITS.max_accel_mps2,
                          [c for _, c in fixed], [n for n, _ in fixed], at_rest,
-                         earliest_s=0.9 * HORIZON)
+                         earliest_s=0.9 * HORIZON, cancelled=cancelled)
     return before, outcome
 
 
@@ -79,6 +79,16 @@ def test_three_drones_through_one_point():
     _, outcome = run(paths, 10.0)
     assert outcome.ok, outcome.reason
     assert closest_approach(outcome.curves) >= 10.0
+
+
+def test_a_coordination_cut_short_stops_before_its_next_round():
+    paths = CROSSING + ([[100.0, 100.0], [900.0, 900.0]],)
+    _, whole = run(paths, 10.0)
+    checks = []
+    _, cut = run(paths, 10.0, cancelled=lambda: checks.append(1) or len(checks) > 1)
+    assert whole.ok and whole.iterations > 1
+    assert cut.cut and not cut.ok and cut.iterations == 1 and len(checks) == 2
+    assert not whole.cut
 
 
 def test_already_separated_needs_no_retiming():
