@@ -108,7 +108,7 @@ from dataclasses import dataclass
 import itertools
 import math
 from time import perf_counter
-from typing import Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 
 from formation_planner_ros.core import geometry
 from formation_planner_ros.core.curves import (
@@ -119,8 +119,8 @@ from formation_planner_ros.core.model import (
 from formation_planner_ros.core.planner import ESCAPE_CLEARANCE_FACTOR, plan
 from formation_planner_ros.core.reach import proven_unavoidable
 from formation_planner_ros.core.result import (
-    DronePlan, FAIL_INPUT, FAIL_NO_ROUTE, FAIL_PATH_LENGTH, FAIL_TIMEOUT, Plan, STATUS_FAILED,
-    STATUS_OK)
+    CUT_SHORT, DronePlan, FAIL_INPUT, FAIL_NO_ROUTE, FAIL_PATH_LENGTH, FAIL_TIMEOUT, Plan,
+    STATUS_FAILED, STATUS_OK)
 from formation_planner_ros.core.speed_profile import fastest, Limits, ProfileError
 import numpy as np
 
@@ -282,6 +282,10 @@ class LadderSlot:
 LADDER_REFLEX, LADDER_QUICK, LADDER_AGAIN = 'reflex', 'quick', 'again'
 #: The reflex asked for before the full replan, when a drone flies into a zone soon.
 LADDER_URGENT = 'urgent'
+
+
+class _Moot(Exception):
+    """The caller cut the replan short: unwinds whatever step plans, up to :func:`replan`."""
 
 
 def ahead(pose: Pose2D, seconds: float) -> Pose2D:
@@ -734,8 +738,9 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     straight on to it). Without it the ladder runs once, from
     ``handover_s``, and there is no reflex. Once ``cancelled()`` returns
     True (newer input makes the answer moot), the running attempt stops at
-    its next stage (``plan_fn`` is given ``cancelled``) and every attempt
-    from then on is cut short: the replan fails as out of time. Never
+    its next stage (``plan_fn`` is given ``cancelled``), the reflex and the
+    ladder at their next step, no phase starts, and the replan fails as out
+    of time (:data:`~.result.CUT_SHORT`). Never
     raises, except when ``plan_fn`` raises or returns something that is not
     a plan.
     """
@@ -763,6 +768,10 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
             return deadline if phase_deadline is None else phase_deadline
         return min(deadline, phase_deadline)
 
+    def moot() -> bool:
+        """Return True once the caller has cut the replan short (nothing more is planned)."""
+        return cancelled is not None and cancelled()
+
     def left() -> Optional[float]:
         end = limit()
         return None if end is None else max(end - perf_counter(), 1e-3)
@@ -773,6 +782,8 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                 swerve: Optional[Curve] = None) -> Optional[Plan]:
         """Plan ``which``; with a ``swerve`` (one drone) from where the swerve ends."""
         nonlocal failure, cut
+        if moot():
+            raise _Moot()
         end = limit()
         if end is not None and perf_counter() > end:
             cut = True
@@ -799,6 +810,8 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
         seen.append(result)
         if failure is None or failure.failure_code in (FAIL_TIMEOUT,):
             failure = result
+        if moot():
+            raise _Moot()
         return None
 
     def finish(step: str, result: Plan, kept: Mapping[str, Curve]) -> Replan:
@@ -864,10 +877,17 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
         hand_over_at(slot, earlier=phase == LADDER_URGENT)
         phase_deadline = (None if slot.budget_s is None
                           else perf_counter() + max(slot.budget_s, 0.0))
-        out = run()
+        out = unless_moot(run)
         cut = cut or (phase_deadline is not None and perf_counter() > phase_deadline)
         phase_deadline = None       # late for its handover is cut short, too
         return None if out is None else dataclasses.replace(out, ladder=phase)
+
+    def unless_moot(run: Callable[[], Optional[Any]]) -> Optional[Any]:
+        """Return what ``run`` returns, or None once the caller cut the replan short."""
+        try:
+            return run()
+        except _Moot:
+            return None
 
     def out_of_time() -> bool:
         """Return True past the deadline, or when every attempt so far ran out of time."""
@@ -916,6 +936,8 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
         nonlocal cut
 
         def past() -> bool:
+            if moot():
+                raise _Moot()
             end = limit()
             return end is not None and perf_counter() > end
 
@@ -943,7 +965,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
             # the urgent reflex left the answer to the full replan on the promise that
             # the reflex after a failed one comes by fallback_s: a slow one is cut short
             phase_deadline = perf_counter() + max(urgent.full_budget_s, 0.0)
-    full = attempt(STEP_FULL, scenario, names, others)
+    full = unless_moot(lambda: attempt(STEP_FULL, scenario, names, others))
     late = phase_deadline is not None and perf_counter() > phase_deadline
     if phase_deadline is not None and (late or (full is None and cut)):
         full_cut_s = perf_counter() - started
@@ -958,11 +980,13 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
                       states=states, horizon_s=horizon_s, full_cut_s=full_cut_s)
     at_full = (handover_s, horizon_s, dict(states), list(others), failure)
     if ladder_handover is None:
-        out = ladder()
+        out = unless_moot(ladder)
         if out is not None:
             return out
     else:
         for phase in (LADDER_REFLEX, LADDER_QUICK, LADDER_AGAIN):
+            if moot():
+                break
             slot = ladder_handover(phase)
             if slot is None:
                 continue
@@ -980,6 +1004,10 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
             failure = dataclasses.replace(
                 failure, failure_code=FAIL_TIMEOUT,
                 failure=f'planning time budget exceeded in the ladder ({failure.failure})')
+    if moot():
+        no_plan = f'{CUT_SHORT} (the replan)'
+        if failure is not None and not (failure.failure or '').startswith(CUT_SHORT):
+            failure = None
     final = failure if failure is not None else Plan(
         scenario=scenario.name, status=STATUS_FAILED, seed=seed, planning_time_s=0.0,
         failure=no_plan, failure_code=FAIL_TIMEOUT, method=scenario.planner.method)

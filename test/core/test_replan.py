@@ -910,6 +910,41 @@ def test_a_replan_cancelled_while_it_plans_stops_inside_that_plan():
     assert out.plan.failure.startswith(f'{CUT_SHORT} before the route stage'), out.plan.failure
 
 
+def test_a_replan_cancelled_in_its_ladder_plans_nothing_more(monkeypatch):
+    """Once cut short, no step of the ladder goes on: no plan, no turn away, no lead-in."""
+    committed = first_plan()
+    world = zone_ahead(committed, 'uav2', 50.0, 35.0)
+    calls, late, flag = [], [], []
+
+    def planning(scenario, **kwargs):
+        calls.append(len(scenario.drones))
+        if len(calls) == 2:
+            flag.append(True)       # the flag comes while the ladder's first plan runs
+        return no_full_plan(scenario, **kwargs)
+
+    for name in ('_turn_away', '_evasive_leads', '_through_one', '_hold_one', '_keep_one'):
+        real = getattr(replan_module, name)
+        monkeypatch.setattr(replan_module, name, lambda *args, real=real, name=name, **kw: (
+            late.append(name) if flag else None) or real(*args, **kw))
+
+    def run(cancelled):
+        calls.clear()
+        return replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=planning,
+                      ladder_handover=lambda phase: (
+                          None if phase in (LADDER_URGENT, LADDER_REFLEX)
+                          else LadderSlot(50.1, 99.9, 2.0)),
+                      cancelled=cancelled)
+
+    whole = run(None)
+    assert whole.ok and len(calls) > 2 and late       # the ladder plans on without a flag
+    late.clear()
+    flag.clear()
+    out = run(lambda: bool(flag))
+    assert calls == [len(world.drones), calls[1]] and late == []
+    assert out.plan.failure_code == FAIL_TIMEOUT
+    assert out.plan.failure.startswith(CUT_SHORT), out.plan.failure
+
+
 def test_bound_for_names_the_drones_flying_into_a_zone_soon():
     committed = first_plan()
     state = committed.state('uav2', 50.0)
