@@ -52,8 +52,12 @@ def test_shipped_files_come_from_an_installed_share_before_the_source_tree(tmp_p
 
 def test_child_processes_are_stopped_and_killed_at_the_deadline(tmp_path):
     children = ChildProcesses(tmp_path, ros_environment(ros_domain_id('tests')))
-    children.start('polite', [sys.executable, '-c', 'import time; print("up", flush=True); '
-                                                    'time.sleep(60)'])
+    # Ctrl-C ends it even when the test runs with SIGINT ignored (a shell's background job,
+    # whose children inherit that: Python then installs no KeyboardInterrupt handler)
+    children.start('polite', [sys.executable, '-c', 'import signal, time; '
+                                                    'signal.signal(signal.SIGINT, '
+                                                    'signal.default_int_handler); '
+                                                    'print("up", flush=True); time.sleep(60)'])
     children.start('deaf', [sys.executable, '-c', 'import signal, time; '
                                                   'signal.signal(signal.SIGINT, signal.SIG_IGN); '
                                                   'print("up", flush=True); time.sleep(60)'])
