@@ -139,12 +139,14 @@ def fly(scenario: Scenario, names: Sequence[str], waypoints: Sequence[np.ndarray
     formations) that every flight keeps ``d_min`` from. Raises
     :class:`FlightFailure` with the code and reason when no safe flight
     exists, or with ``timeout`` once ``cancelled()`` returns True (checked
-    at every round of time coordination).
+    before every drone's path and at every round of time coordination).
     """
     limits = Limits.of(scenario)
     relax = scenario.planner.relax
     plans, clearances, repairs = [], [], 0
     for name, path, start in zip(names, waypoints, starts):
+        if cancelled is not None and cancelled():
+            raise FlightFailure(FAIL_TIMEOUT, f'{CUT_SHORT} in the flights stage')
         plan, clearance, fixes = _speed_plan(scenario, name, path, start, horizon, strike,
                                              limits, scenario.max_path_length_m)
         plans.append(plan)

@@ -59,7 +59,8 @@ class NodeOutcome:
     """
     Node polylines per drone; a drone that failed has ``None`` and a reason.
 
-    ``failures[i]`` is ``(code, reason)`` for drone ``i`` or ``None``.
+    ``failures[i]`` is ``(code, reason)`` for drone ``i`` or ``None``;
+    ``cut`` tells an iteration its caller cut short (no polylines then).
     """
 
     paths: List[Optional[np.ndarray]] = field(default_factory=list)
@@ -68,6 +69,7 @@ class NodeOutcome:
     qp_solves: int = 0
     sector_time_s: float = 0.0
     qp_time_s: float = 0.0
+    cut: bool = False
 
 
 @dataclass
@@ -200,7 +202,8 @@ def feasible_deviations(p: np.ndarray, obstacles: np.ndarray, bounds: Optional[B
 def plan_nodes(tasks: Sequence[DroneTask], obstacles: np.ndarray, hard: np.ndarray,
                bounds: Optional[Bounds], bounds_margin: float, theta_r: float,
                step_range: Tuple[float, float], max_nodes: int, qp: DeviationQP,
-               weights: Optional[np.ndarray] = None, shrink_steps: int = 6) -> NodeOutcome:
+               weights: Optional[np.ndarray] = None, shrink_steps: int = 6,
+               cancelled: Optional[Callable[[], bool]] = None) -> NodeOutcome:
     """
     Run the node iteration for all drones at once; return their node polylines.
 
@@ -211,7 +214,8 @@ def plan_nodes(tasks: Sequence[DroneTask], obstacles: np.ndarray, hard: np.ndarr
     guided mode a drone that finds no safe direction for its random step
     halves the step up to ``shrink_steps`` times before giving up (near an
     edge or a threat a short step still lets it turn); the paper's method
-    keeps its one random step.
+    keeps its one random step. Once ``cancelled()`` returns True (checked
+    before every node), it stops: ``cut``, no polylines.
     """
     n = len(tasks)
     pos = [np.asarray(t.start, dtype=float).copy() for t in tasks]
@@ -224,6 +228,9 @@ def plan_nodes(tasks: Sequence[DroneTask], obstacles: np.ndarray, hard: np.ndarr
     lo_frac, hi_frac = step_range
 
     for k in range(max_nodes):
+        if cancelled is not None and cancelled():
+            out.cut = True
+            return out
         t_sec = perf_counter()
         steps: List[_Step] = []
         for i, task in enumerate(tasks):

@@ -112,8 +112,9 @@ def plan(scenario: Scenario, seed: int = 0,
     ``time_budget_s`` [s] bounds the planning time: past it, the planner
     stops at the next stage and fails with ``timeout`` (stages are short,
     so it overruns by a stage at most). Once ``cancelled()`` returns True
-    (newer input makes the plan moot), the planner stops at the next stage
-    or round of time coordination and fails with ``timeout``. The same
+    (newer input makes the plan moot), the planner stops before its next
+    stage, drone route, node or round of time coordination and fails with
+    ``timeout``. The same
     scenario, seed and poses always give the same plan.
     """
     t0 = perf_counter()
@@ -288,7 +289,8 @@ def _plan_once(scenario: Scenario, starts: Sequence[_Start], horizon: float, see
         on_time('route')
         if cfg.method == METHOD_GUIDED and len(hard) <= MAX_ROUTE_CIRCLES:
             t_route = perf_counter()
-            guides = _routes(scenario, hard, starts, margin, variant == 'cross', attempt)
+            guides = _routes(scenario, hard, starts, margin, variant == 'cross', attempt,
+                             cancelled)
             stage['route'] = stage.get('route', 0.0) + perf_counter() - t_route
             for i, g in enumerate(guides):
                 if variant == 'cross' and g is not None:
@@ -303,10 +305,14 @@ def _plan_once(scenario: Scenario, starts: Sequence[_Start], horizon: float, see
         on_time('nodes')
         t_nodes = perf_counter()
         outcome = plan_nodes(tasks, _inflate(hard, margin), hard, scenario.bounds, margin,
-                             scenario.max_turn_rad, cfg.step_range, cfg.max_nodes, qp, weights)
+                             scenario.max_turn_rad, cfg.step_range, cfg.max_nodes, qp, weights,
+                             cancelled=cancelled)
         stage['nodes'] = stage.get('nodes', 0.0) + perf_counter() - t_nodes
         stage['sectors'] = stage.get('sectors', 0.0) + outcome.sector_time_s
         stage['qp'] = stage.get('qp', 0.0) + outcome.qp_time_s
+        if outcome.cut:
+            raise PlanningFailure(FAIL_TIMEOUT, f'{CUT_SHORT} in the nodes stage '
+                                  f'(attempt {attempt + 1})', retry=False)
         diag.nodes += outcome.nodes
         diag.qp_solves += outcome.qp_solves
         for i, path in enumerate(outcome.paths):
@@ -382,8 +388,9 @@ def route_berth_m(scenario: Scenario, attempt: int = 0) -> float:
 
 
 def _routes(scenario: Scenario, hard: np.ndarray, starts: Sequence[_Start], margin: float,
-            required: bool,
-            attempt: int = 0) -> List[Optional[Tuple[np.ndarray, float, Callable]]]:
+            required: bool, attempt: int = 0,
+            cancelled: Optional[Callable[[], bool]] = None
+            ) -> List[Optional[Tuple[np.ndarray, float, Callable]]]:
     """
     Return each drone's route polyline, its length and a re-router, or ``None``.
 
@@ -393,7 +400,8 @@ def _routes(scenario: Scenario, hard: np.ndarray, starts: Sequence[_Start], marg
     file, where a first attempt failed); where no such route exists a route
     with a narrow berth is used. The re-router plans the drone's route again
     from another point. Raises the ``no_route`` failure when ``required``
-    and a drone has none.
+    and a drone has none, ``timeout`` once ``cancelled()`` returns True
+    (checked before every drone's route).
     """
     from formation_planner_ros.core.route import shared_graph, TangentGraph
     berths = (route_berth_m(scenario, attempt), ROUTE_NARROW_FACTOR * margin)
@@ -417,6 +425,9 @@ def _routes(scenario: Scenario, hard: np.ndarray, starts: Sequence[_Start], marg
 
     out: List[Optional[Tuple[np.ndarray, float, Callable]]] = []
     for d, s in zip(scenario.drones, starts):
+        if cancelled is not None and cancelled():
+            raise PlanningFailure(FAIL_TIMEOUT, f'{CUT_SHORT} in the route stage (attempt '
+                                  f'{attempt + 1})', retry=False)
         assert s.node_xy is not None  # _starts sets it
         route = route_between(s.node_xy, s.goal)
         if route is None:

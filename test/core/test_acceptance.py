@@ -10,6 +10,7 @@ the same way from the replan poses.
 
 from dataclasses import replace
 import math
+import sys
 
 from formation_planner_ros.core import plan
 from formation_planner_ros.core.model import (
@@ -72,16 +73,16 @@ def test_plans_depend_on_the_seed_only():
 
 
 def _cancelled_at(call):
-    """Return a ``cancelled`` callable that turns True at its ``call``-th call, and its calls."""
-    calls = []
+    """Return a ``cancelled`` callable that turns True at its ``call``-th call, and its callers."""
+    callers = []
 
     def cancelled():
-        calls.append(1)
-        return len(calls) >= call
-    return cancelled, calls
+        callers.append(sys._getframe(1).f_code.co_name)
+        return len(callers) >= call
+    return cancelled, callers
 
 
-def test_a_plan_cut_short_stops_at_its_next_stage_or_re_timing_round():
+def test_a_plan_cut_short_stops_at_its_next_stage_route_node_or_re_timing_round():
     """A caller's ``cancelled`` flag ends the plan as out of time; unset, it changes nothing."""
     scenario = paper_scenario(1)
     reference = plan(scenario, seed=3)
@@ -90,16 +91,20 @@ def test_a_plan_cut_short_stops_at_its_next_stage_or_re_timing_round():
     assert reference.ok and same.ok and reference.diagnostics.retiming_iterations > 1
     for a, b in zip(reference.drones, same.drones):
         assert np.array_equal(a.trajectory.sample(0.1)[1], b.trajectory.sample(0.1)[1])
-    stages = len(checks) - reference.diagnostics.retiming_iterations   # before coordination
-    assert stages == 3                               # route, nodes, trajectory
-    at_once, _ = _cancelled_at(1)
-    cut = plan(scenario, seed=3, cancelled=at_once)
-    assert cut.failure_code == FAIL_TIMEOUT and cut.failure.startswith(CUT_SHORT)
-    assert 'before the route stage' in cut.failure and not cut.drones
-    in_flights, calls = _cancelled_at(stages + 2)      # after the first re-timing round
-    cut = plan(scenario, seed=3, cancelled=in_flights)
-    assert cut.failure == f'{CUT_SHORT} during time coordination', cut.failure
-    assert len(calls) == stages + 2 and cut.diagnostics.node_attempts == 1
+    assert checks.count('_routes') == len(scenario.drones)      # before each drone's route
+    assert checks.count('coordinate') == reference.diagnostics.retiming_iterations
+    assert checks.count('plan_nodes') > 1                       # before each node
+    assert checks.count('fly') == len(scenario.drones)          # before each drone's path
+    where = {'on_time': 'before the route stage', '_routes': 'in the route stage',
+             'plan_nodes': 'in the nodes stage', 'fly': 'in the flights stage',
+             'coordinate': 'during time coordination'}
+    for caller, text in where.items():
+        at = checks.index(caller) + 1 + (caller == 'coordinate')  # after a re-timing round
+        cancelled, calls = _cancelled_at(at)
+        cut = plan(scenario, seed=3, cancelled=cancelled)
+        assert cut.failure_code == FAIL_TIMEOUT and not cut.drones
+        assert cut.failure.startswith(f'{CUT_SHORT} {text}'), (caller, cut.failure)
+        assert len(calls) == at and cut.diagnostics.node_attempts == 1
 
 
 def _poses_at(result, t_s):
