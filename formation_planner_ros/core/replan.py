@@ -1250,9 +1250,7 @@ def _out_on_its_flight(world: Scenario, drone: str, rest: Curve,
 
     Only when ``rest`` leaves every zone it starts in, never enters one
     after, and arrives within ``horizon_s`` [s]: the zones are named as the
-    ones it is caught in (the audit checks them as ways out). A ``rest``
-    that ends short of the drone's goal (it holds after an earlier reflex)
-    gives the goal up, as every kept flight does (:func:`_merge`).
+    ones it is caught in (the audit checks them as ways out).
     """
     strike = geometry.circles_array(world.strike_zones)
     _, xy = rest.sample(CHECK_DT_S)
@@ -1268,14 +1266,10 @@ def _out_on_its_flight(world: Scenario, drone: str, rest: Curve,
     step = np.hypot(*np.diff(xy, axis=0).T)
     note = (f'{drone}: inside strike zone {", ".join(ids)}; keeps its flight, which leaves '
             f'it after {step[:out].sum():.1f} m, until the next plan')
-    short = _off_goal(rest, next(d.goal for d in world.drones if d.id == drone))
-    if short:
-        note += f', and holds at ({rest.end_xy[0]:.1f}, {rest.end_xy[1]:.1f}), not at its goal'
     return Plan(scenario=world.name, status=STATUS_OK, seed=0, planning_time_s=0.0,
                 drones=(DronePlan(drone, xy[[0, -1]], rest, float(step.sum()), 0.0,
                                   float(step.sum()), caught_in=ids),),
-                method=world.planner.method, warnings=(note,),
-                relaxed=(RELAX_GOAL,) if short else (), held=(drone,) if short else ())
+                method=world.planner.method, warnings=(note,))
 
 
 def _holds_clear(world: Scenario, stop: Curve, t: np.ndarray, xy: np.ndarray,

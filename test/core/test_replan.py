@@ -308,30 +308,6 @@ def test_in_the_reflex_a_drone_that_cannot_keep_out_crosses_at_once_and_the_othe
     assert math.hypot(*stop.velocity(np.array([stop.arrival_s + 20.0]))[0]) < 1e-6
 
 
-def test_a_drone_crossing_a_zone_to_its_hold_keeps_it_in_the_next_urgent_reflex():
-    """Inside the zone it crosses, on its way to a hold: the next urgent reflex keeps it held."""
-    committed = first_plan()
-    world = zone_ahead(committed, 'uav2', 50.0, 15.0)
-    first = _reflex_only(world, committed, [])
-    assert first.ok and 'uav2' in first.plan.held and first.plan.drone('uav2').unavoidable
-    crossing = Committed(first.flown, first.start_s)
-    zone = world.threats[0]
-    here = crossing.state('uav2', 51.5)
-    assert math.dist((here.x, here.y), zone.center) < zone.radius        # inside it
-    pop = zone_ahead(crossing, 'uav4', 51.5, 40.0, 100.0).threats[0]
-    world = dataclasses.replace(world, threats=world.threats + (
-        dataclasses.replace(pop, id='pop2'),))
-    out = replan(world, crossing, 51.5, seed=5, horizon_s=48.5, plan_fn=no_full_plan,
-                 ladder_handover=lambda phase: LadderSlot(51.6, 48.4, 1.0))
-    assert out.ok and out.ladder == LADDER_URGENT, (out.ladder, out.plan.failure)
-    assert sorted(out.plan.held) == ['uav1', 'uav2', 'uav3', 'uav4']
-    assert RELAX_GOAL in out.plan.relaxed
-    assert any(w.startswith('uav2: inside strike zone pop; keeps its flight') and 'holds at' in w
-               for w in out.plan.warnings)
-    np.testing.assert_array_equal(out.flown['uav2'].end_xy, first.flown['uav2'].end_xy)
-    judge(out, world, crossing, 51.6)
-
-
 def test_in_the_reflex_a_drone_that_finds_no_crossing_is_planned_not_given_up(monkeypatch):
     """Without a crossing that stops outside, the proven one is planned; the reflex answers."""
     committed = first_plan()
