@@ -114,8 +114,8 @@ def plan(scenario: Scenario, seed: int = 0,
     so it overruns by a stage at most). Once ``cancelled()`` returns True
     (newer input makes the plan moot), the planner stops before its next
     stage, drone route, node or round of time coordination and fails with
-    ``timeout``. The same
-    scenario, seed and poses always give the same plan.
+    ``timeout``. The same scenario, seed and poses always give the same
+    plan.
     """
     t0 = perf_counter()
     deadline = None if time_budget_s is None else t0 + float(time_budget_s)

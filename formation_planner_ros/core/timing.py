@@ -376,7 +376,7 @@ def coordinate(timings: Sequence[Timing], names: Sequence[str], d_min: float, dt
     rounds = 0
     while current > 0.0 and rounds < max_rounds:
         if cancelled is not None and cancelled():
-            return TimingOutcome(False, curves, table.min_separation(), rounds,
+            return TimingOutcome(False, curves, float('nan'), rounds,
                                  [k for k in range(n) if timings[k].changes],
                                  f'cut short after {rounds} re-timing rounds', cut=True)
         rounds += 1
