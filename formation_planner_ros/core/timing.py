@@ -87,7 +87,7 @@ class TimingOutcome:
 
     ``min_separation_m`` is the closest approach [m] of any checked pair;
     ``reason`` names the pair and the time of the conflict when not ``ok``;
-    ``cut`` tells a coordination its caller cut short.
+    ``cut`` tells a coordination its caller cut short (its separation is nan).
     """
 
     ok: bool
