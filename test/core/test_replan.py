@@ -870,6 +870,15 @@ def test_a_committed_flight_short_of_its_goal_is_named():
     assert held.short_of(goals) == sorted(out.plan.held) and 'uav2' in held.short_of(goals)
 
 
+def _quick_ladder(world, committed, plan_fn, cancelled):
+    """Replan at 50 s with ``plan_fn``: no urgent reflex, no reflex, the ladder from 50.1 s."""
+    return replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=plan_fn,
+                  ladder_handover=lambda phase: (
+                      None if phase in (LADDER_URGENT, LADDER_REFLEX)
+                      else LadderSlot(50.1, 99.9, 2.0)),
+                  cancelled=cancelled)
+
+
 def test_a_cancelled_replan_tries_nothing_more_and_fails_as_out_of_time():
     committed = first_plan()
     world = zone_ahead(committed, 'uav2', 50.0, 35.0)
@@ -881,11 +890,7 @@ def test_a_cancelled_replan_tries_nothing_more_and_fails_as_out_of_time():
 
     def run(cancelled=None):
         calls.clear()
-        return replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=counting,
-                      ladder_handover=lambda phase: (
-                          None if phase in (LADDER_URGENT, LADDER_REFLEX)
-                          else LadderSlot(50.1, 99.9, 2.0)),
-                      cancelled=cancelled)
+        return _quick_ladder(world, committed, counting, cancelled)
 
     assert run().ok and len(calls) > 1            # the ladder plans after the full replan
     out = run(lambda: len(calls) >= 1)            # cancelled while the full replan runs
@@ -929,11 +934,7 @@ def test_a_replan_cancelled_in_its_ladder_plans_nothing_more(monkeypatch):
 
     def run(cancelled):
         calls.clear()
-        return replan(world, committed, 50.0, seed=4, horizon_s=100.0, plan_fn=planning,
-                      ladder_handover=lambda phase: (
-                          None if phase in (LADDER_URGENT, LADDER_REFLEX)
-                          else LadderSlot(50.1, 99.9, 2.0)),
-                      cancelled=cancelled)
+        return _quick_ladder(world, committed, planning, cancelled)
 
     whole = run(None)
     assert whole.ok and len(calls) > 2 and late       # the ladder plans on without a flag
