@@ -22,6 +22,7 @@ replan's handover); :class:`Shifted` is a curve seen from a later start
 """
 
 from dataclasses import dataclass, field
+import functools
 from typing import Any, List, Sequence, Tuple
 
 from formation_planner_ros.core.line_arc import LineArcPath
@@ -42,6 +43,23 @@ def sample_times(end_s: float, dt: float) -> np.ndarray:
     else:
         t[-1] = end_s
     return t
+
+
+def sample_times_many(ends_s, dt: float) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return :func:`sample_times` of every end in ``ends_s`` [s], end to end, and their bounds.
+
+    The samples of end ``i`` are ``t[bounds[i]:bounds[i + 1]]``, bit for bit
+    ``sample_times(ends_s[i], dt)``: the times of many flights in a few
+    numpy operations instead of a few per flight.
+    """
+    ends = np.asarray(ends_s, dtype=float).reshape(-1)
+    n = np.floor(ends / dt + 1e-9).astype(np.intp)
+    sizes = n + 1 + (ends - n * dt > 1e-9)
+    bounds = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
+    t = (np.arange(bounds[-1]) - np.repeat(bounds[:-1], sizes)) * dt
+    t[bounds[1:] - 1] = ends
+    return t, bounds
 
 
 class Curve:
@@ -180,6 +198,19 @@ class TimedPath(KnotCurve):
         dv2 = self.grid_v[1:] ** 2 - self.grid_v[:-1] ** 2
         accel = np.divide(dv2, 2.0 * dp, out=np.zeros_like(dp), where=dp > 0.0)
         object.__setattr__(self, 'grid_a', accel)
+
+    @functools.cached_property
+    def intervals_table(self) -> np.ndarray:
+        """
+        Return the (5, k - 1) table of the grid intervals, for :func:`motions`.
+
+        Rows, per interval: start time [s], start speed [m/s], ``p''``
+        [m/s^2], start and end ``p`` [m]; one column gathered per sample
+        instead of five arrays. Built on first use (most curves are never
+        sampled so).
+        """
+        return np.array([self.grid_t[:-1], self.grid_v[:-1], self.grid_a,
+                         self.grid_p[:-1], self.grid_p[1:]])
 
     @property
     def arrival_s(self) -> float:
@@ -462,40 +493,60 @@ def travel_headings(curve: Curve, t: np.ndarray, xy: np.ndarray) -> np.ndarray:
     """
     Return the direction of travel [rad] at samples ``t`` [s], ``xy`` [m] of ``curve``.
 
-    Where the drone stands still the heading of its last motion is held
-    (before any motion: the direction of its first move, else 0).
+    The angle of :func:`travel_directions`: where the drone stands still
+    the heading of its last motion is held (before any motion: the direction
+    of its first move, else 0).
     """
+    direction = travel_directions(curve, t, xy)
+    return np.arctan2(direction[:, 1], direction[:, 0])
+
+
+def travel_directions(curve: Curve, t: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Return the unit directions of travel (n, 2) at samples ``t`` [s], ``xy`` [m]."""
     xy = np.asarray(xy, dtype=float)
-    return flights_headings(xy, np.asarray(curve.velocity(t), dtype=float),
-                            np.array([len(xy)]))
+    return flights_directions(xy, np.asarray(curve.velocity(t), dtype=float),
+                              np.array([len(xy)]))
 
 
-def flights_headings(xy: np.ndarray, velocity: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+def flights_directions(xy: np.ndarray, velocity: np.ndarray, sizes) -> np.ndarray:
     """
-    Return :func:`travel_headings` [rad] of several flights' samples, end to end.
+    Return :func:`travel_directions` (n, 2) of several flights' samples, end to end.
 
     ``xy`` [m] and ``velocity`` [m/s] hold the samples of every flight one
-    after the other, ``sizes`` how many each has. Where a drone stands still
-    its forward difference stands for its velocity, and where that is still
-    too the heading of its last motion in the same flight is held (0 before
-    any).
+    after the other, ``sizes`` how many each has. A direction is the
+    velocity over the speed; where a drone stands still its forward
+    difference (at a flight's last sample the backward one) stands for its
+    velocity, and where that is still too the direction of its last motion
+    in the same flight is held (``(1, 0)`` before any). The standing
+    samples, few, are handled alone.
     """
-    sizes = np.asarray(sizes, dtype=int)
-    still = np.hypot(velocity[:, 0], velocity[:, 1]) < STILL_SPEED_MPS
-    if still.any():
-        # forward differences within each flight, the last one repeated at its end
-        ahead = np.empty_like(xy)
-        ahead[:-1] = xy[1:] - xy[:-1]
-        ends = np.cumsum(sizes)[sizes > 1] - 1
-        ahead[ends] = ahead[ends - 1]
-        velocity = np.where((still & (np.repeat(sizes, sizes) > 1))[:, None], ahead, velocity)
-        still = np.hypot(velocity[:, 0], velocity[:, 1]) < STILL_SPEED_MPS
-    yaw = np.arctan2(velocity[:, 1], velocity[:, 0])
-    if still.any():
-        first = np.repeat(np.cumsum(sizes) - sizes, sizes)
-        index = np.maximum.accumulate(np.where(~still, np.arange(len(yaw)), -1))
-        yaw = np.where(index >= first, yaw[np.maximum(index, 0)], 0.0)
-    return yaw
+    sizes = np.asarray(sizes, dtype=np.intp)
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    still = np.flatnonzero(speed < STILL_SPEED_MPS)
+    direction = np.empty_like(velocity)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        np.divide(velocity, speed[:, None], out=direction)
+    if not len(still):
+        return direction
+    ends = np.cumsum(sizes)
+    flight = np.searchsorted(ends, still, side='right')
+    first, last = ends[flight] - sizes[flight], ends[flight] - 1
+    moves = still[sizes[flight] > 1]
+    at = moves - (moves == last[sizes[flight] > 1])
+    step = xy[at + 1] - xy[at]
+    length = np.hypot(step[:, 0], step[:, 1])
+    moving = length >= STILL_SPEED_MPS
+    direction[moves[moving]] = step[moving] / length[moving, None]
+    known = np.ones(len(xy), dtype=bool)
+    known[still] = False
+    known[moves[moving]] = True
+    if known.all():
+        return direction
+    # hold the direction of the last sample that moves, within the same flight
+    held = np.maximum.accumulate(np.where(known, np.arange(len(xy)), -1))[still]
+    direction[still] = np.where((held >= first)[:, None], direction[np.maximum(held, 0)],
+                                [1.0, 0.0])
+    return direction
 
 
 def motions(curves: Sequence[Curve], times: Sequence[np.ndarray]
@@ -544,6 +595,24 @@ def motions(curves: Sequence[Curve], times: Sequence[np.ndarray]
     return result
 
 
+def motions_flat(curves: Sequence[Curve], t: np.ndarray, bounds: np.ndarray
+                 ) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return :func:`motions` with every curve's times and numbers end to end.
+
+    Curve ``i`` is sampled at ``t[bounds[i]:bounds[i + 1]]`` [s] (``bounds``
+    as :func:`sample_times_many` gives them); row ``r`` of the positions [m]
+    and velocities [m/s] is sample ``r``. When every curve is a TimedPath on
+    a line-arc path (a fresh plan), one pass without splitting the times.
+    """
+    if curves and all(_batched(c) for c in curves):
+        return _timed_paths_flat(curves, np.asarray(t, dtype=float), bounds)
+    moved = motions(curves, [t[lo:hi] for lo, hi in zip(bounds[:-1], bounds[1:])])
+    if not moved:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    return np.concatenate([m[0] for m in moved]), np.concatenate([m[1] for m in moved])
+
+
 def _batched(curve: Curve) -> bool:
     """Return True for the curves :func:`motions` evaluates together."""
     return isinstance(curve, TimedPath) and isinstance(curve.geometry, LineArcPath)
@@ -573,12 +642,26 @@ def _timed_paths(batch: list) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
 
     What :meth:`TimedPath.kinematics` computes, in one pass over all points.
     """
-    sizes = np.array([len(t) for _, t, _ in batch], dtype=int)
-    bounds = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+    sizes = np.array([len(t) for _, t, _ in batch], dtype=np.intp)
+    bounds = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
     if not batch:
         return np.zeros((0, 2)), np.zeros((0, 2)), bounds
-    curves = [c for c, _, _ in batch]
-    t_raw = np.concatenate([t for _, t, _ in batch])
+    xy, velocity = _timed_paths_flat([c for c, _, _ in batch],
+                                     np.concatenate([t for _, t, _ in batch]), bounds)
+    return xy, velocity, bounds
+
+
+def _timed_paths_flat(curves: Sequence[Any], t_raw: np.ndarray, bounds: np.ndarray
+                      ) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return positions [m] and velocities [m/s] of TimedPaths on LineArcPaths, all points at once.
+
+    Curve ``i`` is sampled at ``t_raw[bounds[i]:bounds[i + 1]]`` [s]. The
+    numbers are those of :meth:`TimedPath.kinematics`, bit for bit: the same
+    operations, on every curve's rows of :attr:`TimedPath.intervals_table`
+    and :attr:`~.line_arc.LineArcPath.pieces_table` gathered at once.
+    """
+    sizes = np.diff(bounds)
     arrival = np.repeat([c.arrival_s for c in curves], sizes)
     tc = np.minimum(np.maximum(t_raw, 0.0), arrival)
     # TimedPath.state_at
@@ -588,11 +671,10 @@ def _timed_paths(batch: list) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     n_grid = np.array([len(c.grid_t) for c in curves], dtype=np.intp)
     k = np.minimum(np.maximum(k - 1, 0), np.repeat(n_grid - 2, sizes))
     k += np.repeat(np.concatenate([[0], np.cumsum(n_grid - 1)[:-1]]), sizes)
-    tau = tc - np.concatenate([c.grid_t[:-1] for c in curves])[k]
-    v0 = np.concatenate([c.grid_v[:-1] for c in curves])[k]
-    a = np.concatenate([c.grid_a for c in curves])[k]
-    p = np.minimum(np.concatenate([c.grid_p[:-1] for c in curves])[k] + v0 * tau
-                   + 0.5 * a * tau * tau, np.concatenate([c.grid_p[1:] for c in curves])[k])
+    t0, v0, a, p0, p1 = np.concatenate(
+        [c.intervals_table for c in curves], axis=1).take(k, axis=1)
+    tau = tc - t0
+    p = np.minimum(p0 + v0 * tau + 0.5 * a * tau * tau, p1)
     v = v0 + a * tau
     # LineArcPath.frame
     geo = [c.geometry for c in curves]
@@ -603,19 +685,21 @@ def _timed_paths(batch: list) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     n_piece = np.array([len(g.p0) for g in geo], dtype=np.intp)
     j = np.minimum(np.maximum(j - 1, 0), np.repeat(n_piece - 1, sizes))
     j += np.repeat(np.concatenate([[0], np.cumsum(n_piece)[:-1]]), sizes)
-
-    def column(name: str) -> np.ndarray:
-        return np.concatenate([getattr(g, name) for g in geo])[j]
-
-    s = p - column('p0')
-    kap = column('curvature')
-    turning = column('_turning')
-    safe = column('_safe_curvature')
-    h1 = column('heading0') + kap * s
-    sin0, cos0, sin1, cos1 = column('_sin0'), column('_cos0'), np.sin(h1), np.cos(h1)
-    xy = np.concatenate([np.asarray(g.xy0, dtype=float).reshape(-1, 2) for g in geo])[j]
-    xy[:, 0] += np.where(turning, (sin1 - sin0) / safe, s * cos0)
-    xy[:, 1] += np.where(turning, (cos0 - cos1) / safe, s * sin0)
-    velocity = np.stack([cos1, sin1], axis=-1) * v[:, None]
+    piece_p0, kap, turning, safe, heading0, sin0, cos0, x0, y0 = np.concatenate(
+        [g.pieces_table for g in geo], axis=1).take(j, axis=1)
+    s = p - piece_p0
+    turning = turning != 0.0
+    h1 = heading0 + kap * s
+    # on a line h1 is heading0 bit for bit (but -0.0 + 0.0): its sine and cosine are tabulated
+    sin1, cos1 = sin0.copy(), cos0.copy()
+    bends = np.flatnonzero((kap != 0.0) | (heading0 == 0.0))
+    sin1[bends] = np.sin(h1[bends])
+    cos1[bends] = np.cos(h1[bends])
+    xy = np.empty((len(p), 2))
+    xy[:, 0] = x0 + np.where(turning, (sin1 - sin0) / safe, s * cos0)
+    xy[:, 1] = y0 + np.where(turning, (cos0 - cos1) / safe, s * sin0)
+    velocity = np.empty((len(p), 2))
+    np.multiply(cos1, v, out=velocity[:, 0])
+    np.multiply(sin1, v, out=velocity[:, 1])
     velocity[(t_raw < 0.0) | (t_raw > arrival)] = 0.0
-    return xy, velocity, bounds
+    return xy, velocity

@@ -16,6 +16,7 @@ bounds are computed in closed form, not sampled. Lengths [m], angles [rad].
 """
 
 from dataclasses import dataclass, field
+import functools
 import math
 from typing import Optional, Sequence, Tuple, Union
 
@@ -68,6 +69,20 @@ class LineArcPath:
         object.__setattr__(self, '_cos0', np.cos(heading0))
         object.__setattr__(self, '_turning', turning)
         object.__setattr__(self, '_safe_curvature', np.where(turning, self.curvature, 1.0))
+
+    @functools.cached_property
+    def pieces_table(self) -> np.ndarray:
+        """
+        Return the (9, k) table of the pieces, one column gathered per point when sampling many.
+
+        Rows: ``p0`` [m], ``curvature`` [1/m], turning (1.0 or 0.0), the
+        curvature where it turns (1 on lines) [1/m], ``heading0`` [rad], its
+        sine and cosine, ``xy0`` [m] (two rows). Built on first use.
+        """
+        xy0 = np.asarray(self.xy0, dtype=float).reshape(-1, 2)
+        return np.array([self.p0, self.curvature, self._turning, self._safe_curvature,
+                         self.heading0, self._sin0, self._cos0, xy0[:, 0], xy0[:, 1]],
+                        dtype=float)
 
     @property
     def total_length(self) -> float:

@@ -112,7 +112,7 @@ from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Seque
 
 from formation_planner_ros.core import geometry
 from formation_planner_ros.core.curves import (
-    Accelerating, Curve, sample_times, Shifted, Spliced, Straight, tail)
+    Accelerating, Curve, sample_times, sample_times_many, Shifted, Spliced, Straight, tail)
 from formation_planner_ros.core.escape import BRAKE_SHARES, BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import (
     Pose2D, RELAX_ARRIVAL, RELAX_BOUNDS, RELAX_GOAL, RELAX_LENGTH, Scenario, STRIKE, Threat)
@@ -558,13 +558,9 @@ def _swerves(world: Scenario, state: Pose2D, fixed: Sequence[Tuple[str, Curve]] 
             made.append((i, swerve, end_v))
         if not made:
             return out
-        # every swerve's sample_times(duration, SWERVE_DT_S), end to end
         durations = np.array([s.duration_s for _, s, _ in made])
-        n = np.floor(durations / SWERVE_DT_S + 1e-9).astype(int)
-        sizes = n + 1 + (durations - n * SWERVE_DT_S > 1e-9)
-        bounds = np.concatenate([[0], np.cumsum(sizes)])
-        times = (np.arange(bounds[-1]) - np.repeat(bounds[:-1], sizes)) * SWERVE_DT_S
-        times[bounds[1:] - 1] = durations
+        times, bounds = sample_times_many(durations, SWERVE_DT_S)
+        sizes = np.diff(bounds)
         t_all = np.clip(times, 0.0, np.repeat(durations, sizes))[:, None]
         a_all = np.repeat([s.accel_mps2 for _, s, _ in made], sizes, axis=0)
         origin = np.array([state.x, state.y])

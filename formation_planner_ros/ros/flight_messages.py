@@ -13,11 +13,12 @@ starts with the drone's velocity.
 import math
 from typing import Dict, Mapping, Optional
 
-from formation_planner_ros.core.curves import Curve, flights_headings, motions, sample_times
+from formation_planner_ros.core.curves import (
+    Curve, flights_directions, motions_flat, sample_times_many)
 from formation_planner_ros.core.model import Pose2D
 from formation_planner_ros.ros.conversions import (
     all_finite, check_frame, MessageError, planar_pose)
-from formation_planner_ros.ros.path_wire import encode_paths, yaw_quaternions
+from formation_planner_ros.ros.path_wire import direction_quaternions, encode_paths
 from nav_msgs.msg import Odometry
 import numpy as np
 
@@ -50,21 +51,20 @@ def flights_to_path_bytes(curves: Mapping[str, Curve], now_ns: int, from_s: floa
     names = list(curves)
     if not names:
         return {}
-    times = [from_s + sample_times(curves[d].arrival_s - from_s, dt)
-             if curves[d].arrival_s > from_s else np.array([curves[d].arrival_s])
-             for d in names]
-    moved = motions([curves[d] for d in names], times)
-    sizes = np.array([len(t) for t in times], dtype=int)
-    ends = np.cumsum(sizes)
-    t = np.concatenate(times)
-    xy = np.concatenate([m[0] for m in moved])
+    arrival = np.array([curves[d].arrival_s for d in names])
+    flying = arrival > from_s
+    t, bounds = sample_times_many(np.where(flying, arrival - from_s, 0.0), dt)
+    t += from_s
+    t[bounds[:-1][~flying]] = arrival[~flying]      # an ended flight: its goal at its arrival
+    sizes, ends = np.diff(bounds), bounds[1:]
+    xy, velocity = motions_flat([curves[d] for d in names], t, bounds)
     xy[ends - 1] = [curves[d].end_xy for d in names]
-    yaw = flights_headings(xy, np.concatenate([m[1] for m in moved]), sizes)
+    direction = flights_directions(xy, velocity, sizes)
     stamps = now_ns + np.round((t - from_s) * _NS_PER_S).astype(np.int64)
     xyz = np.column_stack([xy, np.repeat([float((altitudes_m or {}).get(d, 0.0))
                                           for d in names], sizes)])
     paths = encode_paths(frame_id, [int(stamps[hi - n]) for n, hi in zip(sizes, ends)], stamps,
-                         xyz, yaw_quaternions(yaw), sizes)
+                         xyz, direction_quaternions(direction), sizes)
     return dict(zip(names, paths))
 
 

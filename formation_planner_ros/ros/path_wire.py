@@ -137,6 +137,30 @@ def yaw_quaternions(yaw) -> np.ndarray:
     return quat
 
 
+def direction_quaternions(direction) -> np.ndarray:
+    """
+    Return the (n, 4) quaternions ``(x, y, z, w)`` turning the x axis onto ``direction`` (n, 2).
+
+    ``direction`` holds unit vectors.
+
+    The quaternions of :func:`yaw_quaternions` of the directions' angles
+    (``w >= 0``), to a few ulps, without a sine, cosine or arc tangent: from
+    the half-angle formulas, each component from the one of the two that is
+    at least ``sqrt(1/2)``, so that none loses precision.
+    """
+    direction = np.asarray(direction, dtype=np.float64).reshape(-1, 2)
+    c, s = direction[:, 0], direction[:, 1]
+    quat = np.zeros((len(direction), 4))
+    z, w = quat[:, 2], quat[:, 3]
+    ahead = c >= 0.0
+    np.sqrt(0.5 * (1.0 + c), out=w, where=ahead)
+    np.divide(s, 2.0 * w, out=z, where=ahead)
+    behind = ~ahead
+    np.copysign(np.sqrt(0.5 * (1.0 - c)), s, out=z, where=behind)
+    np.divide(s, 2.0 * z, out=w, where=behind)
+    return quat
+
+
 # ------------------------------------------------------------------------- layout
 
 
@@ -297,15 +321,7 @@ def _encode_many(order: str, frame_id: str, stamps_ns: Sequence[int], pose_stamp
     name_size = len(pose_name) + 1
     prefix = _prefix_struct(order, header_size, count_offset)
     first = _first_pose_struct(order, name_size, start % 8)
-    rest = _pose_dtype(order, name_size)
-    records = np.zeros(total, rest)   # zeroed: the padding stays 0
-    if total:
-        np.divmod(stamps, NS_PER_S, out=(records['sec'], records['nanosec']),
-                  casting='unsafe')
-        records['tag_void'] = np.void(_tag(order, pose_name))
-        pose = records['pose']
-        pose[:, :xyz.shape[1]] = xyz
-        pose[:, 3:] = quat
+    words = _pose_words(order, pose_name, stamps, xyz, quat)
     encapsulation = CDR_LE_HEADER if order == '<' else b'\x00\x00\x00\x00'
     out = []
     lo = 0
@@ -315,11 +331,39 @@ def _encode_many(order: str, frame_id: str, stamps_ns: Sequence[int], pose_stamp
             position = xyz[lo].tolist() + [0.0] * (3 - xyz.shape[1])
             head += first.pack(*divmod(int(stamps[lo]), NS_PER_S), name_size, pose_name,
                                *position, *quat[lo].tolist())
-            out.append(head + records[lo + 1:lo + n].tobytes())
+            out.append(b''.join((head, words[lo + 1:lo + n].data)))
         else:
             out.append(head)
         lo += n
     return out
+
+
+def _pose_words(order: str, pose_name: bytes, stamps: np.ndarray, xyz: np.ndarray,
+                quat: np.ndarray) -> np.ndarray:
+    """
+    Return the CDR of poses that start on a multiple of 8, as an (n, k) array of 8-byte words.
+
+    Row ``i`` is the bytes of :func:`_pose_dtype`'s item for pose ``i`` (frame
+    id ``pose_name``): word 0 its stamp (``sec``, ``nanosec``), then the frame
+    id's length, bytes, NUL and zero padding (the same for every pose), then
+    the seven float64. Plain columns of one array, not the fields of a
+    structured one: several times faster to fill.
+    """
+    tag = _tag(order, pose_name)
+    doubles = _align(8 + len(tag), 8)
+    words = np.empty((len(stamps), doubles // 8 + 7), dtype=order + 'u8')
+    sec = stamps // NS_PER_S            # numpy divides by a scalar fast, divmod does not
+    nanosec = stamps - sec * NS_PER_S
+    if order == '<':
+        words[:, 0] = sec | (nanosec << 32)
+    else:
+        words[:, 0] = (sec << 32) | nanosec
+    words[:, 1:doubles // 8] = np.frombuffer(tag.ljust(doubles - 8, b'\x00'), order + 'u8')
+    values = words.view(order + 'f8')[:, doubles // 8:]
+    values[:, :xyz.shape[1]] = xyz
+    values[:, xyz.shape[1]:3] = 0.0
+    values[:, 3:] = quat
+    return words
 
 
 @functools.lru_cache(maxsize=256)

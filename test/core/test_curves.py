@@ -1,6 +1,8 @@
 """Tests of the flown curves: many of them sampled together as each alone."""
 
-from formation_planner_ros.core.curves import motions, Shifted, Spliced, Straight
+from formation_planner_ros.core.curves import (
+    flights_directions, motions, sample_times, sample_times_many, Shifted, Spliced,
+    STILL_SPEED_MPS, Straight)
 from formation_planner_ros.core.planner import plan
 from formation_planner_ros.evaluation.scenarios import formation_scenario
 import numpy as np
@@ -42,3 +44,45 @@ def test_no_curves_and_no_times_are_nothing(flights):
     assert motions([], []) == []
     (xy, velocity), = motions([flights[0][0]], [np.zeros(0)])
     assert xy.shape == velocity.shape == (0, 2)
+
+
+def _directions_one_by_one(xy, velocity):
+    """Return the directions of travel of one flight, sample by sample (the reference)."""
+    out, last = [], np.array([1.0, 0.0])
+    for i in range(len(xy)):
+        v = velocity[i]
+        if np.hypot(*v) < STILL_SPEED_MPS and len(xy) > 1:
+            v = xy[i + 1] - xy[i] if i + 1 < len(xy) else xy[i] - xy[i - 1]
+        if np.hypot(*v) >= STILL_SPEED_MPS:
+            last = v / np.hypot(*v)
+        out.append(last)
+    return np.array(out).reshape(-1, 2)
+
+
+def test_directions_of_travel_hold_the_last_motion_within_each_flight():
+    rng = np.random.default_rng(2)
+    flights = []
+    for size in (1, 1, 2, 5, 9, 30, 1, 4):
+        xy = np.cumsum(rng.normal(size=(size, 2)), axis=0)
+        velocity = rng.normal(size=(size, 2))
+        stand = rng.random(size) < 0.5
+        velocity[stand] = 0.0
+        hold = rng.random(size) < 0.4                   # no step either: a real standstill
+        for i in np.flatnonzero(hold[1:]) + 1:
+            xy[i] = xy[i - 1]
+        flights.append((xy, velocity))
+    flights.append((np.zeros((3, 2)), np.zeros((3, 2))))        # never moves: (1, 0)
+    xy = np.concatenate([f[0] for f in flights])
+    velocity = np.concatenate([f[1] for f in flights])
+    together = flights_directions(xy, velocity, [len(f[0]) for f in flights])
+    expected = np.concatenate([_directions_one_by_one(*f) for f in flights])
+    assert np.allclose(together, expected, rtol=0.0, atol=1e-15)
+    assert np.array_equal(together[-3:], [[1.0, 0.0]] * 3)
+
+
+def test_many_sample_grids_together_are_each_grid_alone():
+    ends = np.array([0.0, 1e-12, 0.1, 0.3, 1.0, 2.05, 7.0 / 3.0, 100.0])
+    t, bounds = sample_times_many(ends, 0.1)
+    assert len(bounds) == len(ends) + 1
+    for end, lo, hi in zip(ends, bounds[:-1], bounds[1:]):
+        assert np.array_equal(t[lo:hi], sample_times(end, 0.1))

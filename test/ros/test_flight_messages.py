@@ -1,10 +1,11 @@
 """Tests of the Paths the replanner publishes: every drone's flight, sampled together."""
 
-from formation_planner_ros.core.curves import sample_times, Spliced, travel_headings
+from formation_planner_ros.core.curves import sample_times, Spliced, travel_directions
 from formation_planner_ros.core.planner import plan
 from formation_planner_ros.evaluation.scenarios import formation_scenario
 from formation_planner_ros.ros.flight_messages import flights_to_path_bytes
-from formation_planner_ros.ros.path_wire import decode_path, encode_path, yaw_quaternions
+from formation_planner_ros.ros.path_wire import (
+    decode_path, direction_quaternions, encode_path)
 from nav_msgs.msg import Path
 import numpy as np
 import pytest
@@ -22,7 +23,7 @@ def _one_flight(curve, from_s: float, dt: float, altitude: float) -> bytes:
     stamps = NOW_NS + np.round((t - from_s) * 1e9).astype(np.int64)
     xyz = np.column_stack([xy, np.full(len(xy), altitude)])
     return encode_path('map', int(stamps[0]), stamps, xyz,
-                       yaw_quaternions(travel_headings(curve, t, xy)))
+                       direction_quaternions(travel_directions(curve, t, xy)))
 
 
 @pytest.fixture(scope='module')

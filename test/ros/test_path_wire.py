@@ -20,8 +20,8 @@ from builtin_interfaces.msg import Time
 from formation_planner_ros.ros.conversions import (
     MessageError, path_bytes_to_arrays, path_start_ns, path_to_arrays)
 from formation_planner_ros.ros.path_wire import (
-    _encode, CDR_LE_HEADER, decode_path, encode_path, encode_paths, MAX_STAMP_NS, NS_PER_S,
-    PathArrays, yaw_quaternions)
+    _encode, CDR_LE_HEADER, decode_path, direction_quaternions, encode_path, encode_paths,
+    MAX_STAMP_NS, NS_PER_S, PathArrays, yaw_quaternions)
 from geometry_msgs.msg import PoseStamped
 from hypothesis import given, HealthCheck, settings, strategies as st
 from nav_msgs.msg import Path
@@ -280,6 +280,22 @@ def test_yaw_quaternions():
         assert math.isclose(math.atan2(2.0 * w * z, 1.0 - 2.0 * z * z),
                             math.atan2(math.sin(angle), math.cos(angle)), abs_tol=1e-12)
     assert yaw_quaternions(0.25).shape == (1, 4)
+
+
+def test_direction_quaternions_are_the_yaw_quaternions_of_the_directions():
+    rng = np.random.default_rng(5)
+    angle = np.concatenate([rng.uniform(-math.pi, math.pi, 2000),
+                            [0.0, math.pi / 2, -math.pi / 2, math.pi, -math.pi,
+                             math.pi - 1e-12, -math.pi + 1e-12, 1e-300]])
+    direction = np.column_stack([np.cos(angle), np.sin(angle)])
+    direction[-8:-3] = [[1.0, 0.0], [0.0, 1.0], [0.0, -1.0], [-1.0, 0.0], [-1.0, -0.0]]
+    quat = direction_quaternions(direction)
+    expected = yaw_quaternions(np.arctan2(direction[:, 1], direction[:, 0]))
+    assert np.all(quat[:, :2] == 0.0)
+    assert np.all(quat[:, 3] >= 0.0)
+    assert np.allclose(quat, expected, rtol=0.0, atol=4e-16)
+    assert np.allclose(np.einsum('ij,ij->i', quat, quat), 1.0, rtol=0.0, atol=1e-15)
+    assert direction_quaternions(np.zeros((0, 2))).shape == (0, 4)
 
 
 # -------------------------------------------------------------------------- stamps
