@@ -38,11 +38,16 @@ def flights_to_path_bytes(curves: Mapping[str, Curve], now_ns: int, from_s: floa
     is stamped ``now_ns + (t - from_s)``, the header with the first pose's
     stamp: ``now_ns`` exactly. Poses come every ``dt`` [s] and the last is
     the goal, bit for bit (a flight that ended before ``from_s`` is its one
-    pose, the goal, stamped with the arrival); a pose's orientation is the direction of travel
-    (:func:`~formation_planner_ros.core.curves.travel_headings`), its ``z``
-    the drone's altitude in ``altitudes_m`` [m] (default 0). The flights are
-    sampled in one vectorised pass
-    (:func:`~formation_planner_ros.core.curves.motions`) and encoded in
+    pose, the goal, stamped with the arrival); a pose's orientation is the
+    direction of travel
+    (:func:`~formation_planner_ros.core.curves.flights_directions`, turned
+    into a quaternion without trigonometry:
+    :func:`~formation_planner_ros.ros.path_wire.direction_quaternions`), its
+    ``z`` the drone's altitude in ``altitudes_m`` [m] (default 0). The
+    sample times of all flights come from one grid
+    (:func:`~formation_planner_ros.core.curves.sample_times_many`), the
+    flights are sampled in one vectorised pass
+    (:func:`~formation_planner_ros.core.curves.motions_flat`) and encoded in
     another (:func:`~formation_planner_ros.ros.path_wire.encode_paths`), so
     64 drones cost a few milliseconds, not one pass each.
     """

@@ -3,9 +3,10 @@
 
 Building a Path message pose by pose in Python (a ``PoseStamped`` object per
 pose, then ``serialize_message``) costs tens of microseconds per pose. Here a
-whole path is one numpy structured array laid over the CDR bytes, so a path
-of 300 poses takes a few numpy operations, and so do the Paths of a whole
-formation (:func:`encode_paths`: one array for all their poses).
+whole path is one numpy array laid over the CDR bytes (a structured one to
+read, 8-byte words to write), so a path of 300 poses takes a few numpy
+operations, and so do the Paths of a whole formation (:func:`encode_paths`:
+one array for all their poses).
 ``Publisher.publish(bytes)``
 publishes such bytes as they are, and a ``create_subscription(..., raw=True)``
 callback receives them, so nothing else changes on the wire.
@@ -296,9 +297,9 @@ def _encode_many(order: str, frame_id: str, stamps_ns: Sequence[int], pose_stamp
     Return the CDR bytes of Paths of one frame id in byte order ``order`` (:func:`encode_paths`).
 
     ``sizes`` ``None``: one path of all the poses. Every path has the same
-    header layout, so the poses of all of them are laid out in one
-    structured array and each path's bytes are its header, its first pose
-    and a slice of that array.
+    header layout, so the poses of all of them are laid out in one array
+    (:func:`_pose_words`) and each path's bytes are its header, its first
+    pose and a slice of that array, joined in one copy.
     """
     header_name = _name_bytes(frame_id, 'frame_id')
     if pose_frame_id is not None and not isinstance(pose_frame_id, str):
