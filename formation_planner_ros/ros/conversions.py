@@ -228,10 +228,26 @@ def path_bytes_to_arrays(data) -> Tuple[str, int, np.ndarray, np.ndarray, np.nda
     xy = np.ascontiguousarray(arrays.xyz[:, :2])
     q = arrays.quat_xyzw
     with np.errstate(over='ignore', under='ignore', invalid='ignore'):
-        norm = np.sqrt(np.einsum('ij,ij->i', q, q))
+        norm_2 = np.einsum('ij,ij->i', q, q)
+        # every position and orientation finite and no zero quaternion: a few sums
+        # say so at once (nan and inf survive them; an overflow only sends a path the long way)
+        if not (math.isfinite(xy.sum() + norm_2.sum()) and norm_2.min() >= 2e-18):
+            _check_poses(xy, q, np.sqrt(norm_2))
+        norm = np.sqrt(norm_2)
+        x, y, z, w = (q / norm[:, None]).T
+        yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    start = int(arrays.pose_stamp_ns[0])
+    t = (arrays.pose_stamp_ns - start) / _NS_PER_S
+    if len(t) > 1 and (t[1:] < t[:-1]).any():
+        raise MessageError('pose stamps go back in time')
+    return arrays.frame_id, start, t, xy, yaw
+
+
+def _check_poses(xy: np.ndarray, q: np.ndarray, norm: np.ndarray) -> None:
+    """Raise the MessageError of the first bad pose (as path_to_arrays says it), if any."""
     bad_xy = ~np.isfinite(xy).all(axis=1)
     bad = bad_xy | ~np.isfinite(q).all(axis=1) | (norm < 1e-9)
-    if bad.any():           # the first bad pose, said as path_to_arrays says it
+    if bad.any():
         i = int(np.argmax(bad))
         if bad_xy[i]:
             raise MessageError(f'pose {i}: position ({xy[i, 0]}, {xy[i, 1]}) is not finite')
@@ -239,14 +255,6 @@ def path_bytes_to_arrays(data) -> Tuple[str, int, np.ndarray, np.ndarray, np.nda
             yaw_from_quaternion(*(float(v) for v in q[i]))
         except MessageError as err:
             raise MessageError(f'pose {i}: {err}') from None
-    with np.errstate(under='ignore'):
-        x, y, z, w = (q / norm[:, None]).T
-    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    start = int(arrays.pose_stamp_ns[0])
-    t = (arrays.pose_stamp_ns - start) / _NS_PER_S
-    if len(t) > 1 and np.any(np.diff(t) < 0.0):
-        raise MessageError('pose stamps go back in time')
-    return arrays.frame_id, start, t, xy, yaw
 
 
 # -------------------------------------------------------------------- diagnostics

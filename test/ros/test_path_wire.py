@@ -639,6 +639,19 @@ def test_path_bytes_to_arrays_reads_what_path_to_arrays_reads(n, seed, sorted_st
     np.testing.assert_allclose(yaw, slow[3], rtol=0, atol=1e-12)
 
 
+def test_path_bytes_to_arrays_reads_huge_finite_poses_as_path_to_arrays():
+    """Values whose sums overflow take the long way through the checks, and still pass."""
+    xyz = [[1e308, 1e308, 0.0], [-1e308, 5.0, 0.0], [3.0, 4.0, 0.0]]
+    quat = [[0.0, 0.0, 1e200, 1e200], [0.0, 0.0, 1e-5, 0.0], [0.0, 0.0, 0.0, 1.0]]
+    msg = slow_path('map', 7, [0, 5, 9], xyz, quat)
+    frame_id, start_ns, t, xy, yaw = path_bytes_to_arrays(serialize_message(msg))
+    slow_t, slow_xy, slow_yaw = path_to_arrays(msg)
+    assert (frame_id, start_ns) == ('map', path_start_ns(msg))
+    np.testing.assert_array_equal(t, slow_t)
+    np.testing.assert_array_equal(xy, slow_xy)
+    np.testing.assert_allclose(yaw, slow_yaw, rtol=0, atol=1e-12)
+
+
 def test_path_bytes_to_arrays_names_what_is_wrong():
     """Garbage is a MessageError that says so, not a crash of the subscriber."""
     with pytest.raises(MessageError, match='truncated'):
