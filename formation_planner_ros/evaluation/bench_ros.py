@@ -164,13 +164,17 @@ def conversion_times(reps: int) -> List[Dict]:
     (:func:`~formation_planner_ros.ros.flight_messages.flights_to_path_bytes`),
     those bytes back to arrays as ``mock_formation`` reads them, and the
     rclpy way for comparison (a ``PoseStamped`` object per pose, then
-    ``serialize_message``; fewer repetitions, it is slow).
+    ``serialize_message``; fewer repetitions, it is slow). Measured with
+    the malloc setting of the replanner's process
+    (:func:`~formation_planner_ros.ros.node_support.keep_freed_memory`).
     """
     from formation_planner_ros.core import plan
     from formation_planner_ros.ros.conversions import (
         ns_to_time, path_bytes_to_arrays, plan_to_paths)
     from formation_planner_ros.ros.flight_messages import flights_to_path_bytes
+    from formation_planner_ros.ros.node_support import keep_freed_memory
     from rclpy.serialization import serialize_message
+    keep_freed_memory()
 
     def p50(work, count: int) -> float:
         work()                                  # warm
@@ -480,13 +484,13 @@ def serve(period: float, drones: int = 4) -> int:
     import rclpy
     from formation_planner_ros.ros.executor import NodeExecutor
     from formation_planner_ros.ros.qos import PATH_QOS, THREATS_QOS
-    from formation_planner_ros.ros.replanner import Replanner, SWITCH_INTERVAL_S
+    from formation_planner_ros.ros.replanner import Replanner, tune_process
     from nav_msgs.msg import Path
     from rclpy.node import Node
     from rclpy.serialization import serialize_message
     from visualization_msgs.msg import MarkerArray
     rclpy.init(args=['--ros-args', '--log-level', 'warn'])
-    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    tune_process()          # as the replanner's main() does
     replanner = echo = None
     try:
         # the answer is the serialised paths, as the replanner publishes its own

@@ -277,7 +277,7 @@ def run_storm(rate_hz: float, duration_s: float, seed: int = 0, warmup_s: float 
 
     report = StormReport(rate_hz=rate_hz, duration_s=duration_s)
     switch_interval = sys.getswitchinterval()
-    sys.setswitchinterval(SWITCH_INTERVAL_S)   # as the replanner's main() does
+    sys.setswitchinterval(SWITCH_INTERVAL_S)   # the switch interval of the replanner's main()
     context = Context()
     rclpy.init(context=context, args=['--ros-args', '--log-level', 'warn'])
     args = ['--ros-args', '--params-file', FORMATION_YAML, '--log-level', 'warn']

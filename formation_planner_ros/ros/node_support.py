@@ -9,6 +9,7 @@ starts (:class:`NodeHelp`: what the node does, its parameter table, its
 topics and services).
 """
 
+import ctypes
 from dataclasses import dataclass
 import faulthandler
 import signal
@@ -42,6 +43,35 @@ CLEANUP_TIMEOUT_S = 5.0
 TRACEBACK_SIGNAL = signal.SIGUSR1
 #: Kinds of :class:`Endpoint`, in the order ``--help`` lists them.
 SUBSCRIBES, PUBLISHES, SERVES = 'subscribes', 'publishes', 'serves'
+#: glibc's ``mallopt`` parameters (``malloc.h``) and what :func:`keep_freed_memory` sets.
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+#: Freed memory up to this much stays with the process [bytes] ...
+KEEP_FREED_BYTES = 256 * 2 ** 20
+#: ... and blocks below this come from the heap, not a fresh mapping [bytes] (glibc's maximum).
+MMAP_FROM_BYTES = 32 * 2 ** 20
+
+
+def keep_freed_memory() -> bool:
+    """
+    Let the C library's malloc keep freed memory for the next arrays; return True when set.
+
+    By default glibc maps blocks above 128 kB afresh and hands the top of
+    the heap back once a few megabytes of it are free, so the temporary
+    arrays of every replan (the Path bytes of 64 drones are about 10 MB of
+    them) are faulted in page by page again: about 1100 page faults and a
+    third of that conversion's time on the development machine. With
+    :data:`KEEP_FREED_BYTES` and :data:`MMAP_FROM_BYTES` the process keeps
+    what it freed, up to its peak. A process-wide setting, made once in a
+    node's ``main()`` (the replanner's); False where the C library has no
+    ``mallopt`` (not glibc), which changes nothing else.
+    """
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (AttributeError, OSError):
+        return False
+    mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
+    return bool(mallopt(_M_TRIM_THRESHOLD, KEEP_FREED_BYTES)
+                and mallopt(_M_MMAP_THRESHOLD, MMAP_FROM_BYTES))
 
 
 class NodeInputError(ValueError):

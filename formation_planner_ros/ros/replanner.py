@@ -61,7 +61,8 @@ from formation_planner_ros.core.result import Plan
 from formation_planner_ros.ros.executor import NodeExecutor, WaitingCallbackGroup
 from formation_planner_ros.ros.lifecycle import LifecycleMixin
 from formation_planner_ros.ros.node_support import (
-    docstring_summary, Endpoint, guarded, NodeHelp, PUBLISHES, run_node, SERVES, SUBSCRIBES)
+    docstring_summary, Endpoint, guarded, keep_freed_memory, NodeHelp, PUBLISHES, run_node,
+    SERVES, SUBSCRIBES)
 from formation_planner_ros.ros.other_formations import OtherFormations, PRIORITY_TOPIC
 from formation_planner_ros.ros.params import (
     declare_replanner_parameters, PARAMETER_NAMES, ParameterError, PARAMETERS,
@@ -517,9 +518,22 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
                                  + ', '.join(d for d, _ in ages.recovered) + ')')
 
 
+def tune_process() -> None:
+    """
+    Set up the replanner's process: the interpreter switch interval and malloc.
+
+    :data:`SWITCH_INTERVAL_S`, and freed memory kept for the next replan's
+    arrays (:func:`~formation_planner_ros.ros.node_support.keep_freed_memory`).
+    What :func:`main` does before the node starts; harnesses that run the
+    replanner in a process of their own call it too.
+    """
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    keep_freed_memory()
+
+
 def main(args=None) -> int:
     """Run the replanner node until Ctrl-C; return 2 (one line on stderr) on bad parameters."""
-    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    tune_process()
     # One thread for the callbacks (planning has its own, the ~/replan service
     # one while it waits): see formation_planner_ros.ros.executor for why.
     return run_node(Replanner, args, make_executor=NodeExecutor,
