@@ -142,12 +142,10 @@ def direction_quaternions(direction) -> np.ndarray:
     """
     Return the (n, 4) quaternions ``(x, y, z, w)`` turning the x axis onto ``direction`` (n, 2).
 
-    ``direction`` holds unit vectors.
-
-    The quaternions of :func:`yaw_quaternions` of the directions' angles
-    (``w >= 0``), to a few ulps, without a sine, cosine or arc tangent: from
-    the half-angle formulas, each component from the one of the two that is
-    at least ``sqrt(1/2)``, so that none loses precision.
+    ``direction`` holds unit vectors. The result is :func:`yaw_quaternions`
+    of their angles (``w >= 0``) to a few ulps, without a sine, cosine or
+    arc tangent: from the half-angle formulas, each component from the one
+    of the two that is at least ``sqrt(1/2)``, so that none loses precision.
     """
     direction = np.asarray(direction, dtype=np.float64).reshape(-1, 2)
     c, s = direction[:, 0], direction[:, 1]
