@@ -86,15 +86,22 @@ class QosWatch:
     keep its default ones) on a timer of steady time: each topic once a
     :data:`WATCH_PERIOD_S`, one in :data:`WATCH_SLICES` of them a tick, so
     that a formation of 64 drones (about 200 topics, 0.15 ms each) does not
-    hold the executor for 30 ms at once.
+    hold the executor for 30 ms at once. While ``busy()`` (the replanner:
+    a plan is running) a tick does nothing, for at most a period: the graph
+    queries need the interpreter, which the plan needs more (a replanner of
+    64 drones spent about 16 % of its samples in them, measured with
+    py-spy, and its planning thread waited as long).
     """
 
     def __init__(self, node: Node, callback_group=None,
-                 guard: Callable[[Callable], Callable] = lambda check: check) -> None:
+                 guard: Callable[[Callable], Callable] = lambda check: check,
+                 busy: Callable[[], bool] = lambda: False) -> None:
         """Watch the peers of ``node``'s endpoints from now on (``guard`` wraps each check)."""
         self._node = node
         self._told: Dict[Tuple[str, bool], Set[bytes]] = {}    # pairs told, per endpoint
         self._tick = 0
+        self._busy = busy
+        self._waited = 0        # ticks in a row that waited for the node
         self.timer = node.create_timer(WATCH_PERIOD_S / WATCH_SLICES, guard(self.check),
                                        callback_group=callback_group,
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -107,6 +114,10 @@ class QosWatch:
 
     def check(self) -> List[str]:
         """Log (WARN) and return the mismatches of this tick's topics not told before."""
+        if self._waited < WATCH_SLICES and self._busy():
+            self._waited += 1
+            return []
+        self._waited = 0
         node = self._node
         name, namespace = node.get_name(), node.get_namespace()
         topics = self._topics()[self._tick % WATCH_SLICES::WATCH_SLICES]

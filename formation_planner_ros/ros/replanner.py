@@ -237,7 +237,8 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
                                                callback_group=timer_group)
         add(self._replan_timer)
         # Peers that cannot match a topic, told once (its timer is on steady time).
-        add(QosWatch(self, timer_group, lambda check: self._guarded('timer', check)).timer)
+        add(QosWatch(self, timer_group, lambda check: self._guarded('timer', check),
+                     busy=lambda: not self._worker.idle).timer)
         # Watchdog, retries and pose ages on steady time: they must run even
         # when simulated time stops.
         add(self.create_timer(HEALTH_PERIOD_S, self._guarded('timer', self._on_health),

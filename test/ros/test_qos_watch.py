@@ -7,11 +7,14 @@ told: a publisher whose QoS cannot match a subscription, and an endpoint of
 another message type on one of its topics.
 """
 
+import time
+
 from formation_planner_ros.evaluation.rig import Rig, TIMEOUT_S
 from formation_planner_ros.evaluation.ros_harness import Collector, spin_for, spin_until
 from formation_planner_ros.ros.mock_formation import MockFormation
 from formation_planner_ros.ros.qos import PATH_QOS, THREATS_QOS, THREATS_SUB_QOS
-from formation_planner_ros.ros.qos_watch import mismatch, WATCH_PERIOD_S
+from formation_planner_ros.ros.qos_watch import (
+    mismatch, QosWatch, subscription_events, WATCH_PERIOD_S, WATCH_SLICES)
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import Log
 import rclpy
@@ -90,6 +93,34 @@ def test_peers_that_cannot_match_a_topic_are_told_once_each(ros_context):
             stranger.destroy_node()
         rclpy.try_shutdown(context=elsewhere)
         rig.destroy()
+
+
+def test_a_busy_node_checks_its_peers_after_the_plan_or_a_period_at_most(ros_context):
+    """While a plan runs the graph queries wait (they need the interpreter), a period at most."""
+    node = Node('watched', context=ros_context)
+    probe = Node('probe', context=ros_context)
+    try:
+        node.create_subscription(MarkerArray, '/threats', lambda _: None, THREATS_SUB_QOS,
+                                 event_callbacks=subscription_events())
+        probe.create_publisher(MarkerArray, '/threats', BEST_EFFORT)
+        busy = [True]
+        watch = QosWatch(node, busy=lambda: busy[0])
+        deadline = time.monotonic() + TIMEOUT_S
+        while not any(i.node_name == 'probe' for i in node.get_publishers_info_by_topic(
+                '/threats')):
+            assert time.monotonic() < deadline, 'the probe is not discovered'
+            time.sleep(0.01)
+        assert [watch.check() for _ in range(WATCH_SLICES)] == [[]] * WATCH_SLICES
+        told = watch.check()            # still busy, but a period has passed
+        assert len(told) == 1 and told[0].startswith('/threats: publisher of /probe has a '
+                                                     'QoS that cannot match'), told
+        idle = QosWatch(node, busy=lambda: False)
+        assert idle.check() == told     # not busy: at once
+        busy[0] = False
+        assert [watch.check() for _ in range(2 * WATCH_SLICES)] == [[]] * (2 * WATCH_SLICES)
+    finally:
+        probe.destroy_node()
+        node.destroy_node()
 
 
 def type_name(msg_type) -> str:
