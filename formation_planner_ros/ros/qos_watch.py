@@ -88,9 +88,9 @@ class QosWatch:
     that a formation of 64 drones (about 200 topics, 0.15 ms each) does not
     hold the executor for 30 ms at once. While ``busy()`` (the replanner:
     a plan is running) a tick does nothing, for at most a period: the graph
-    queries need the interpreter, which the plan needs more (a replanner of
-    64 drones spent about 16 % of its samples in them, measured with
-    py-spy, and its planning thread waited as long).
+    queries need the interpreter, which the plan needs more (the executor
+    thread of a replanner of 64 drones was in them in about 16 % of py-spy's
+    samples, its planning thread waiting for the interpreter meanwhile).
     """
 
     def __init__(self, node: Node, callback_group=None,
