@@ -531,8 +531,9 @@ def flights_directions(xy: np.ndarray, velocity: np.ndarray, sizes) -> np.ndarra
     ends = np.cumsum(sizes)
     flight = np.searchsorted(ends, still, side='right')
     first, last = ends[flight] - sizes[flight], ends[flight] - 1
-    moves = still[sizes[flight] > 1]
-    at = moves - (moves == last[sizes[flight] > 1])
+    several = sizes[flight] > 1             # a standing sample with a neighbour in its flight
+    moves = still[several]
+    at = moves - (moves == last[several])
     step = xy[at + 1] - xy[at]
     length = np.hypot(step[:, 0], step[:, 1])
     moving = length >= STILL_SPEED_MPS

@@ -231,9 +231,9 @@ def path_bytes_to_arrays(data) -> Tuple[str, int, np.ndarray, np.ndarray, np.nda
         norm_2 = np.einsum('ij,ij->i', q, q)
         # every position and orientation finite and no zero quaternion: a few sums
         # say so at once (nan and inf survive them; an overflow only sends a path the long way)
-        if not (math.isfinite(xy.sum() + norm_2.sum()) and norm_2.min() >= 2e-18):
-            _check_poses(xy, q, np.sqrt(norm_2))
         norm = np.sqrt(norm_2)
+        if not (math.isfinite(xy.sum() + norm_2.sum()) and norm_2.min() >= 2e-18):
+            _check_poses(xy, q, norm)
         x, y, z, w = (q / norm[:, None]).T
         yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     start = int(arrays.pose_stamp_ns[0])
