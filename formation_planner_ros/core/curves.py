@@ -256,10 +256,13 @@ class TimedPath(KnotCurve):
         p, v, a = self.state_at(t)
         xy, tangent, curvature = self.geometry.frame(p)
         normal = np.stack([-tangent[..., 1], tangent[..., 0]], axis=-1)
-        outside = _outside(t, self.arrival_s)[..., None]
-        velocity = np.where(outside, 0.0, tangent * v[..., None])
+        velocity = tangent * v[..., None]
         lateral = curvature * v * v
-        accel = np.where(outside, 0.0, tangent * a[..., None] + normal * lateral[..., None])
+        accel = tangent * a[..., None] + normal * lateral[..., None]
+        outside = _outside(t, self.arrival_s)
+        if outside.any():
+            velocity = np.where(outside[..., None], 0.0, velocity)
+            accel = np.where(outside[..., None], 0.0, accel)
         return xy, velocity, accel
 
 

@@ -27,6 +27,9 @@ _EPS = 1e-9
 #: Smallest corner radius [m] where the segments leave room for it (where they leave
 #: less, a corner gets all of it: a U-turn after a short segment); never a kink.
 MIN_RADIUS_M = 0.5
+#: From this many points on, :meth:`LineArcPath.frame` looks the sines and cosines
+#: of the lines' headings up instead of computing them (fewer: computing is cheaper).
+_LOOKUP_MIN_POINTS = 768
 
 
 def _wrap(a):
@@ -54,12 +57,15 @@ class LineArcPath:
     curvature: np.ndarray
     nodes: np.ndarray
     corner: np.ndarray
-    #: Per piece: sine and cosine of the start heading, whether it turns, and
-    #: its curvature where it turns (1 on lines): looked up, not computed per point.
+    #: Per piece: sine and cosine of the start heading, whether it turns, its
+    #: curvature where it turns (1 on lines) and the start point's x and y [m]:
+    #: looked up, not computed per point.
     _sin0: np.ndarray = field(init=False, repr=False, compare=False)
     _cos0: np.ndarray = field(init=False, repr=False, compare=False)
     _turning: np.ndarray = field(init=False, repr=False, compare=False)
     _safe_curvature: np.ndarray = field(init=False, repr=False, compare=False)
+    _x0: np.ndarray = field(init=False, repr=False, compare=False)
+    _y0: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         """Tabulate what every evaluation needs per piece."""
@@ -69,6 +75,9 @@ class LineArcPath:
         object.__setattr__(self, '_cos0', np.cos(heading0))
         object.__setattr__(self, '_turning', turning)
         object.__setattr__(self, '_safe_curvature', np.where(turning, self.curvature, 1.0))
+        xy0 = np.asarray(self.xy0, dtype=float).reshape(-1, 2)
+        object.__setattr__(self, '_x0', np.ascontiguousarray(xy0[:, 0]))
+        object.__setattr__(self, '_y0', np.ascontiguousarray(xy0[:, 1]))
 
     @functools.cached_property
     def pieces_table(self) -> np.ndarray:
@@ -79,9 +88,8 @@ class LineArcPath:
         curvature where it turns (1 on lines) [1/m], ``heading0`` [rad], its
         sine and cosine, ``xy0`` [m] (two rows). Built on first use.
         """
-        xy0 = np.asarray(self.xy0, dtype=float).reshape(-1, 2)
         return np.array([self.p0, self.curvature, self._turning, self._safe_curvature,
-                         self.heading0, self._sin0, self._cos0, xy0[:, 0], xy0[:, 1]],
+                         self.heading0, self._sin0, self._cos0, self._x0, self._y0],
                         dtype=float)
 
     @property
@@ -126,13 +134,23 @@ class LineArcPath:
         kap = self.curvature[k]
         turning = self._turning[k]
         safe = self._safe_curvature[k]
-        h1 = self.heading0[k] + kap * s
-        sin0, cos0, sin1, cos1 = self._sin0[k], self._cos0[k], np.sin(h1), np.cos(h1)
+        heading0 = self.heading0[k]
+        h1 = heading0 + kap * s
+        sin0, cos0 = self._sin0[k], self._cos0[k]
+        if h1.size < _LOOKUP_MIN_POINTS:
+            sin1, cos1 = np.sin(h1), np.cos(h1)
+        else:
+            # where h1 is heading0 bit for bit (lines; not +-0.0, whose sum may flip the
+            # sign), its sine and cosine are the piece's: only the others are computed
+            sin1, cos1 = sin0.copy(), cos0.copy()
+            bends = np.flatnonzero((h1 != heading0) | (heading0 == 0.0))
+            sin1[bends] = np.sin(h1[bends])
+            cos1[bends] = np.cos(h1[bends])
         dx = np.where(turning, (sin1 - sin0) / safe, s * cos0)
         dy = np.where(turning, (cos0 - cos1) / safe, s * sin0)
-        out = self.xy0[k].copy()
-        out[..., 0] += dx
-        out[..., 1] += dy
+        out = np.empty(np.shape(s) + (2,))
+        np.add(self._x0[k], dx, out=out[..., 0])
+        np.add(self._y0[k], dy, out=out[..., 1])
         return out, np.stack([cos1, sin1], axis=-1), kap
 
     def tangent(self, p) -> np.ndarray:

@@ -86,3 +86,28 @@ def test_many_sample_grids_together_are_each_grid_alone():
     assert len(bounds) == len(ends) + 1
     for end, lo, hi in zip(ends, bounds[:-1], bounds[1:]):
         assert np.array_equal(t[lo:hi], sample_times(end, 0.1))
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    """Return the bytes of float array ``a``: equal bits, signs of zero and nans included."""
+    return np.ascontiguousarray(a, dtype=float).view(np.uint64)
+
+
+def test_a_path_evaluated_at_many_points_gives_each_point_s_own_frame_bit_for_bit(flights):
+    from formation_planner_ros.core.line_arc import _LOOKUP_MIN_POINTS, line_arc_path
+    # headings +-0.0, +-pi/2 and pi on the lines, turns both ways between them
+    square = line_arc_path(np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 100.0],
+                                     [0.0, 100.0], [0.0, 0.0], [100.0, 0.0]]), [20.0] * 6)
+    flipped = line_arc_path(np.array([[0.0, 0.0], [100.0, -0.0]]), [0.0, 0.0], -0.0)
+    paths = [square, flipped] + [c.geometry for c in flights[0]]
+    rng = np.random.default_rng(3)
+    for path in paths:
+        p = np.concatenate([rng.uniform(-5.0, path.total_length + 5.0, 3 * _LOOKUP_MIN_POINTS),
+                            path.p0, [0.0, -0.0, path.total_length, np.nan]])
+        xy, tangent, curvature = path.frame(p)
+        for k in range(len(p)):
+            alone = path.frame(p[k:k + 1])
+            assert np.array_equal(_bits(xy[k:k + 1]), _bits(alone[0]))
+            assert np.array_equal(_bits(tangent[k:k + 1]), _bits(alone[1]))
+            assert np.array_equal(_bits(curvature[k:k + 1]), _bits(alone[2]))
+        assert np.array_equal(_bits(path.frame(p[-1])[1]), _bits(tangent[-1]))
