@@ -183,9 +183,7 @@ class Committed:
     def state(self, drone: str, at_s: float) -> Pose2D:
         """Return the drone's state at mission time ``at_s`` [s] on its curve."""
         curve = self.curves[drone]
-        t = np.array([at_s - self.start_s])
-        xy = curve(t)[0]
-        v = curve.velocity(t)[0]
+        xy, v, _ = (a[0] for a in curve.kinematics(np.array([at_s - self.start_s])))
         speed = float(math.hypot(v[0], v[1]))
         heading = math.atan2(v[1], v[0]) if speed > 1e-9 else None
         return Pose2D(float(xy[0]), float(xy[1]), heading, speed if heading is not None else None)
