@@ -2,7 +2,7 @@
 
 from formation_planner_ros.core.curves import (
     flights_directions, motions, sample_times, sample_times_many, Shifted, Spliced,
-    STILL_SPEED_MPS, Straight)
+    STILL_SPEED_MPS, Straight, tail)
 from formation_planner_ros.core.planner import plan
 from formation_planner_ros.evaluation.scenarios import formation_scenario
 import numpy as np
@@ -28,10 +28,26 @@ def test_many_curves_together_give_each_curve_s_own_numbers_bit_for_bit(flights)
               + [Spliced(Spliced(a, hover, 5.0), b, 25.0) for a, b in zip(first, second)]
               + [Shifted(a, 3.0) for a in first]
               + [hover, Spliced(hover, first[0], 4.0)])
+
+    def chain(k: int, splits) -> Spliced:
+        """Return replans spliced onto the ones before (as handovers come)."""
+        curve = first[k]
+        for j, split in enumerate(splits):
+            curve = Spliced(curve, (second + first)[k + j], split)
+        return curve
+
+    chains = [chain(0, [2.0, 2.5, 3.0, 3.5, 6.0, 40.0]), chain(1, [-1.0, 0.5, 1.0, 90.0]),
+              chain(2, [5.0, 3.0, 8.0, 9.0]), chain(6, [4.0, 9.0, 1.0, 6.0, 2.0, 7.0]),
+              chain(0, [-3.0, -2.0, -1.0]),                    # not increasing, before 0
+              Spliced(chain(3, [1.0, 2.0, 3.0]), chain(4, [4.0, 5.0, 6.0]), 7.0),
+              tail(chain(5, [1.0, 2.0, 3.0, 4.0, 30.0]), 2.5)]
+    curves += chains
     rng = np.random.default_rng(3)
     times = [np.sort(rng.uniform(-5.0, c.arrival_s + 5.0, int(rng.integers(0, 400))))
              for c in curves]
     times[0] = np.array([0.0, first[0].arrival_s])          # the ends exactly
+    times[-len(chains)] = np.concatenate([times[-len(chains)][::-1], [-1.0, 2.0, 2.5, 40.0]])
+    times[-len(chains) + 4] = np.append(times[-len(chains) + 4], [-0.9, -0.5, -0.1])
     together = motions(curves, times)
     assert len(together) == len(curves)
     for curve, t, (xy, velocity) in zip(curves, times, together):
