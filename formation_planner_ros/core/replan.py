@@ -112,7 +112,8 @@ from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Seque
 
 from formation_planner_ros.core import geometry
 from formation_planner_ros.core.curves import (
-    Accelerating, Curve, sample_times, sample_times_many, Shifted, Spliced, Straight, tail)
+    Accelerating, Curve, motions, sample_times, sample_times_many, Shifted, Spliced, Straight,
+    tail)
 from formation_planner_ros.core.escape import BRAKE_SHARES, BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import (
     Pose2D, RELAX_ARRIVAL, RELAX_BOUNDS, RELAX_GOAL, RELAX_LENGTH, Scenario, STRIKE, Threat)
@@ -182,11 +183,15 @@ class Committed:
 
     def state(self, drone: str, at_s: float) -> Pose2D:
         """Return the drone's state at mission time ``at_s`` [s] on its curve."""
-        curve = self.curves[drone]
-        xy, v, _ = (a[0] for a in curve.kinematics(np.array([at_s - self.start_s])))
-        speed = float(math.hypot(v[0], v[1]))
-        heading = math.atan2(v[1], v[0]) if speed > 1e-9 else None
-        return Pose2D(float(xy[0]), float(xy[1]), heading, speed if heading is not None else None)
+        xy, v, _ = self.curves[drone].kinematics(np.array([at_s - self.start_s]))
+        return _pose(xy[0], v[0])
+
+    def states(self, drones: Sequence[str], at_s: float) -> Dict[str, Pose2D]:
+        """Return :meth:`state` of each of ``drones`` that has a curve, all in one pass."""
+        names = [d for d in drones if d in self.curves]
+        t = np.array([at_s - self.start_s])
+        moved = motions([self.curves[d] for d in names], [t] * len(names))
+        return {d: _pose(xy[0], v[0]) for d, (xy, v) in zip(names, moved)}
 
     def rest(self, drone: str, at_s: float) -> Curve:
         """Return the drone's committed flight from ``at_s`` [s] on, as its time 0."""
@@ -207,6 +212,13 @@ class Committed:
         """Return how far [m] ``pose`` is from where the drone should be at ``at_s`` [s]."""
         xy = self.curves[drone](np.array([at_s - self.start_s]))[0]
         return float(math.hypot(pose.x - xy[0], pose.y - xy[1]))
+
+
+def _pose(xy: np.ndarray, v: np.ndarray) -> Pose2D:
+    """Return the state at position ``xy`` [m] flying at velocity ``v`` [m/s]."""
+    speed = float(math.hypot(v[0], v[1]))
+    heading = math.atan2(v[1], v[0]) if speed > 1e-9 else None
+    return Pose2D(float(xy[0]), float(xy[1]), heading, speed if heading is not None else None)
 
 
 @dataclass(frozen=True)
@@ -742,8 +754,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     deadline = None if time_budget_s is None else started + time_budget_s
     states: Dict[str, Pose2D] = {}
     if committed is not None:
-        states = {d.id: committed.state(d.id, handover_s) for d in scenario.drones
-                  if d.id in committed.curves}
+        states = committed.states([d.id for d in scenario.drones], handover_s)
     states.update(poses or {})
     names = [d.id for d in scenario.drones]
     tried: List[str] = []
@@ -1123,14 +1134,17 @@ def bound_for(committed: Optional[Committed], zones: Sequence[Threat], at_s: flo
     if committed is None or not len(strike):
         return []
     ids = np.array([z.id for z in zones])
-    t = np.arange(0.0, URGENT_S + CHECK_DT_S, CHECK_DT_S)
+    t = np.arange(0.0, URGENT_S + CHECK_DT_S, CHECK_DT_S) + (at_s - committed.start_s)
+    drones = [d for d in (committed.curves if names is None else names) if d in committed.curves]
     out = []
-    for d in (committed.curves if names is None else names):
-        if d in committed.curves:
-            inside = geometry.points_clearance_each(committed.rest(d, at_s)(t), strike) < 0.0
-            new = ~np.isin(ids, committed.crosses.get(d, ()))
-            if not inside[0].any() and inside[:, new].any():
-                out.append(d)
+    # each committed flight from at_s on, all in one pass
+    for d, (xy, _) in zip(drones, motions([committed.curves[d] for d in drones],
+                                          [t] * len(drones))):
+        inside = geometry.points_clearance_each(xy, strike) < 0.0
+        crosses = committed.crosses.get(d, ())
+        if not inside[0].any() and (inside[:, ~np.isin(ids, crosses)] if crosses else
+                                    inside).any():
+            out.append(d)
     return out
 
 

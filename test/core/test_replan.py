@@ -946,6 +946,21 @@ def test_a_replan_cancelled_in_its_ladder_plans_nothing_more(monkeypatch):
     assert out.plan.failure.startswith(CUT_SHORT), out.plan.failure
 
 
+def test_the_states_of_all_drones_at_once_are_each_drone_s_own_bit_for_bit():
+    committed = first_plan()
+    world = zone_ahead(committed, 'uav2', 10.0, 60.0)
+    out = replan(world, committed, 10.0, seed=1, horizon_s=SCENARIO.horizon_s - 10.0)
+    assert out.ok
+    spliced = Committed(out.flown, 0.0)         # each flight the first one, then the replan
+    drones = ['uav1', 'nobody', 'uav2', 'uav3', 'uav4']
+    for chain in (committed, spliced, spliced.rebase(5.0)):
+        for at_s in (-1.0, 0.0, 9.95, 10.0, 37.3, 1e4):
+            states = chain.states(drones, at_s)
+            assert list(states) == ['uav1', 'uav2', 'uav3', 'uav4']
+            for drone, state in states.items():
+                assert state == chain.state(drone, at_s)
+
+
 def test_bound_for_names_the_drones_flying_into_a_zone_soon():
     committed = first_plan()
     state = committed.state('uav2', 50.0)
