@@ -300,17 +300,23 @@ def _check_strike_zones(path: SampledPath, scenario: Scenario) -> List[str]:
     lo = np.minimum.reduceat(path.xy, windows, axis=0)[:, None]     # (windows, 1, 2)
     hi = np.maximum.reduceat(path.xy, windows, axis=0)[:, None]
     gap = np.maximum(np.maximum(lo - centres, centres - hi), 0.0)   # (windows, zones, 2)
-    near = np.nonzero((np.hypot(gap[..., 0], gap[..., 1]) <= radii).any(axis=0))[0]
+    reach = np.hypot(gap[..., 0], gap[..., 1]) <= radii     # (windows, zones)
+    near = np.nonzero(reach.any(axis=0))[0]
     if not len(near):
         return []
     centres, radii = centres[near], radii[near]
-    d = np.hypot(path.xy[:, None, 0] - centres[:, 0], path.xy[:, None, 1] - centres[:, 1])
-    inside = d <= radii                                   # (samples, near zones)
+    # only the samples of the windows that reach a zone can be inside one
+    rows = np.flatnonzero(np.repeat(reach.any(axis=1), ZONE_WINDOW)[:len(path.xy)])
+    xy, t = path.xy[rows], path.t[rows]
+    d = np.hypot(xy[:, None, 0] - centres[:, 0], xy[:, None, 1] - centres[:, 1])
+    inside = d <= radii                                   # (those samples, near zones)
+    if not inside.any():
+        return []
     out = []
     for j in np.nonzero(inside.any(axis=0))[0]:
         k = int(np.argmin(d[:, j]))
         out.append('%s: enters strike zone %s at t = %.2f s (%.3f m inside, '
-                   '%d samples)' % (path.drone_id, strike[near[j]].id, path.t[k],
+                   '%d samples)' % (path.drone_id, strike[near[j]].id, t[k],
                                     radii[j] - d[k, j], int(inside[:, j].sum())))
     return out
 

@@ -63,13 +63,15 @@ def check_dynamics(name: str, curve, max_speed: float, max_accel: float,
     speed = np.hypot(velocity[:, 0], velocity[:, 1])
     accel = np.hypot(acceleration[:, 0], acceleration[:, 1])
     out = []
-    if not (np.all(np.isfinite(speed)) and np.all(np.isfinite(accel))):
+    # >= 0 or nan: all are finite when the largest is
+    fastest, hardest = float(speed.max()), float(accel.max())
+    if not (np.isfinite(fastest) and np.isfinite(hardest)):
         return [f'{name}: non-finite velocity or acceleration']
-    if speed.max() > max_speed * (1.0 + _REL_TOL) + 1e-9:
+    if fastest > max_speed * (1.0 + _REL_TOL) + 1e-9:
         k = int(np.argmax(speed))
         out.append(f'{name}: flies at {speed[k]:.3f} m/s at t = {t[k]:.2f} s, faster than '
                    f'max_speed_mps {max_speed:g}')
-    if accel.max() > max_accel * (1.0 + _REL_TOL) + 1e-9:
+    if hardest > max_accel * (1.0 + _REL_TOL) + 1e-9:
         k = int(np.argmax(accel))
         out.append(f'{name}: accelerates at {accel[k]:.3f} m/s^2 at t = {t[k]:.2f} s, more '
                    f'than max_accel_mps2 {max_accel:g}')
@@ -81,14 +83,15 @@ def check_dynamics(name: str, curve, max_speed: float, max_accel: float,
             k = int(np.argmax(slow))
             out.append(f'{name}: slows to {speed[k]:.3f} m/s at t = {t[k]:.2f} s, below '
                        f'min_speed_mps {min_speed:g}')
-    dt = np.diff(t)
+    dt = np.diff(t)             # > 0: the times are strictly increasing
     moving = dt > 1e-3          # pairs of grid samples (not the two sides of a breakpoint)
-    mean = np.hypot(*np.diff(xy, axis=0).T)[moving] / dt[moving]
-    allowed = np.maximum(speed[:-1], speed[1:])[moving] + 0.25 * max_accel * dt[moving] + 1e-6
-    if np.any(mean > allowed):
-        k = int(np.argmax(mean - allowed))
+    step = np.diff(xy, axis=0)
+    mean = np.hypot(step[:, 0], step[:, 1]) / dt
+    allowed = np.maximum(speed[:-1], speed[1:]) + 0.25 * max_accel * dt + 1e-6
+    if np.any(moving & (mean > allowed)):
+        k = int(np.argmax(np.where(moving, mean - allowed, -np.inf)))
         out.append(f'{name}: moves {mean[k]:.3f} m/s between samples near t = '
-                   f'{t[:-1][moving][k]:.2f} s, faster than its own velocities say')
+                   f'{t[k]:.2f} s, faster than its own velocities say')
     return out
 
 
