@@ -148,6 +148,30 @@ def test_entering_a_strike_zone_fails():
          'strike zone s1')
 
 
+def test_a_strike_zone_entry_is_told_as_the_samples_one_by_one_say():
+    """Depth, time and count of the samples inside each zone: those of every sample measured."""
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        points = [A_START, *rng.uniform(150.0, 850.0, (4, 2)), A_GOAL]
+        curve = make_trajectory(points)
+        zones = tuple(Threat(f's{k}', STRIKE, tuple(rng.uniform(200.0, 800.0, 2)),
+                             float(rng.uniform(5.0, 120.0))) for k in range(6))
+        scenario = make_scenario(threats=zones, bounds=None, max_path_length_m=None,
+                                 drones=(Drone('a', A_START, A_GOAL),))
+        result = make_plan(curve, curve)
+        result = replace(result, drones=result.drones[:1])
+        told = [v for v in audit_plan(result, scenario) if 'strike zone' in v]
+        t, xy = curve.sample(0.1)
+        want = []
+        for zone in zones:
+            d = np.hypot(xy[:, 0] - zone.center[0], xy[:, 1] - zone.center[1])
+            if (d <= zone.radius).any():
+                k = int(np.argmin(d))
+                want.append('a: enters strike zone %s at t = %.2f s (%.3f m inside, %d samples)'
+                            % (zone.id, t[k], zone.radius - d[k], int((d <= zone.radius).sum())))
+        assert told == want
+
+
 def test_touching_a_strike_zone_counts_as_entering():
     """A sample exactly on the circle (distance == radius) is a violation."""
     scenario = make_scenario(
