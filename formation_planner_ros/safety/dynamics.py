@@ -35,8 +35,15 @@ def dynamic_times(curve, dt: float = DYNAMICS_DT_S) -> np.ndarray:
     dt = max(dt, end / MAX_SAMPLES)
     grid = np.append(np.arange(0.0, end, dt), end)
     breaks = np.asarray(curve.breakpoints_t, dtype=float)
-    sides = np.concatenate([breaks - _EDGE_S, breaks + _EDGE_S])
-    return np.unique(np.clip(np.concatenate([grid, sides]), 0.0, end))
+    times = np.clip(np.concatenate([grid, breaks - _EDGE_S, breaks + _EDGE_S]), 0.0, end)
+    # np.unique's answer from three sorted runs: a stable sort merges them
+    times.sort(kind='stable')
+    if not len(times) or times[-1] != times[-1]:
+        return np.unique(times)         # nan (sorted last): np.unique keeps one
+    keep = np.empty(len(times), dtype=bool)
+    keep[0] = True
+    np.not_equal(times[1:], times[:-1], out=keep[1:])
+    return times[keep]
 
 
 def dynamic_samples(curve) -> Kinematics:
