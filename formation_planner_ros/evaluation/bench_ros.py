@@ -199,8 +199,8 @@ def conversion_times(reps: int) -> List[Dict]:
                                              for b in paths.values()])),
             'encode_p50_s': p50(lambda: flights_to_path_bytes(curves, now_ns, 0.0, 'map', dt),
                                 reps),
-            'decode_p50_s': p50(lambda: [path_bytes_to_arrays(b) for b in paths.values()],
-                                reps),
+            'decode_p50_s': p50(lambda: [path_bytes_to_arrays(b, yaw=False)   # as mock_formation
+                                         for b in paths.values()], reps),
             'rclpy_p50_s': p50(lambda: [serialize_message(m) for m in plan_to_paths(
                 result, 'map', ns_to_time(now_ns), dt).values()], max(1, reps // 10))})
     return rows

@@ -154,7 +154,7 @@ class _Timed:
     @classmethod
     def from_cdr(cls, data: bytes) -> '_Timed':
         """Return the path of a ``nav_msgs/Path`` from its CDR bytes."""
-        _, start_ns, t, xy, _ = path_bytes_to_arrays(data)
+        _, start_ns, t, xy, _ = path_bytes_to_arrays(data, yaw=False)
         return cls(start_ns * 1e-9 + t, xy)
 
     def at(self, t: float) -> np.ndarray:

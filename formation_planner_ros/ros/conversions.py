@@ -208,7 +208,8 @@ def path_to_arrays(msg: Path) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     return t, xy, yaw
 
 
-def path_bytes_to_arrays(data) -> Tuple[str, int, np.ndarray, np.ndarray, np.ndarray]:
+def path_bytes_to_arrays(data, yaw: bool = True
+                         ) -> Tuple[str, int, np.ndarray, np.ndarray, Optional[np.ndarray]]:
     """
     Return ``(frame_id, first pose stamp [ns], t [s], xy [m] (n, 2), yaw [rad])`` of a Path.
 
@@ -216,8 +217,10 @@ def path_bytes_to_arrays(data) -> Tuple[str, int, np.ndarray, np.ndarray, np.nda
     message): :func:`path_start_ns` and :func:`path_to_arrays` of it, read
     without a Python object per pose, with their checks and the wire
     reader's (:func:`~formation_planner_ros.ros.path_wire.decode_path`:
-    complete bytes, stamps in range). Raises :class:`EmptyPathError` for a
-    path without poses, :class:`MessageError` for anything else wrong.
+    complete bytes, stamps in range). With ``yaw`` False the headings are
+    not computed (``None``; the orientations are checked all the same).
+    Raises :class:`EmptyPathError` for a path without poses,
+    :class:`MessageError` for anything else wrong.
     """
     try:
         arrays = decode_path(data)
@@ -231,16 +234,17 @@ def path_bytes_to_arrays(data) -> Tuple[str, int, np.ndarray, np.ndarray, np.nda
         norm_2 = np.einsum('ij,ij->i', q, q)
         # every position and orientation finite and no zero quaternion: a few sums
         # say so at once (nan and inf survive them; an overflow only sends a path the long way)
-        norm = np.sqrt(norm_2)
         if not (math.isfinite(xy.sum() + norm_2.sum()) and norm_2.min() >= 2e-18):
-            _check_poses(xy, q, norm)
-        x, y, z, w = (q / norm[:, None]).T
-        yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+            _check_poses(xy, q, np.sqrt(norm_2))
+        headings = None
+        if yaw:
+            x, y, z, w = (q / np.sqrt(norm_2)[:, None]).T
+            headings = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     start = int(arrays.pose_stamp_ns[0])
     t = (arrays.pose_stamp_ns - start) / _NS_PER_S
     if len(t) > 1 and (t[1:] < t[:-1]).any():
         raise MessageError('pose stamps go back in time')
-    return arrays.frame_id, start, t, xy, yaw
+    return arrays.frame_id, start, t, xy, headings
 
 
 def _check_poses(xy: np.ndarray, q: np.ndarray, norm: np.ndarray) -> None:

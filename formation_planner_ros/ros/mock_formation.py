@@ -184,7 +184,7 @@ def timed_path_from_cdr(data) -> Tuple[Optional[TimedPath], str]:
     an empty one (a hover command).
     """
     try:
-        _, start_ns, t, xy, _ = path_bytes_to_arrays(data)
+        _, start_ns, t, xy, _ = path_bytes_to_arrays(data, yaw=False)
     except EmptyPathError:
         return None, ''
     except MessageError as err:

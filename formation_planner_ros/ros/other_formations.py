@@ -194,7 +194,7 @@ class OtherFormations:
 
     def _on_path(self, topic: str, data: bytes) -> None:
         try:
-            frame_id, start_ns, t, xy, _ = path_bytes_to_arrays(data)
+            frame_id, start_ns, t, xy, _ = path_bytes_to_arrays(data, yaw=False)
             if frame_id != self._frame_id:
                 raise MessageError(f'frame {frame_id!r} is not the planning frame '
                                    f'{self._frame_id!r}')

@@ -145,7 +145,7 @@ def summarize_path(drone: str, msg: Union[Path, bytes], threats: Sequence[Threat
     if isinstance(msg, Path):
         start_ns, (t, xy, _) = path_start_ns(msg), path_to_arrays(msg)
     else:
-        _, start_ns, t, xy, _ = path_bytes_to_arrays(msg)
+        _, start_ns, t, xy, _ = path_bytes_to_arrays(msg, yaw=False)
     length = float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(xy) > 1 else 0.0
     return PathSummary(
         drone=drone, poses=len(xy), length_m=length, duration_s=float(t[-1] - t[0]),

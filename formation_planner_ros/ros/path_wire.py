@@ -493,8 +493,7 @@ def _uniform(payload: _Payload, start: int, n: int, name_size: int,
     if raw[-1] != 0:
         return None
     records = np.frombuffer(payload.data, rest, n - 1, start + first.size)
-    tag = np.frombuffer(_tag(payload.order, raw[:-1]), dtype=np.uint8)
-    same = bool((records['tag'] == tag).all())
+    same = bool((records['tag_void'] == np.void(_tag(payload.order, raw[:-1]))).all())
     if not same and not (np.all(records['size'] == name_size)
                          and np.all(records['nul'] == 0)):
         return None

@@ -628,10 +628,16 @@ def test_path_bytes_to_arrays_reads_what_path_to_arrays_reads(n, seed, sorted_st
     msg = slow_path('map', 5, pose_stamp_ns, xyz, quat)
     kind, slow = _arrays_or_error(lambda: (path_start_ns(msg),) + path_to_arrays(msg))
     got_kind, fast = _arrays_or_error(lambda: path_bytes_to_arrays(serialize_message(msg)))
-    assert got_kind == kind, (slow, fast)
+    # what mock_formation reads: the same checks and arrays, no headings
+    bare_kind, bare = _arrays_or_error(
+        lambda: path_bytes_to_arrays(serialize_message(msg), yaw=False))
+    assert got_kind == kind == bare_kind, (slow, fast, bare)
     if kind == 'error':
-        assert fast == slow
+        assert fast == slow == bare
         return
+    assert bare[4] is None and bare[:2] == fast[:2]
+    for got, want in zip(bare[2:4], fast[2:4]):
+        np.testing.assert_array_equal(got, want)
     frame_id, start_ns, t, xy, yaw = fast
     assert frame_id == 'map' and start_ns == slow[0]
     np.testing.assert_allclose(t, slow[1], rtol=1e-15, atol=0)   # int / int rounds once
