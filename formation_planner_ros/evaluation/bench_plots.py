@@ -7,6 +7,7 @@ title, labelled axes and a legend). matplotlib is imported on first use, so
 that the CLI starts fast; no pyplot state is kept.
 """
 
+import textwrap
 from typing import Dict, List, Sequence
 
 from formation_planner_ros.evaluation.bench_results import exclusive_stages
@@ -202,7 +203,7 @@ def plot_ros_latency(payload: Dict, path: str):
     ax.bar([i - 0.2 for i in x], [1e3 * (r['p50_s'] or 0.0) for r in rows], 0.4, label='p50')
     ax.bar([i + 0.2 for i in x], [1e3 * (r['p99_s'] or 0.0) for r in rows], 0.4, label='p99')
     ax.set_xticks(list(x))
-    ax.set_xticklabels(names, fontsize=8)
+    ax.set_xticklabels([textwrap.fill(name, 18) for name in names], fontsize=7)
     ax.set_ylabel('latency [ms]')
     ax.set_title('replanning latency over ROS 2')
     ax.grid(alpha=0.3, axis='y')

@@ -413,13 +413,16 @@ def _formations(formations: List[Dict]) -> str:
         return ''
     body = []
     for f in formations:
-        ping, e2e, planner = (r.get('p50_s') for r in f['rows'])
+        ping, e2e, planner, *rest = (r.get('p50_s') for r in f['rows'])
         body.append((f['drones'], f['rounds'], f['failed_replans'], ms_text(ping),
-                     ms_text(e2e), ms_text(planner), ms_text(f.get('overhead_p50_s'))))
+                     ms_text(e2e), ms_text(planner), ms_text(f.get('overhead_p50_s')),
+                     ms_text(rest[0] if rest else None)))
     return ('\nBy formation size (the 64-drone grid flies through 16 zones of radius 40 m, '
-            'a 17th pops up each round; p50):\n\n'
+            'a 17th pops up each round; p50; after planning: the time in the node from the '
+            "plan's end to the publication, the audit and the Path bytes):\n\n"
             + _table(['drones', 'rounds', 'failed', 'ping-pong [ms]', 'end-to-end [ms]',
-                      'planning [ms]', 'end-to-end - planning [ms]'], body))
+                      'planning [ms]', 'end-to-end - planning [ms]',
+                      'after planning [ms]'], body))
 
 
 def _conversion(rows: List[Dict]) -> str:

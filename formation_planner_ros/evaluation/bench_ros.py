@@ -53,6 +53,11 @@ ROUND_TIMEOUT_S = 15.0
 START_TIMEOUT_S = 60.0
 DEFAULT_REPLAN_PERIOD_S = 0.01
 POPUP_RADIUS_M = 80.0
+#: The measures of a formation's rounds (rows of the results).
+MEASURE_PING = 'ping-pong (transport floor)'
+MEASURE_E2E = 'end-to-end replan'
+MEASURE_PLANNER = 'planner inside the node'
+MEASURE_AFTER = 'in the node after planning (audit, Path bytes)'
 #: The Path conversion is timed for these formations (drones), about this many poses a path.
 CONVERSION_DRONES = (4, 64)
 CONVERSION_POSES = 300
@@ -250,8 +255,10 @@ class _Probe:
             values = {kv.key: kv.value for kv in status.values}
             if 'planning_time_s' not in values:
                 continue
+            after = values.get('after_planning_s')
             self.plans.append((time.perf_counter(), status.level == DiagnosticStatus.OK,
-                               float(values['planning_time_s'])))
+                               float(values['planning_time_s']),
+                               None if after is None else float(after)))
 
     def spin_until(self, predicate, timeout_s: float) -> bool:
         """Spin until ``predicate()``; return False at the deadline [s]."""
@@ -276,7 +283,13 @@ class _Probe:
         return max(self.pongs[d][before[d]] for d in drones) - t0
 
     def replan(self, msg) -> tuple:
-        """Return ``(end-to-end time [s] or None, planner time [s] or None, ok)``."""
+        """
+        Return ``(end-to-end [s], planner [s], after planning [s], ok)`` of one replan.
+
+        Each time is None when it was not measured; after planning: the time
+        in the node from the plan's end to the publication (the audit, the
+        Path bytes).
+        """
         drones = self.drones
         before = {d: len(self.paths[d]) for d in drones}
         n_plans = len(self.plans)
@@ -284,17 +297,17 @@ class _Probe:
         self.threat_pub.publish(msg)
 
         def done():
-            failed = any(not ok for _, ok, _ in self.plans[n_plans:])
+            failed = any(not ok for _, ok, _, _ in self.plans[n_plans:])
             return failed or all(len(self.paths[d]) > before[d] for d in drones)
 
         if not self.spin_until(done, ROUND_TIMEOUT_S):
-            return None, None, False
+            return None, None, None, False
         self.spin_until(lambda: len(self.plans) > n_plans, 1.0)
         new = self.plans[n_plans:]
-        planner = new[-1][2] if new else None
+        planner, after = (new[-1][2], new[-1][3]) if new else (None, None)
         if not all(len(self.paths[d]) > before[d] for d in drones):
-            return None, planner, False
-        return max(self.paths[d][before[d]] for d in drones) - t0, planner, True
+            return None, planner, after, False
+        return max(self.paths[d][before[d]] for d in drones) - t0, planner, after, True
 
 
 def _measure(rounds: int, period: float, drones: int = 4) -> Optional[Dict]:
@@ -310,11 +323,12 @@ def _measure(rounds: int, period: float, drones: int = 4) -> Optional[Dict]:
         if not probe.spin_until(probe.ready, START_TIMEOUT_S):
             return None
         sets = popup_threats(rounds + WARMUP_ROUNDS, drones=drones)
-        samples = {'ping': [], 'e2e': [], 'planner': [], 'failed': 0, 'lost_pings': 0}
+        samples = {'ping': [], 'e2e': [], 'planner': [], 'after': [], 'failed': 0,
+                   'lost_pings': 0}
         for k, threats in enumerate(sets):
             msg = threats_to_marker_array(threats, 'map')
             ping = probe.ping(msg)
-            e2e, planner, ok = probe.replan(msg)
+            e2e, planner, after, ok = probe.replan(msg)
             if k < WARMUP_ROUNDS:
                 continue
             if ping is None:
@@ -325,6 +339,8 @@ def _measure(rounds: int, period: float, drones: int = 4) -> Optional[Dict]:
                 samples['e2e'].append(e2e)
                 if planner is not None:
                     samples['planner'].append(planner)
+                if after is not None:
+                    samples['after'].append(after)
             else:
                 samples['failed'] += 1
         samples['bytes'] = _serialized_size(msg)
@@ -351,17 +367,17 @@ def _write(args, rounds: int, period: float, domain: int, s: Dict) -> int:
         ms_text, payload_head, time_stats, write_outputs)
 
     def measures(samples: Dict) -> List[Dict]:
-        return [dict(measure=name, samples=len(samples[key]), **time_stats(samples[key]))
-                for key, name in (('ping', 'ping-pong (transport floor)'),
-                                  ('e2e', 'end-to-end replan'),
-                                  ('planner', 'planner inside the node'))]
+        return [dict(measure=name, samples=len(samples.get(key, [])),
+                     **time_stats(samples.get(key, [])))
+                for key, name in (('ping', MEASURE_PING), ('e2e', MEASURE_E2E),
+                                  ('planner', MEASURE_PLANNER), ('after', MEASURE_AFTER))]
 
     rows = measures(s)
     e2e, ping = rows[1]['p50_s'], rows[0]['p50_s']
     formations = []
     for drones, samples in sorted(s.get('formations', {4: s}).items()):
         f_rows = measures(samples)
-        f_ping, f_e2e, f_plan = (r['p50_s'] for r in f_rows)
+        f_ping, f_e2e, f_plan = (r['p50_s'] for r in f_rows[:3])
         formations.append({
             'drones': drones, 'rounds': samples.get('rounds', rounds),
             'failed_replans': samples['failed'], 'lost_pings': samples['lost_pings'],
@@ -402,7 +418,7 @@ def _write(args, rounds: int, period: float, domain: int, s: Dict) -> int:
     png = os.path.join(args.out, 'ros-latency.png')
     bench_plots.plot_ros_latency(payload, png)
     for r in rows:
-        print('%-30s n=%3d  p50 %8s ms  p99 %8s ms' % (
+        print('%-47s n=%3d  p50 %8s ms  p99 %8s ms' % (
             r['measure'], r['samples'], ms_text(r['p50_s']), ms_text(r['p99_s'])))
     if payload['ratio_p50'] is not None:
         print('end-to-end p50 / ping-pong p50 = %.1f' % payload['ratio_p50'])
@@ -423,15 +439,18 @@ def formation_lines(formations: List[Dict]) -> List[str]:
     """Return the printed lines of end-to-end minus planning against the ping-pong floor."""
     out = []
     for f in formations:
-        e2e, planner = (r['p50_s'] for r in f['rows'][1:])
+        p50 = {r['measure']: r['p50_s'] for r in f['rows']}
+        e2e, planner, after = p50[MEASURE_E2E], p50[MEASURE_PLANNER], p50.get(MEASURE_AFTER)
         if f['overhead_p50_s'] is None or f['ping_p50_s'] is None:
             out.append('%d drones: no end-to-end replan measured (%d failed)'
                        % (f['drones'], f['failed_replans']))
             continue
         out.append('%d drones: end-to-end p50 %.1f ms = planning %.1f ms + %.1f ms '
-                   '(ping-pong floor %.1f ms), %d rounds, %d replans failed'
+                   '(ping-pong floor %.1f ms; in the node after planning %s ms), %d rounds, '
+                   '%d replans failed'
                    % (f['drones'], 1e3 * e2e, 1e3 * planner, 1e3 * f['overhead_p50_s'],
-                      1e3 * f['ping_p50_s'], f['rounds'], f['failed_replans']))
+                      1e3 * f['ping_p50_s'], 'n/a' if after is None else '%.1f' % (1e3 * after),
+                      f['rounds'], f['failed_replans']))
     return out
 
 

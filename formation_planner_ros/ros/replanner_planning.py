@@ -228,6 +228,8 @@ class PlanningMixin:
                     f'paths published {late_s:.3f} s after their handover ({out.step}): '
                     f'a drone that flies the stamps jumps by what the new plan flew meanwhile')
             extra['paths_stamp_ns'] = started_ns
+            # the audit and the Path bytes: what the node adds to planning before the wire
+            extra['after_planning_s'] = round((published_steady_ns - planned_steady_ns) * 1e-9, 6)
             text = (f'published paths of {len(result.drones)} drones ({out.step}), '
                     f'planned in {result.planning_time_s:.3f} s ({trigger})')
             self.get_logger().info(text)

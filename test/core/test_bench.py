@@ -165,11 +165,14 @@ def test_ros_latency_against_the_ping_pong(results):
     ping = rows['ping-pong (transport floor)']
     e2e = rows['end-to-end replan']
     planner = rows['planner inside the node']
+    after = rows['in the node after planning (audit, Path bytes)']
     rounds = payload['params']['rounds']
     assert ping['samples'] + payload['params']['lost_pings'] == rounds
     assert e2e['samples'] + payload['params']['failed_replans'] == rounds
     assert e2e['samples'] >= 1 and ping['samples'] >= 1
     assert e2e['p50_s'] > planner['p50_s'] > 0.0
+    # every published replan tells its time after planning; it is part of the end-to-end time
+    assert after['samples'] == planner['samples'] and 0.0 < after['p50_s'] < e2e['p50_s']
     assert payload['ratio_p50'] == pytest.approx(e2e['p50_s'] / ping['p50_s'])
     # the test run's domain (conftest): a ROS_DOMAIN_ID in the environment wins
     assert payload['params']['ros_domain_id'] == int(os.environ['ROS_DOMAIN_ID'])
