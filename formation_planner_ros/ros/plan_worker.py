@@ -23,7 +23,6 @@ and no planning logic.
 """
 
 import threading
-import time
 from typing import Callable, List, Optional, Tuple
 
 from formation_planner_ros.core.result import Plan
@@ -198,12 +197,9 @@ class PlanWorker:
         with self._wake:
             if self.hung > MAX_HUNG_PLANNERS:
                 job.finish((None, f'planning stopped: the planner hung {self.hung} times'))
-                return job
-            self._jobs.append(job)
-            self._wake.notify_all()
-        # Let go of the interpreter: the planning thread starts now, not once the
-        # caller (an executor callback) reaches its next switch interval or wait.
-        time.sleep(0)
+            else:
+                self._jobs.append(job)
+                self._wake.notify_all()
         return job
 
     def _work(self, token: int) -> None:
