@@ -186,12 +186,18 @@ class Committed:
         xy, v, _ = self.curves[drone].kinematics(np.array([at_s - self.start_s]))
         return _pose(xy[0], v[0])
 
-    def states(self, drones: Sequence[str], at_s: float) -> Dict[str, Pose2D]:
-        """Return :meth:`state` of each of ``drones`` that has a curve, all in one pass."""
+    def upcoming(self, drones: Sequence[str],
+                 at_s: float) -> Dict[str, Tuple[np.ndarray, np.ndarray]]:
+        """
+        Return positions [m] and velocities [m/s] of each of ``drones`` over the next URGENT_S.
+
+        Every CHECK_DT_S [s] from ``at_s`` [s] on (the first row: the state
+        at ``at_s``, as :meth:`state` gives it), each flight's own numbers,
+        all flights in one pass; drones without a curve are left out.
+        """
         names = [d for d in drones if d in self.curves]
-        t = np.array([at_s - self.start_s])
-        moved = motions([self.curves[d] for d in names], [t] * len(names))
-        return {d: _pose(xy[0], v[0]) for d, (xy, v) in zip(names, moved)}
+        t = np.arange(0.0, URGENT_S + CHECK_DT_S, CHECK_DT_S) + (at_s - self.start_s)
+        return dict(zip(names, motions([self.curves[d] for d in names], [t] * len(names))))
 
     def rest(self, drone: str, at_s: float) -> Curve:
         """Return the drone's committed flight from ``at_s`` [s] on, as its time 0."""
@@ -753,8 +759,10 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     started = perf_counter()
     deadline = None if time_budget_s is None else started + time_budget_s
     states: Dict[str, Pose2D] = {}
-    if committed is not None:
-        states = committed.states([d.id for d in scenario.drones], handover_s)
+    upcoming: Dict[str, Tuple[np.ndarray, np.ndarray]] = {}
+    if committed is not None:       # the handover states, and the flights on (urgent)
+        upcoming = committed.upcoming([d.id for d in scenario.drones], handover_s)
+        states = {d: _pose(xy[0], v[0]) for d, (xy, v) in upcoming.items()}
     states.update(poses or {})
     names = [d.id for d in scenario.drones]
     tried: List[str] = []
@@ -957,7 +965,7 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
         return finish(step, _merge(scenario, parts, kept, started, horizon_s), kept)
 
     urgent = (ladder_handover(LADDER_URGENT) if ladder_handover is not None
-              and _urgent(scenario, committed, handover_s, names) else None)
+              and _urgent(scenario, committed, handover_s, names, upcoming) else None)
     if urgent is not None:
         out = run_phase(LADDER_URGENT, urgent, lambda: reflex(True, urgent.fallback_s))
         if out is not None and not cut:
@@ -1114,18 +1122,22 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
 
 
 def _urgent(world: Scenario, committed: Optional[Committed], handover_s: float,
-            names: Sequence[str]) -> bool:
+            names: Sequence[str],
+            upcoming: Optional[Mapping[str, Tuple[np.ndarray, np.ndarray]]] = None) -> bool:
     """Return True when a drone outside every strike zone flies into one within URGENT_S."""
-    return bool(bound_for(committed, world.strike_zones, handover_s, names))
+    return bool(bound_for(committed, world.strike_zones, handover_s, names, upcoming))
 
 
 def bound_for(committed: Optional[Committed], zones: Sequence[Threat], at_s: float,
-              names: Optional[Sequence[str]] = None) -> List[str]:
+              names: Optional[Sequence[str]] = None,
+              upcoming: Optional[Mapping[str, Tuple[np.ndarray, np.ndarray]]] = None
+              ) -> List[str]:
     """
     Return the drones that fly into one of the strike ``zones`` within URGENT_S of ``at_s``.
 
     Each from outside every one of them, on its committed flight from
-    ``at_s`` [s] (``names``: these drones only). A zone its flight was
+    ``at_s`` [s] (``names``: these drones only; ``upcoming``: their
+    :meth:`Committed.upcoming` of ``at_s`` when known). A zone its flight was
     planned to cross (``Committed.crosses``) does not count: the replan that
     planned it knew it.
     """
@@ -1134,13 +1146,12 @@ def bound_for(committed: Optional[Committed], zones: Sequence[Threat], at_s: flo
     if committed is None or not len(strike):
         return []
     ids = np.array([z.id for z in zones])
-    t = np.arange(0.0, URGENT_S + CHECK_DT_S, CHECK_DT_S) + (at_s - committed.start_s)
     drones = [d for d in (committed.curves if names is None else names) if d in committed.curves]
+    if upcoming is None or not all(d in upcoming for d in drones):
+        upcoming = committed.upcoming(drones, at_s)
     out = []
-    # each committed flight from at_s on, all in one pass
-    for d, (xy, _) in zip(drones, motions([committed.curves[d] for d in drones],
-                                          [t] * len(drones))):
-        inside = geometry.points_clearance_each(xy, strike) < 0.0
+    for d in drones:
+        inside = geometry.points_clearance_each(upcoming[d][0], strike) < 0.0
         crosses = committed.crosses.get(d, ())
         if not inside[0].any() and (inside[:, ~np.isin(ids, crosses)] if crosses else
                                     inside).any():

@@ -946,7 +946,7 @@ def test_a_replan_cancelled_in_its_ladder_plans_nothing_more(monkeypatch):
     assert out.plan.failure.startswith(CUT_SHORT), out.plan.failure
 
 
-def test_the_states_of_all_drones_at_once_are_each_drone_s_own_bit_for_bit():
+def test_all_flights_ahead_at_once_are_each_flight_s_own_bit_for_bit():
     committed = first_plan()
     world = zone_ahead(committed, 'uav2', 10.0, 60.0)
     out = replan(world, committed, 10.0, seed=1, horizon_s=SCENARIO.horizon_s - 10.0)
@@ -955,10 +955,14 @@ def test_the_states_of_all_drones_at_once_are_each_drone_s_own_bit_for_bit():
     drones = ['uav1', 'nobody', 'uav2', 'uav3', 'uav4']
     for chain in (committed, spliced, spliced.rebase(5.0)):
         for at_s in (-1.0, 0.0, 9.95, 10.0, 37.3, 1e4):
-            states = chain.states(drones, at_s)
-            assert list(states) == ['uav1', 'uav2', 'uav3', 'uav4']
-            for drone, state in states.items():
-                assert state == chain.state(drone, at_s)
+            upcoming = chain.upcoming(drones, at_s)
+            assert list(upcoming) == ['uav1', 'uav2', 'uav3', 'uav4']
+            for drone, (xy, v) in upcoming.items():
+                rest = chain.rest(drone, at_s)
+                t = np.arange(0.0, xy.shape[0]) * 0.1
+                assert np.array_equal(xy, rest(t)) and np.array_equal(v, rest.velocity(t))
+                state = chain.state(drone, at_s)    # the first row: the state there
+                assert (state.x, state.y) == tuple(xy[0])
 
 
 def test_bound_for_names_the_drones_flying_into_a_zone_soon():
