@@ -23,7 +23,7 @@ replan's handover); :class:`Shifted` is a curve seen from a later start
 
 from dataclasses import dataclass, field
 import functools
-from typing import Any, List, Sequence, Tuple
+from typing import Any, List, Optional, Sequence, Tuple
 
 from formation_planner_ros.core.line_arc import LineArcPath
 import numpy as np
@@ -609,12 +609,84 @@ def motions_flat(curves: Sequence[Curve], t: np.ndarray, bounds: np.ndarray
     and velocities [m/s] is sample ``r``. When every curve is a TimedPath on
     a line-arc path (a fresh plan), one pass without splitting the times.
     """
+    t = np.asarray(t, dtype=float)
     if curves and all(_batched(c) for c in curves):
-        return _timed_paths_flat(curves, np.asarray(t, dtype=float), bounds)
+        return _timed_paths_flat(curves, t, bounds)
+    flat = _chains_flat(curves, t, bounds)
+    if flat is not None:
+        return flat
     moved = motions(curves, [t[lo:hi] for lo, hi in zip(bounds[:-1], bounds[1:])])
     if not moved:
         return np.zeros((0, 2)), np.zeros((0, 2))
     return np.concatenate([m[0] for m in moved]), np.concatenate([m[1] for m in moved])
+
+
+def _chains_flat(curves: Sequence[Curve], t: np.ndarray, bounds: np.ndarray
+                 ) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+    """
+    Return :func:`motions_flat` of replans spliced onto the ones before, in one pass; or None.
+
+    When every curve is a TimedPath on a line-arc path, or a chain of
+    splices (splits increasing, each second such a TimedPath, the first one
+    too or one shifted, as :func:`tail` leaves it) asked at sorted times,
+    each curve's times fall on its pieces in runs: every piece is evaluated
+    on its run at its own clock, all pieces in one :func:`_timed_paths_flat`
+    pass, and the velocities are zeroed where :meth:`Spliced.kinematics`
+    holds the drone still. None for any other curve (then :func:`motions`).
+    """
+    bounds = np.asarray(bounds, dtype=np.intp)
+    rising = t[1:] >= t[:-1]
+    rising[bounds[1:-1][(bounds[1:-1] > 0) & (bounds[1:-1] < len(t))] - 1] = True
+    if not rising.all():            # each curve's times sorted (nan is not)
+        return None
+    pieces: List[Any] = []          # the TimedPath of every run, in sample order
+    ends = [0]                      # where each run ends (sample index)
+    local = t.copy()                # every sample's time on its piece's clock [s]
+    still = np.zeros(len(t), dtype=bool)
+    for curve, lo, hi in zip(curves, bounds[:-1].tolist(), bounds[1:].tolist()):
+        if lo == hi:
+            continue
+        if _batched(curve):
+            pieces.append(curve)
+            ends.append(hi)
+            continue
+        chain: List[Spliced] = []
+        inner = curve
+        while isinstance(inner, Spliced):
+            chain.append(inner)
+            inner = inner.first
+        chain.reverse()                 # the innermost splice first
+        first, shift = (inner.curve, inner.offset_s) if isinstance(inner, Shifted) else \
+            (inner, None)
+        splits = [c.split_s for c in chain]
+        if not (_batched(first) and all(_batched(c.second) for c in chain)
+                and all(b > a for a, b in zip(splits, splits[1:]))):
+            return None
+        # run k holds the times of chain[k - 1].second (run 0: those of the first curve)
+        runs = [lo, *(lo + np.searchsorted(t[lo:hi], splits, side='left')).tolist(), hi]
+        n = len(chain)
+        for k in range(n + 1):
+            a, b = runs[k], runs[k + 1]
+            if a == b:
+                continue
+            run = t[a:b]
+            if k == 0:
+                if shift is not None:
+                    if run[0] < 0.0:
+                        return None     # a shifted curve holds its point before 0
+                    local[a:b] = run + shift
+                pieces.append(first)    # before 0 it stands still by its own rule
+            else:
+                splice = chain[k - 1]
+                local[a:b] = run - splice.split_s
+                pieces.append(splice.second)
+                still[a:b] = (run > splice.arrival_s) | ((run < 0.0) & (k < n))
+            ends.append(b)
+    if not pieces:
+        return None
+    xy, velocity = _timed_paths_flat(pieces, local, np.array(ends, dtype=np.intp))
+    velocity[still] = 0.0
+    return xy, velocity
 
 
 def _batched(curve: Curve) -> bool:

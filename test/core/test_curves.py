@@ -127,3 +127,53 @@ def test_a_path_evaluated_at_many_points_gives_each_point_s_own_frame_bit_for_bi
             assert np.array_equal(_bits(tangent[k:k + 1]), _bits(alone[1]))
             assert np.array_equal(_bits(curvature[k:k + 1]), _bits(alone[2]))
         assert np.array_equal(_bits(path.frame(p[-1])[1]), _bits(tangent[-1]))
+
+
+def test_spliced_flights_sampled_together_give_each_flight_s_own_numbers(flights):
+    from formation_planner_ros.core.curves import _chains_flat, motions_flat
+    first, second = flights
+
+    def chain(k: int, splits) -> Spliced:
+        """Return replans spliced onto the ones before (as handovers come)."""
+        curve = first[k]
+        for j, split in enumerate(splits):
+            curve = Spliced(curve, (second + first)[k + j], split)
+        return curve
+
+    curves = [first[0], chain(1, [2.0, 2.5, 3.0]), chain(2, [-1.0, 0.5, 90.0]),
+              Spliced(first[3], second[3], 12.3), Shifted(first[4], 3.0),
+              tail(chain(5, [1.0, 2.0, 3.0, 4.0, 30.0]), 2.5),    # shifted first, 4 splices
+              tail(chain(6, [1.0, 4.0]), 6.0)]                    # only the second left
+    rng = np.random.default_rng(7)
+    times = []
+    for curve in curves:
+        inner = curve
+        while isinstance(inner, Spliced):
+            inner = inner.first
+        low = 0.0 if isinstance(inner, Shifted) else -5.0   # it holds its point before 0
+        t = rng.uniform(low, curve.arrival_s + 5.0, int(rng.integers(1, 400)))
+        times.append(np.sort(np.concatenate([[max(low, -1.0), 0.0, curve.arrival_s], t])))
+    times[1] = np.sort(np.concatenate([times[1], [2.0, 2.5, 3.0, 3.0]]))  # on the splits
+    times[2] = np.sort(np.concatenate([times[2], [-0.9, -0.5, -0.1]]))  # after a split < 0
+    times[3] = np.zeros(0)                       # a flight without samples
+    bounds = np.concatenate([[0], np.cumsum([len(t) for t in times])])
+    t_all = np.concatenate(times)
+    assert _chains_flat(curves, t_all, bounds) is not None        # the one pass
+    xy, velocity = motions_flat(curves, t_all, bounds)
+    for curve, t, lo, hi in zip(curves, times, bounds[:-1], bounds[1:]):
+        alone_xy, alone_velocity, _ = curve.kinematics(t)
+        assert np.array_equal(_bits(xy[lo:hi]), _bits(alone_xy))
+        assert np.array_equal(_bits(velocity[lo:hi]), _bits(alone_velocity))
+    # what the one pass does not take: unsorted times, a shifted curve before 0, splits
+    # that do not increase (the way round gives each curve's numbers all the same)
+    assert _chains_flat(curves[:2], t_all[::-1][:bounds[2]], bounds[:3]) is None
+    zigzag = chain(0, [5.0, 3.0, 8.0, 9.0])
+    t = np.linspace(-1.0, zigzag.arrival_s + 1.0, 501)
+    assert _chains_flat([zigzag], t, np.array([0, len(t)])) is None
+    xy, velocity = motions_flat([zigzag], t, np.array([0, len(t)]))
+    assert np.array_equal(xy, zigzag.kinematics(t)[0])
+    assert np.array_equal(velocity, zigzag.kinematics(t)[1])
+    before = np.array([-1.0, 0.0, 1.0])
+    assert _chains_flat([curves[4]], before, np.array([0, 3])) is None
+    xy, velocity = motions_flat([curves[4]], before, np.array([0, 3]))
+    assert np.array_equal(xy, curves[4].kinematics(before)[0])
