@@ -700,16 +700,6 @@ def _leaves(curve: Curve, t: np.ndarray, where: np.ndarray, still: np.ndarray,
     if not isinstance(curve, Spliced):
         leaves.append((curve, t, where))
         return
-    chain = []          # a replan spliced onto the one before: first, first.first, ...
-    inner: Curve = curve
-    while isinstance(inner, Spliced):
-        chain.append(inner)
-        inner = inner.first
-    if len(chain) > 2:
-        splits = np.array([c.split_s for c in reversed(chain)])
-        if np.all(splits[1:] > splits[:-1]):
-            _chain_leaves(chain[::-1], splits, inner, t, where, still, leaves)
-            return
     early = t < curve.split_s
     if early.any():
         te, we = t[early], where[early]
@@ -720,37 +710,6 @@ def _leaves(curve: Curve, t: np.ndarray, where: np.ndarray, still: np.ndarray,
         tl, wl = t[late], where[late]
         still[wl[tl > curve.arrival_s]] = True
         _leaves(curve.second, tl - curve.split_s, wl, still, leaves)
-
-
-def _chain_leaves(chain: Sequence[Spliced], splits: np.ndarray, first: Curve, t: np.ndarray,
-                  where: np.ndarray, still: np.ndarray, leaves: list) -> None:
-    """
-    Collect the leaves of a chain of splices at once, as :func:`_leaves` does level by level.
-
-    ``chain`` holds the splices from the innermost (whose ``first`` is
-    ``first``) out, their ``splits`` [s] strictly increasing: a time goes
-    to the second curve of the last splice it is not before, else to
-    ``first``; it stands still before 0 when it went through an early part
-    (the outermost splice's second got it otherwise), and after the arrival
-    of the splice whose second curve got it.
-    """
-    level = np.searchsorted(splits, t, side='right')    # 0: first, k: chain[k - 1].second
-    n = len(chain)
-    still[where[(t < 0.0) & (level < n)]] = True
-    order = np.argsort(level, kind='stable')
-    bounds = np.concatenate([[0], np.cumsum(np.bincount(level, minlength=n + 1))])
-    for k in range(n + 1):
-        lo, hi = int(bounds[k]), int(bounds[k + 1])
-        if lo == hi:
-            continue
-        rows = order[lo:hi]
-        t_k, where_k = t[rows], where[rows]
-        if k == 0:
-            _leaves(first, t_k, where_k, still, leaves)
-            continue
-        splice = chain[k - 1]
-        still[where_k[t_k > splice.arrival_s]] = True
-        _leaves(splice.second, t_k - splice.split_s, where_k, still, leaves)
 
 
 def _timed_paths(batch: list) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:

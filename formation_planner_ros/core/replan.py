@@ -112,8 +112,8 @@ from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Seque
 
 from formation_planner_ros.core import geometry
 from formation_planner_ros.core.curves import (
-    Accelerating, Curve, motions, sample_times, sample_times_many, Shifted, Spliced, Straight,
-    tail)
+    Accelerating, Curve, motions_flat, sample_times, sample_times_many, Shifted, Spliced,
+    Straight, tail)
 from formation_planner_ros.core.escape import BRAKE_SHARES, BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import (
     Pose2D, RELAX_ARRIVAL, RELAX_BOUNDS, RELAX_GOAL, RELAX_LENGTH, Scenario, STRIKE, Threat)
@@ -197,7 +197,11 @@ class Committed:
         """
         names = [d for d in drones if d in self.curves]
         t = np.arange(0.0, URGENT_S + CHECK_DT_S, CHECK_DT_S) + (at_s - self.start_s)
-        return dict(zip(names, motions([self.curves[d] for d in names], [t] * len(names))))
+        bounds = np.arange(len(names) + 1) * len(t)
+        xy, velocity = motions_flat([self.curves[d] for d in names], np.tile(t, len(names)),
+                                    bounds)
+        return {d: (xy[lo:hi], velocity[lo:hi])
+                for d, lo, hi in zip(names, bounds[:-1], bounds[1:])}
 
     def rest(self, drone: str, at_s: float) -> Curve:
         """Return the drone's committed flight from ``at_s`` [s] on, as its time 0."""
