@@ -36,8 +36,10 @@ HELP_WIDTH = 100
 #: A fault while spinning is a shutdown when the context is down within this long [s].
 SHUTDOWN_GRACE_S = 1.0
 #: Destroying the node and shutting rclpy down may take this long [s]; past it
-#: the process prints every thread's traceback and exits with code 1.
-CLEANUP_TIMEOUT_S = 5.0
+#: the process prints every thread's traceback and exits with code 1. (Five
+#: processes of a test stopped at once on two loaded cores: one node's
+#: destroy_node was still in the middleware after 5 s, once in many runs.)
+CLEANUP_TIMEOUT_S = 8.0
 #: On this signal a running node prints every thread's traceback to stderr
 #: (and goes on): a harness asks a node that does not stop where it hangs.
 TRACEBACK_SIGNAL = signal.SIGUSR1
