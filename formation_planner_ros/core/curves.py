@@ -766,9 +766,9 @@ def _timed_paths_flat(curves: Sequence[Any], t_raw: np.ndarray, bounds: np.ndarr
     s = p - piece_p0
     turning = turning != 0.0
     h1 = heading0 + kap * s
-    # on a line h1 is heading0 bit for bit (but -0.0 + 0.0): its sine and cosine are tabulated
+    # where h1 is heading0 bit for bit, its sine and cosine are tabulated (as LineArcPath.frame)
     sin1, cos1 = sin0.copy(), cos0.copy()
-    bends = np.flatnonzero((kap != 0.0) | (heading0 == 0.0))
+    bends = np.flatnonzero((h1 != heading0) | (heading0 == 0.0))
     sin1[bends] = np.sin(h1[bends])
     cos1[bends] = np.cos(h1[bends])
     xy = np.empty((len(p), 2))

@@ -178,15 +178,15 @@ def _pose_dtype(order: str, name_size: int) -> np.dtype:
     same frame id length are consecutive items. ``order`` is ``'<'`` or
     ``'>'``. Fields (some overlap): ``sec``, ``nanosec``, ``size`` (the
     string length), ``name`` (its bytes without the NUL, absent for an empty
-    name), ``nul`` (the terminator), ``tag`` (length, bytes and NUL in one:
-    equal for poses of equal frame ids; ``tag_void`` the same bytes as one
-    void, faster to fill) and ``pose`` (the seven float64).
+    name), ``nul`` (the terminator), ``tag`` (length, bytes and NUL as one
+    void: equal for poses of equal frame ids, compared in one step) and
+    ``pose`` (the seven float64).
     """
     doubles = _align(12 + name_size, 8)
-    names = ['sec', 'nanosec', 'size', 'tag', 'tag_void', 'nul', 'pose']
-    formats = [order + 'i4', order + 'u4', order + 'u4', ('u1', (4 + name_size,)),
-               f'V{4 + name_size}', 'u1', (order + 'f8', (7,))]
-    offsets = [0, 4, 8, 8, 8, 12 + name_size - 1, doubles]
+    names = ['sec', 'nanosec', 'size', 'tag', 'nul', 'pose']
+    formats = [order + 'i4', order + 'u4', order + 'u4', f'V{4 + name_size}', 'u1',
+               (order + 'f8', (7,))]
+    offsets = [0, 4, 8, 8, 12 + name_size - 1, doubles]
     if name_size > 1:
         names.append('name')
         formats.append(('u1', (name_size - 1,)))
@@ -493,7 +493,7 @@ def _uniform(payload: _Payload, start: int, n: int, name_size: int,
     if raw[-1] != 0:
         return None
     records = np.frombuffer(payload.data, rest, n - 1, start + first.size)
-    same = bool((records['tag_void'] == np.void(_tag(payload.order, raw[:-1]))).all())
+    same = bool((records['tag'] == np.void(_tag(payload.order, raw[:-1]))).all())
     if not same and not (np.all(records['size'] == name_size)
                          and np.all(records['nul'] == 0)):
         return None
