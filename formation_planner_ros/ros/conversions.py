@@ -17,12 +17,15 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from formation_planner_ros.core.curves import travel_headings
 from formation_planner_ros.core.model import COORDINATE_LIMIT_M, Pose2D
 from formation_planner_ros.core.result import DronePlan, Plan
-from formation_planner_ros.ros.path_wire import decode_path
+from formation_planner_ros.ros.path_wire import decode_path_doubles
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 import numpy as np
 
 _NS_PER_S = 1_000_000_000
+#: Sums a pose's squared doubles (x, y, z, qx, qy, qz, qw) into (x^2 + y^2, |q|^2).
+_XY_AND_QUATERNION = np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 0.0],
+                               [0.0, 1.0], [0.0, 1.0], [0.0, 1.0], [0.0, 1.0]])
 
 
 class MessageError(ValueError):
@@ -216,43 +219,44 @@ def path_bytes_to_arrays(data, yaw: bool = True
     ``data`` is the CDR of a ``nav_msgs/Path`` (a raw subscription's
     message): :func:`path_start_ns` and :func:`path_to_arrays` of it, read
     without a Python object per pose, with their checks and the wire
-    reader's (:func:`~formation_planner_ros.ros.path_wire.decode_path`:
-    complete bytes, stamps in range). With ``yaw`` False the headings are
+    reader's (:func:`~formation_planner_ros.ros.path_wire.decode_path_doubles`:
+    complete bytes, stamps in range); the poses are copied out of the bytes
+    once, ``xy`` is a view of that copy. With ``yaw`` False the headings are
     not computed (``None``; the orientations are checked all the same).
     Raises :class:`EmptyPathError` for a path without poses,
     :class:`MessageError` for anything else wrong.
     """
     try:
-        arrays = decode_path(data)
+        frame_id, _, stamps, doubles, _ = decode_path_doubles(data)
     except ValueError as err:
         raise MessageError(str(err)) from None
-    if len(arrays.pose_stamp_ns) == 0:
+    if len(stamps) == 0:
         raise EmptyPathError()
-    xy = np.ascontiguousarray(arrays.xyz[:, :2])
-    q = arrays.quat_xyzw
+    poses = np.array(doubles, dtype=np.float64)       # one copy, in native byte order
+    xy, q = poses[:, :2], poses[:, 3:]
     with np.errstate(over='ignore', under='ignore', invalid='ignore'):
-        norm_2 = np.einsum('ij,ij->i', q, q)
-        # every position and orientation finite and no zero quaternion: a few sums
-        # say so at once (nan and inf survive them; an overflow only sends a path the long way)
-        if not (math.isfinite(xy.sum() + norm_2.sum()) and norm_2.min() >= 2e-18):
-            _check_poses(xy, q, np.sqrt(norm_2))
+        # per pose x^2 + y^2 and the quaternion's squared norm: if their sum is finite and
+        # no norm is zero, every position and orientation is good (nan and inf survive the
+        # sum; an overflow or an underflow, or a z not finite, only send a path the long way)
+        squares = np.square(poses) @ _XY_AND_QUATERNION
+        if not (math.isfinite(squares.sum()) and squares[:, 1].min() >= 2e-18):
+            _check_poses(xy, q)
         headings = None
         if yaw:
-            x, y, z, w = (q / np.sqrt(norm_2)[:, None]).T
+            x, y, z, w = (q / np.sqrt(np.einsum('ij,ij->i', q, q))[:, None]).T
             headings = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    start = int(arrays.pose_stamp_ns[0])
-    t = (arrays.pose_stamp_ns - start) / _NS_PER_S
+    start = int(stamps[0])
+    t = (stamps - start) / _NS_PER_S
     if len(t) > 1 and (t[1:] < t[:-1]).any():
         raise MessageError('pose stamps go back in time')
-    return arrays.frame_id, start, t, xy, headings
+    return frame_id, start, t, xy, headings
 
 
-def _check_poses(xy: np.ndarray, q: np.ndarray, norm: np.ndarray) -> None:
+def _check_poses(xy: np.ndarray, q: np.ndarray) -> None:
     """Raise the MessageError of the first bad pose (as path_to_arrays says it), if any."""
     bad_xy = ~np.isfinite(xy).all(axis=1)
-    bad = bad_xy | ~np.isfinite(q).all(axis=1) | (norm < 1e-9)
-    if bad.any():
-        i = int(np.argmax(bad))
+    bad = bad_xy | ~np.isfinite(q).all(axis=1) | (np.sqrt(np.einsum('ij,ij->i', q, q)) < 1e-9)
+    for i in np.flatnonzero(bad).tolist():    # the scalar check has the last word
         if bad_xy[i]:
             raise MessageError(f'pose {i}: position ({xy[i, 0]}, {xy[i, 1]}) is not finite')
         try:

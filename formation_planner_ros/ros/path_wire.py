@@ -471,7 +471,8 @@ def _stamps_ns(sec: np.ndarray, nanosec: np.ndarray, first: int = 0) -> np.ndarr
     return np.add(stamps, nanosec, out=stamps)
 
 
-Decoded = Tuple[np.ndarray, np.ndarray, np.ndarray, Optional[tuple]]
+#: ``(pose stamps [ns] (n,) int64, the poses' seven doubles (n, 7), pose frame ids or None)``.
+Decoded = Tuple[np.ndarray, np.ndarray, Optional[tuple]]
 
 
 def _uniform(payload: _Payload, start: int, n: int, name_size: int,
@@ -479,9 +480,11 @@ def _uniform(payload: _Payload, start: int, n: int, name_size: int,
     """
     Read ``n >= 1`` poses whose frame ids are all ``name_size`` long, vectorised.
 
-    Returns ``(pose stamps [ns], xyz, quat_xyzw, pose frame ids or None)``,
-    or ``None`` when the poses do not have that layout (then the general
-    reader decides).
+    Returns ``(pose stamps [ns], doubles, pose frame ids or None)``, the
+    doubles a read-only (n, 7) view of the bytes (each pose's doubles are
+    ``itemsize`` after the previous ones, the first pose's included), or
+    ``None`` when the poses do not have that layout (then the general reader
+    decides).
     """
     if name_size < 1 or start + 12 + name_size + _POSE_BYTES > payload.size:
         return None
@@ -489,24 +492,19 @@ def _uniform(payload: _Payload, start: int, n: int, name_size: int,
     rest = _pose_dtype(payload.order, name_size)
     if start + first.size + (n - 1) * rest.itemsize != payload.size:
         return None
-    sec, nanosec, _, raw, *values = first.unpack_from(payload.data, start)
+    sec, nanosec, _, raw = first.unpack_from(payload.data, start)[:4]
     if raw[-1] != 0:
         return None
     records = np.frombuffer(payload.data, rest, n - 1, start + first.size)
-    same = bool((records['tag'] == np.void(_tag(payload.order, raw[:-1]))).all())
+    same = records['tag'].tobytes() == _tag(payload.order, raw[:-1]) * (n - 1)
     if not same and not (np.all(records['size'] == name_size)
                          and np.all(records['nul'] == 0)):
         return None
     stamps = np.empty(n, dtype=np.int64)
     stamps[0] = _stamp_ns(sec, nanosec, 'poses[0].header.stamp')
     stamps[1:] = _stamps_ns(records['sec'], records['nanosec'], 1)
-    xyz = np.empty((n, 3))
-    quat = np.empty((n, 4))
-    xyz[0] = values[:3]
-    quat[0] = values[3:]
-    pose = records['pose']
-    xyz[1:] = pose[:, :3]
-    quat[1:] = pose[:, 3:]
+    doubles = np.ndarray((n, 7), payload.order + 'f8', payload.data,
+                         start + first.size - _POSE_BYTES, (rest.itemsize, 8))
     if same:
         name = raw[:-1]
         pose_frame_ids = None if name == header_name else (
@@ -517,7 +515,7 @@ def _uniform(payload: _Payload, start: int, n: int, name_size: int,
         if name_size > 1:
             names[1:] = records['name']
         pose_frame_ids = _pose_names(names)
-    return stamps, xyz, quat, pose_frame_ids
+    return stamps, doubles, pose_frame_ids
 
 
 def _pose_names(names: np.ndarray) -> tuple:
@@ -555,22 +553,19 @@ def _general(payload: _Payload, start: int, n: int, frame_id: str) -> Decoded:
         raise ValueError(f'Path CDR: {payload.size - offset} bytes after the last pose')
     data = np.frombuffer(payload.data, dtype=np.uint8)
     gathered = data[double_offsets[:, None] + np.arange(_POSE_BYTES)]
-    doubles = gathered.view(payload.order + 'f8').reshape(n, 7).astype(np.float64)
+    doubles = gathered.view(payload.order + 'f8').reshape(n, 7)
     pose_frame_ids = None if all(name == frame_id for name in names) else tuple(names)
-    return (_stamps_ns(sec, nanosec), np.ascontiguousarray(doubles[:, :3]),
-            np.ascontiguousarray(doubles[:, 3:]), pose_frame_ids)
+    return _stamps_ns(sec, nanosec), doubles, pose_frame_ids
 
 
-def decode_path(data) -> PathArrays:
+def decode_path_doubles(data) -> Tuple[str, int, np.ndarray, np.ndarray, Optional[tuple]]:
     """
-    Return the arrays of a nav_msgs/Path from its CDR bytes (``bytes``, ``bytearray``, ...).
+    Return ``(frame_id, stamp_ns, pose_stamp_ns, doubles, pose_frame_ids)`` of a Path's CDR.
 
-    Reads what ``serialize_message`` writes (and big-endian CDR). Poses whose
-    frame ids all have the same length are read in one vectorised step; any
-    other path pose by pose. Raises ValueError, saying what is wrong, for
-    bytes that are not a complete Path (truncated, garbage, trailing bytes,
-    invalid stamps or frame ids; see the module docstring); TypeError for an
-    object that is not bytes-like.
+    The fields of :func:`decode_path`, with the same checks, but the poses
+    as one (n, 7) float64 array (position x, y, z, orientation x, y, z, w),
+    which may be a read-only, strided view of ``data`` in its byte order:
+    for a reader that copies out only what it needs.
     """
     view = memoryview(data).cast('B')
     if len(view) < 4:
@@ -596,10 +591,26 @@ def decode_path(data) -> PathArrays:
     if n == 0:
         if start != payload.size:
             raise ValueError(f'Path CDR: {payload.size - start} bytes after the last pose')
-        return PathArrays(frame_id, stamp_ns, np.zeros(0, np.int64), np.zeros((0, 3)),
-                          np.zeros((0, 4)), None)
+        return frame_id, stamp_ns, np.zeros(0, np.int64), np.zeros((0, 7)), None
     (name_size,) = payload.uints(start + 8, 'I', 'poses[0].header')
     decoded = _uniform(payload, start, n, name_size, header_name)
     if decoded is None:
         decoded = _general(payload, start, n, frame_id)
-    return PathArrays(frame_id, stamp_ns, *decoded)
+    return (frame_id, stamp_ns, *decoded)
+
+
+def decode_path(data) -> PathArrays:
+    """
+    Return the arrays of a nav_msgs/Path from its CDR bytes (``bytes``, ``bytearray``, ...).
+
+    Reads what ``serialize_message`` writes (and big-endian CDR). Poses whose
+    frame ids all have the same length are read in one vectorised step; any
+    other path pose by pose. Raises ValueError, saying what is wrong, for
+    bytes that are not a complete Path (truncated, garbage, trailing bytes,
+    invalid stamps or frame ids; see the module docstring); TypeError for an
+    object that is not bytes-like.
+    """
+    frame_id, stamp_ns, stamps, doubles, pose_frame_ids = decode_path_doubles(data)
+    return PathArrays(frame_id, stamp_ns, stamps,
+                      np.array(doubles[:, :3], dtype=np.float64, order='C'),
+                      np.array(doubles[:, 3:], dtype=np.float64, order='C'), pose_frame_ids)

@@ -20,7 +20,8 @@ from builtin_interfaces.msg import Time
 from formation_planner_ros.ros.conversions import (
     MessageError, path_bytes_to_arrays, path_start_ns, path_to_arrays)
 from formation_planner_ros.ros.path_wire import (
-    _encode, CDR_LE_HEADER, decode_path, direction_quaternions, encode_path, encode_paths,
+    _encode, CDR_LE_HEADER, decode_path, decode_path_doubles, direction_quaternions, encode_path,
+    encode_paths,
     MAX_STAMP_NS, NS_PER_S, PathArrays, yaw_quaternions)
 from geometry_msgs.msg import PoseStamped
 from hypothesis import given, HealthCheck, settings, strategies as st
@@ -371,6 +372,12 @@ def test_decode_serialize_message(frame_id, stamp_ns, n, seed, pose_frames, same
     got = decode_path(reference)
     assert_arrays(got, frame_id, stamp_ns, pose_stamp_ns, xyz, quat, expected)
     assert got.frame_ids() == tuple(frames)
+    assert got.xyz.flags.writeable and got.quat_xyzw.flags.writeable   # copies, not the bytes
+    # the poses as one array of seven doubles, for readers that copy out what they need
+    frame, stamp, stamps_ns, doubles, pose_ids = decode_path_doubles(reference)
+    assert (frame, stamp, pose_ids) == (got.frame_id, got.stamp_ns, got.pose_frame_ids)
+    np.testing.assert_array_equal(stamps_ns, got.pose_stamp_ns)
+    np.testing.assert_array_equal(doubles, np.hstack([got.xyz, got.quat_xyzw]))
     assert decode_path(bytearray(reference)) == got
     assert decode_path(memoryview(reference)) == got
 
@@ -414,6 +421,19 @@ def test_decode_big_endian():
         assert_same_cdr(serialize_message(deserialize_message(data, Path)), little, oracle,
                         zero_padding=False)
         assert decode_path(data) == decode_path(little)
+
+
+def test_path_bytes_to_arrays_reads_big_endian_as_little_endian():
+    """The raw reader converts the byte order once; big-endian poses read as little-endian."""
+    stamps_ns = np.sort(random_poses(3, 9)[0])
+    xyz = np.random.default_rng(3).uniform(-500.0, 500.0, (9, 3))
+    quat = yaw_quaternions(np.linspace(-3.0, 3.0, 9))
+    big = path_bytes_to_arrays(_encode('>', 'map', 7, stamps_ns, xyz, quat, None))
+    little = path_bytes_to_arrays(encode_path('map', 7, stamps_ns, xyz, quat))
+    assert big[:2] == little[:2] == ('map', int(stamps_ns[0]))
+    for got, want in zip(big[2:], little[2:]):
+        np.testing.assert_array_equal(got, want)
+    np.testing.assert_allclose(big[4], np.linspace(-3.0, 3.0, 9), rtol=0, atol=1e-12)
 
 
 def test_path_arrays_checks_shapes_and_compares_values():
@@ -665,3 +685,10 @@ def test_path_bytes_to_arrays_names_what_is_wrong():
     msg = slow_path('map', 0, [0, 2], [[0, 0, 0], [1, 1, 0]], [[0, 0, 0, 1], [0, 0, 0, 0]])
     with pytest.raises(MessageError, match='pose 1: orientation is a zero quaternion'):
         path_bytes_to_arrays(serialize_message(msg))
+    # a z that is not finite (not checked, as path_to_arrays does not) hides no zero quaternion
+    msg = slow_path('map', 0, [0, 2, 3], [[0, 0, 0], [1, 1, math.inf], [2, 2, math.nan]],
+                    [[0, 0, 0, 1], [0, 0, 0, 1], [0, 0, 0, 0]])
+    with pytest.raises(MessageError, match='pose 2: orientation is a zero quaternion'):
+        path_bytes_to_arrays(serialize_message(msg))
+    with pytest.raises(MessageError, match='pose 2: orientation is a zero quaternion'):
+        path_to_arrays(msg)
