@@ -50,6 +50,7 @@ The node converts messages and calls the planner (by default
 "Safety contract" in the README.
 """
 
+import gc
 import sys
 import threading
 from typing import Callable, Dict, List, Optional, Tuple
@@ -521,15 +522,23 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
 
 def tune_process() -> None:
     """
-    Set up the replanner's process: the interpreter switch interval and malloc.
+    Set up the replanner's process: the switch interval, malloc, the garbage collector.
 
-    :data:`SWITCH_INTERVAL_S`, and freed memory kept for the next replan's
-    arrays (:func:`~formation_planner_ros.ros.node_support.keep_freed_memory`).
-    What :func:`main` does before the node starts; harnesses that run the
-    replanner in a process of their own call it too.
+    :data:`SWITCH_INTERVAL_S`; freed memory kept for the next replan's
+    arrays (:func:`~formation_planner_ros.ros.node_support.keep_freed_memory`);
+    and the objects alive once the modules are imported (about 65 000:
+    numpy, scipy, rclpy, this package) collected once and then frozen
+    (``gc.freeze``): they live as long as the process, and every full
+    collection of the cyclic garbage collector walked them all, 25-30 ms
+    on the development machine, in the middle of whatever replan it came
+    in; now it walks only what came after. What :func:`main` does before
+    the node starts; harnesses that run the replanner in a process of their
+    own call it too.
     """
     sys.setswitchinterval(SWITCH_INTERVAL_S)
     keep_freed_memory()
+    gc.collect()
+    gc.freeze()
 
 
 def main(args=None) -> int:
