@@ -58,16 +58,11 @@ import operator
 import struct
 from typing import List, Optional, Sequence, Tuple
 
+from formation_planner_ros.ros.cdr import align, CdrPayload, payload_of
 import numpy as np
 
 #: Encapsulation header of plain CDR, little endian, options 0.
 CDR_LE_HEADER = b'\x00\x01\x00\x00'
-#: Byte order (numpy/struct prefix) of each encapsulation kind this module reads.
-_BYTE_ORDERS = {0x0000: '>', 0x0001: '<'}
-_ENCAPSULATION_NAMES = {0x0000: 'CDR_BE', 0x0001: 'CDR_LE', 0x0002: 'PL_CDR_BE',
-                        0x0003: 'PL_CDR_LE', 0x0006: 'CDR2_BE', 0x0007: 'CDR2_LE',
-                        0x0008: 'D_CDR2_BE', 0x0009: 'D_CDR2_LE', 0x000a: 'PL_CDR2_BE',
-                        0x000b: 'PL_CDR2_LE'}
 #: Nanoseconds per second.
 NS_PER_S = 1_000_000_000
 #: Largest stamp a ``builtin_interfaces/Time`` holds [ns] (``sec`` = 2**31 - 1).
@@ -163,11 +158,6 @@ def direction_quaternions(direction) -> np.ndarray:
 # ------------------------------------------------------------------------- layout
 
 
-def _align(offset: int, size: int) -> int:
-    """Return ``offset`` rounded up to a multiple of ``size`` (a power of two) [bytes]."""
-    return (offset + size - 1) & -size
-
-
 @functools.lru_cache(maxsize=256)
 def _pose_dtype(order: str, name_size: int) -> np.dtype:
     """
@@ -182,7 +172,7 @@ def _pose_dtype(order: str, name_size: int) -> np.dtype:
     void: equal for poses of equal frame ids, compared in one step) and
     ``pose`` (the seven float64).
     """
-    doubles = _align(12 + name_size, 8)
+    doubles = align(12 + name_size, 8)
     names = ['sec', 'nanosec', 'size', 'tag', 'nul', 'pose']
     formats = [order + 'i4', order + 'u4', order + 'u4', f'V{4 + name_size}', 'u1',
                (order + 'f8', (7,))]
@@ -203,7 +193,7 @@ def _first_pose_struct(order: str, name_size: int, phase: int) -> struct.Struct:
     Fields: sec, nanosec, string length, the string (bytes and NUL, padded
     with zeros), the seven float64. Its size is the pose's size in the CDR.
     """
-    padding = _align(phase + 12 + name_size, 8) - (phase + 12 + name_size)
+    padding = align(phase + 12 + name_size, 8) - (phase + 12 + name_size)
     return struct.Struct(f'{order}iII{name_size}s{padding}x7d')
 
 
@@ -315,7 +305,7 @@ def _encode_many(order: str, frame_id: str, stamps_ns: Sequence[int], pose_stamp
     quat = _float_rows(quat_xyzw, total, (4,), 'quat_xyzw')
 
     header_size = len(header_name) + 1
-    count_offset = _align(12 + header_size, 4)
+    count_offset = align(12 + header_size, 4)
     start = count_offset + 4
     name_size = len(pose_name) + 1
     prefix = _prefix_struct(order, header_size, count_offset)
@@ -349,7 +339,7 @@ def _pose_words(order: str, pose_name: bytes, stamps: np.ndarray, xyz: np.ndarra
     structured one: several times faster to fill.
     """
     tag = _tag(order, pose_name)
-    doubles = _align(8 + len(tag), 8)
+    doubles = align(8 + len(tag), 8)
     words = np.empty((len(stamps), doubles // 8 + 7), dtype=order + 'u8')
     sec = stamps // NS_PER_S            # numpy divides by a scalar fast, divmod does not
     nanosec = stamps - sec * NS_PER_S
@@ -412,38 +402,6 @@ def encode_paths(frame_id: str, stamps_ns: Sequence[int], pose_stamp_ns, xyz, qu
 # ------------------------------------------------------------------------- decode
 
 
-class _Payload:
-    """The payload (after the encapsulation header) of a CDR buffer, read with bounds checks."""
-
-    def __init__(self, data: memoryview, order: str) -> None:
-        """Wrap ``data`` (the payload) in byte order ``order``."""
-        self.data = data
-        self.size = len(data)
-        self.order = order
-
-    def need(self, offset: int, size: int, what: str) -> None:
-        """Raise ValueError unless payload bytes ``offset``..``offset + size`` exist."""
-        if offset + size > self.size:
-            raise ValueError(f'Path CDR is truncated: {what} needs payload bytes '
-                             f'{offset}..{offset + size}, the payload has {self.size}')
-
-    def uints(self, offset: int, fmt: str, what: str) -> tuple:
-        """Return the values of struct format ``fmt`` at ``offset``, checked."""
-        self.need(offset, struct.calcsize(fmt), what)
-        return struct.unpack_from(self.order + fmt, self.data, offset)
-
-    def name(self, offset: int, size: int, what: str) -> bytes:
-        """Return the bytes (no NUL) of a CDR string of length ``size`` at ``offset``."""
-        if size == 0:
-            raise ValueError(f'Path CDR: {what} has string length 0 (a CDR string counts '
-                             'its NUL terminator)')
-        self.need(offset, size, what)
-        raw = bytes(self.data[offset:offset + size])
-        if raw[-1] != 0:
-            raise ValueError(f'Path CDR: {what} is not NUL-terminated')
-        return raw[:-1]
-
-
 def _text(raw: bytes, what: str) -> str:
     """Return a frame id's bytes as text; raise ValueError for NUL bytes or bad UTF-8."""
     if b'\x00' in raw:
@@ -475,7 +433,7 @@ def _stamps_ns(sec: np.ndarray, nanosec: np.ndarray, first: int = 0) -> np.ndarr
 Decoded = Tuple[np.ndarray, np.ndarray, Optional[tuple]]
 
 
-def _uniform(payload: _Payload, start: int, n: int, name_size: int,
+def _uniform(payload: CdrPayload, start: int, n: int, name_size: int,
              header_name: bytes) -> Optional[Decoded]:
     """
     Read ``n >= 1`` poses whose frame ids are all ``name_size`` long, vectorised.
@@ -530,7 +488,7 @@ def _pose_names(names: np.ndarray) -> tuple:
     return tuple(texts[i] for i in inverse.reshape(-1).tolist())
 
 
-def _general(payload: _Payload, start: int, n: int, frame_id: str) -> Decoded:
+def _general(payload: CdrPayload, start: int, n: int, frame_id: str) -> Decoded:
     """Read ``n`` poses of any frame ids, one by one; ValueError naming what is wrong."""
     sec = np.empty(n, dtype=np.int64)
     nanosec = np.empty(n, dtype=np.int64)
@@ -539,13 +497,13 @@ def _general(payload: _Payload, start: int, n: int, frame_id: str) -> Decoded:
     cache = {}
     offset = start
     for i in range(n):
-        offset = _align(offset, 4)
+        offset = align(offset, 4)
         sec[i], nanosec[i], size = payload.uints(offset, 'iII', f'poses[{i}].header')
         raw = payload.name(offset + 12, size, f'poses[{i}].header.frame_id')
         if raw not in cache:
             cache[raw] = _text(raw, f'poses[{i}].header.frame_id')
         names.append(cache[raw])
-        offset = _align(offset + 12 + size, 8)
+        offset = align(offset + 12 + size, 8)
         payload.need(offset, _POSE_BYTES, f'poses[{i}].pose')
         double_offsets[i] = offset
         offset += _POSE_BYTES
@@ -567,22 +525,12 @@ def decode_path_doubles(data) -> Tuple[str, int, np.ndarray, np.ndarray, Optiona
     which may be a read-only, strided view of ``data`` in its byte order:
     for a reader that copies out only what it needs.
     """
-    view = memoryview(data).cast('B')
-    if len(view) < 4:
-        raise ValueError(f'Path CDR is truncated: {len(view)} bytes, shorter than the '
-                         '4-byte encapsulation header')
-    kind = view[0] << 8 | view[1]
-    order = _BYTE_ORDERS.get(kind)
-    if order is None:
-        name = _ENCAPSULATION_NAMES.get(kind, 'unknown')
-        raise ValueError(f'Path CDR: encapsulation 0x{kind:04x} ({name}) is not plain CDR '
-                         '(0x0001 CDR_LE or 0x0000 CDR_BE)')
-    payload = _Payload(view[4:], order)
+    payload = payload_of(data, 'Path')
     sec, nanosec, header_size = payload.uints(0, 'iII', 'header')
     header_name = payload.name(12, header_size, 'header.frame_id')
     frame_id = _text(header_name, 'header.frame_id')
     stamp_ns = _stamp_ns(sec, nanosec, 'header.stamp')
-    count_offset = _align(12 + header_size, 4)
+    count_offset = align(12 + header_size, 4)
     (n,) = payload.uints(count_offset, 'I', 'poses count')
     start = count_offset + 4
     if n * _MIN_POSE_BYTES > payload.size - start:

@@ -200,10 +200,11 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
         timer_group = MutuallyExclusiveCallbackGroup()
         add = self._entities.append
         # Relative names: a namespace (-r __ns:=/alpha) moves the whole node.
+        # Raw: the bytes read by marker_wire, not a Python object per marker field.
         add(self.create_subscription(MarkerArray, 'threats',
                                      self._guarded('threats', self._on_threats),
                                      THREATS_SUB_QOS, callback_group=input_group,
-                                     event_callbacks=subscription_events()))
+                                     event_callbacks=subscription_events(), raw=True))
         # Other formations first: the priority publisher is announced before the paths.
         self._others = OtherFormations(
             self, settings.other_paths, settings.priority, settings.frame_id, self._state.lock,

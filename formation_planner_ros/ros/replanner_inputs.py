@@ -15,11 +15,11 @@ from typing import List
 from diagnostic_msgs.msg import DiagnosticStatus
 from formation_planner_ros.ros.conversions import MessageError, pose_to_pose2d, time_to_ns
 from formation_planner_ros.ros.flight_messages import odometry_to_pose2d
+from formation_planner_ros.ros.marker_wire import decode_marker_array
 from formation_planner_ros.ros.params import POSE_INPUT_ODOMETRY, ReplannerSettings
 from formation_planner_ros.ros.threat_markers import apply_marker_array
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
-from visualization_msgs.msg import MarkerArray
 
 #: Name of the DiagnosticStatus of rejected input (followed by its category).
 DIAG_INPUT = 'replanner: input'
@@ -30,13 +30,15 @@ DIAG_MISSING = 'replanner: input missing'
 class InputsMixin:
     """Input callbacks of the replanner node (see the module docstring)."""
 
-    def _on_threats(self, msg: MarkerArray) -> None:
+    def _on_threats(self, data: bytes) -> None:
+        """Apply a threat MarkerArray, its CDR bytes (a raw subscription: see marker_wire)."""
         current = self._state.threat_message()
         settings = self._state.settings
         try:
+            msg = decode_marker_array(data)
             threats, rejected = apply_marker_array(current, msg, settings.frame_id,
                                                    settings.max_threats)
-        except MessageError as err:
+        except ValueError as err:       # MessageError too
             self._report_rejected('threats', [str(err)])
             return
         # Only this callback (one mutually exclusive group) writes the set.

@@ -18,12 +18,13 @@ corrupt.
 from dataclasses import dataclass
 import difflib
 import re
-from typing import Dict, Iterable, List, Optional, Tuple
+from typing import Dict, Iterable, List, Optional, Tuple, Union
 
 from builtin_interfaces.msg import Time
 from formation_planner_ros.core.model import (
     COORDINATE_LIMIT_M, DETECTION, STRIKE, Threat, THREAT_KINDS)
 from formation_planner_ros.ros.conversions import all_finite, check_frame, checked_xy, MessageError
+from formation_planner_ros.ros.marker_wire import WireMarker, WireMarkerArray
 from visualization_msgs.msg import Marker, MarkerArray
 
 #: Largest accepted difference between ``scale.x`` and ``scale.y`` [m].
@@ -63,9 +64,9 @@ def _unknown_ns(ns: str) -> str:
     return f'unknown ns {ns!r}{hint} (expected one of {THREAT_KINDS})'
 
 
-def marker_to_threat(marker: Marker, frame_id: str) -> Threat:
+def marker_to_threat(marker: Union[Marker, WireMarker], frame_id: str) -> Threat:
     """
-    Return the threat an ADD marker describes.
+    Return the threat an ADD marker describes (a Marker or the replanner's reading of one).
 
     Raises :class:`MessageError` naming the problem when the marker is not a
     valid threat in the planning frame ``frame_id``.
@@ -89,20 +90,23 @@ def marker_to_threat(marker: Marker, frame_id: str) -> Threat:
                   center=(x, y), radius=0.5 * float(sx))
 
 
-def apply_marker_array(current: Dict[str, Threat], msg: MarkerArray, frame_id: str,
-                       max_threats: Optional[int] = None
+def apply_marker_array(current: Dict[str, Threat], msg: Union[MarkerArray, WireMarkerArray],
+                       frame_id: str, max_threats: Optional[int] = None
                        ) -> Tuple[Dict[str, Threat], List[RejectedMarker]]:
     """
     Return the threat set after ``msg``, and the markers that were not applied.
 
-    ``current`` maps threat names (``'ns/id'``) to threats and is not
-    modified. Markers apply in order: DELETEALL clears, DELETE removes (a
-    missing threat is no error), ADD adds or moves. An invalid marker is
-    skipped with its reason and the valid ADDs still apply, but then the
-    array's DELETEALL and DELETE markers are *not* applied (each is reported):
-    an array with a typo must never remove threats, so the previous threats
-    stay. When one array adds the same threat twice, the last marker wins and
-    the earlier one is reported.
+    ``msg`` is a MarkerArray or what
+    :func:`~formation_planner_ros.ros.marker_wire.decode_marker_array` reads
+    of one (the replanner's raw subscription). ``current`` maps threat
+    names (``'ns/id'``) to threats and is not modified. Markers apply in
+    order: DELETEALL clears, DELETE removes (a missing threat is no error),
+    ADD adds or moves. An invalid marker is skipped with its reason and the
+    valid ADDs still apply, but then the array's DELETEALL and DELETE
+    markers are *not* applied (each is reported): an array with a typo must
+    never remove threats, so the previous threats stay. When one array adds
+    the same threat twice, the last marker wins and the earlier one is
+    reported.
 
     Raises :class:`MessageError` (and applies nothing) when the array has
     more than ``2 * max_threats + 1`` markers or its result more than
@@ -160,7 +164,7 @@ def apply_marker_array(current: Dict[str, Threat], msg: MarkerArray, frame_id: s
     return threats, rejected + skipped
 
 
-def _invalid(marker: Marker, frame_id: str) -> bool:
+def _invalid(marker: Union[Marker, WireMarker], frame_id: str) -> bool:
     """Return True for a marker that :func:`apply_marker_array` rejects."""
     if marker.action == Marker.DELETEALL:
         return False

@@ -34,6 +34,7 @@ from hypothesis import given, HealthCheck, settings, strategies as st
 import pytest
 import rclpy
 from rclpy.context import Context
+from rclpy.serialization import serialize_message
 from visualization_msgs.msg import Marker, MarkerArray
 
 _BASE = settings(derandomize=True, deadline=None, database=None,
@@ -271,7 +272,7 @@ def test_node_handlers_keep_a_valid_state_and_publish_only_audited_plans(
         idle_node, arrays, poses, goals):
     node = idle_node
     for batch in arrays:
-        node._on_threats(MarkerArray(markers=batch))
+        node._on_threats(serialize_message(MarkerArray(markers=batch)))   # as the wire gives it
     for drone, x, y, qw, frame in poses:
         node._on_pose(drone, _pose_msg(x, y, qw, frame))
     for drone, x, y in goals:
@@ -292,7 +293,7 @@ def test_node_handlers_keep_a_valid_state_and_publish_only_audited_plans(
         violations, _ = safety_gate(plan, scenario, state_poses, 1e9)
         assert violations == [], violations
     # back to the start for the next example
-    node._on_threats(MarkerArray(markers=[Marker(action=Marker.DELETEALL)]))
+    node._on_threats(serialize_message(MarkerArray(markers=[Marker(action=Marker.DELETEALL)])))
 
 
 def test_fuzzed_messages_through_dds_leave_the_node_up_and_valid(ros_context):
