@@ -28,7 +28,9 @@ of them is the one it makes of ``deserialize_message``'s objects (tested on
 random and corrupted arrays). Refused with ValueError, before anything is
 read out of bounds: truncated or garbage bytes, a string of length 0 or
 without its terminator, a bool other than 0 or 1, and bytes after the last
-marker.
+marker beyond the padding to a multiple of 4 that Fast DDS adds between
+processes (a MarkerArray ends on a bool: ``serialize_message`` gives 237
+bytes for one marker, a raw subscription in another process 240).
 """
 
 import functools
@@ -257,7 +259,9 @@ def decode_marker_array(data) -> WireMarkerArray:
                          f'{count * MIN_MARKER_BYTES} bytes, only {payload.size - 4} follow '
                          'the count')
     markers = tuple(reader.marker(i) for i in range(count))
-    if reader.offset != payload.size:
+    # between processes Fast DDS pads the payload to a multiple of 4 bytes (the options of
+    # the encapsulation header left 0): up to there the bytes are padding
+    if not reader.offset <= payload.size <= align(reader.offset, 4):
         raise ValueError(f'MarkerArray CDR: {payload.size - reader.offset} bytes after the '
                          'last marker')
     return WireMarkerArray(markers)

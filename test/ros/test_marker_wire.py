@@ -114,7 +114,11 @@ def test_every_truncation_raises_value_error(index):
     for length in range(len(data)):
         with pytest.raises(ValueError):
             decode_marker_array(data[:length])
-    for extra in (b'\x00', b'\x00' * 4, b'\xff' * 8):
+    # between processes Fast DDS pads the payload to a multiple of 4 bytes: padding, no more
+    padding = -(len(data) - 4) % 4
+    assert padding > 0 or index == 0     # the last marker ends on a bool: padded
+    assert decode_marker_array(data + b'\x00' * padding) == decode_marker_array(data)
+    for extra in (b'\x00' * (padding + 1), b'\x00' * (padding + 4), b'\xff' * (padding + 8)):
         with pytest.raises(ValueError, match='after the last marker'):
             decode_marker_array(data + extra)
 
