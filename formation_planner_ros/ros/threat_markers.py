@@ -116,12 +116,13 @@ def apply_marker_array(current: Dict[str, Threat], msg: Union[MarkerArray, WireM
         raise MessageError(f'MarkerArray of {len(msg.markers)} markers: more than the '
                            f'max_threats={max_threats} threats the node accepts; '
                            'rejected whole, threat set unchanged')
-    failsafe = any(_invalid(m, frame_id) for m in msg.markers)
+    made = [_threat_or_error(m, frame_id) for m in msg.markers]
+    failsafe = any(_invalid(m, threat) for m, threat in zip(msg.markers, made))
     threats = dict(current)
     rejected: List[RejectedMarker] = []
     skipped: List[RejectedMarker] = []
     added_here: Dict[str, int] = {}
-    for marker in msg.markers:
+    for marker, threat in zip(msg.markers, made):
         if failsafe and marker.action in (Marker.DELETEALL, Marker.DELETE):
             what = 'DELETEALL' if marker.action == Marker.DELETEALL else 'DELETE'
             skipped.append(RejectedMarker(marker.ns, marker.id, f'{what} not applied: '
@@ -138,17 +139,14 @@ def apply_marker_array(current: Dict[str, Threat], msg: Union[MarkerArray, WireM
                 continue
             threats.pop(threat_id(marker.ns, marker.id), None)
             added_here.pop(threat_id(marker.ns, marker.id), None)
-        elif marker.action == Marker.ADD:
-            try:
-                threat = marker_to_threat(marker, frame_id)
-            except MessageError as err:
-                name = threat_id(marker.ns, marker.id)
-                reason = str(err)
-                if name in current:
-                    threats[name] = current[name]
-                    reason += '; the threat keeps its last valid state'
-                rejected.append(RejectedMarker(marker.ns, marker.id, reason))
-                continue
+        elif isinstance(threat, MessageError):        # an ADD that is not a threat
+            name = threat_id(marker.ns, marker.id)
+            reason = str(threat)
+            if name in current:
+                threats[name] = current[name]
+                reason += '; the threat keeps its last valid state'
+            rejected.append(RejectedMarker(marker.ns, marker.id, reason))
+        elif threat is not None:                        # an ADD
             if threat.id in added_here:
                 rejected.append(RejectedMarker(
                     marker.ns, marker.id,
@@ -164,19 +162,25 @@ def apply_marker_array(current: Dict[str, Threat], msg: Union[MarkerArray, WireM
     return threats, rejected + skipped
 
 
-def _invalid(marker: Union[Marker, WireMarker], frame_id: str) -> bool:
-    """Return True for a marker that :func:`apply_marker_array` rejects."""
+def _threat_or_error(marker: Union[Marker, WireMarker],
+                     frame_id: str) -> Union[Threat, MessageError, None]:
+    """Return an ADD marker's threat, or the MessageError that refuses it; None for others."""
+    if marker.action != Marker.ADD:
+        return None
+    try:
+        return marker_to_threat(marker, frame_id)
+    except MessageError as err:
+        return err
+
+
+def _invalid(marker: Union[Marker, WireMarker],
+             threat: Union[Threat, MessageError, None]) -> bool:
+    """Return True for a marker that :func:`apply_marker_array` rejects (``threat``: its own)."""
     if marker.action == Marker.DELETEALL:
         return False
     if marker.action == Marker.DELETE:
         return marker.ns not in THREAT_KINDS
-    if marker.action != Marker.ADD:
-        return True
-    try:
-        marker_to_threat(marker, frame_id)
-    except MessageError:
-        return True
-    return False
+    return not isinstance(threat, Threat)
 
 
 def marker_ids(threats: Iterable[Threat]) -> Dict[str, Tuple[str, int]]:
