@@ -10,6 +10,7 @@ anything is read out of bounds. Offsets are payload offsets: CDR aligns
 every primitive to its size relative to the payload (:func:`align`).
 """
 
+import functools
 import struct
 
 #: Byte order (numpy/struct prefix) of each encapsulation kind the readers read.
@@ -19,6 +20,12 @@ ENCAPSULATION_NAMES = {0x0000: 'CDR_BE', 0x0001: 'CDR_LE', 0x0002: 'PL_CDR_BE',
                        0x0003: 'PL_CDR_LE', 0x0006: 'CDR2_BE', 0x0007: 'CDR2_LE',
                        0x0008: 'D_CDR2_BE', 0x0009: 'D_CDR2_LE', 0x000a: 'PL_CDR2_BE',
                        0x000b: 'PL_CDR2_LE'}
+
+
+@functools.lru_cache(maxsize=64)
+def _struct(fmt: str) -> struct.Struct:
+    """Return the compiled struct of format ``fmt``."""
+    return struct.Struct(fmt)
 
 
 def align(offset: int, size: int) -> int:
@@ -44,8 +51,10 @@ class CdrPayload:
 
     def uints(self, offset: int, fmt: str, what: str) -> tuple:
         """Return the values of struct format ``fmt`` at ``offset``, checked."""
-        self.need(offset, struct.calcsize(fmt), what)
-        return struct.unpack_from(self.order + fmt, self.data, offset)
+        layout = _struct(self.order + fmt)
+        if offset + layout.size > self.size:
+            self.need(offset, layout.size, what)
+        return layout.unpack_from(self.data, offset)
 
     def name(self, offset: int, size: int, what: str) -> bytes:
         """Return the bytes (no NUL) of a CDR string of length ``size`` at ``offset``."""
