@@ -113,8 +113,10 @@ class _Layout(NamedTuple):
 #: then have one layout each: the pose ends on a multiple of 8, the text on any byte.
 _BEFORE_TEXT = '4fiI' + 'B3x' + 'II' + 'IB3x' + 'iI' + 'IB3x' * 2 + 'II'
 _AFTER_TEXT = 'IB3x' + 'IB3x' + 'IB'
-#: What those values are then: from frame_locked up to the texture's stamp, after it; and
-#: the values after the text but the last bool.
+#: The values they then hold: after frame_locked, the points' and colors' counts and
+#: texture_resource (length 1, NUL); after the texture's stamp, its frame id and format
+#: (length 1, NUL each) and the data's and uv_coordinates' counts; after the text,
+#: mesh_resource and the mesh file's filename (length 1, NUL each) and its data's count.
 _EMPTY_COUNTS = (0, 0, 1, 0)
 _EMPTY_TEXTURE = (1, 0, 1, 0, 0, 0)
 _EMPTY_MESH = (1, 0, 1, 0, 0)
