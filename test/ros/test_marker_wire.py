@@ -256,22 +256,20 @@ def test_big_endian_reads_as_little_endian(batch):
     assert_same_markers(decode_marker_array(MarkerCdr('>').array(msg)), reference)
 
 
-threat_markers = st.builds(
-    lambda ns, marker_id, kind, action, frame, x, y, dx, dy: _threat_marker(
-        ns, marker_id, kind, action, frame, x, y, dx, dy),
-    st.sampled_from([STRIKE, DETECTION, 'strik', '']), st.integers(0, 3),
-    st.sampled_from([Marker.CYLINDER, Marker.CUBE]),
-    st.sampled_from([Marker.ADD, Marker.DELETE, Marker.DELETEALL, 7]),
-    st.sampled_from(['map', 'odom', 'map\x00x'.split('\x00')[0], 'mäp']),
-    doubles, st.floats(-2000.0, 2000.0), doubles, st.sampled_from([80.0, 80.0005, 81.0]))
-
-
 def _threat_marker(ns, marker_id, kind, action, frame, x, y, dx, dy) -> Marker:
     m = Marker(ns=ns, id=marker_id, type=kind, action=action)
     m.header.frame_id = frame
     m.pose.position.x, m.pose.position.y = x, y
     m.scale.x, m.scale.y = dx, dy
     return m
+
+
+threat_markers = st.builds(
+    _threat_marker, st.sampled_from([STRIKE, DETECTION, 'strik', '']), st.integers(0, 3),
+    st.sampled_from([Marker.CYLINDER, Marker.CUBE]),
+    st.sampled_from([Marker.ADD, Marker.DELETE, Marker.DELETEALL, 7]),
+    st.sampled_from(['map', 'odom', 'mäp']),
+    doubles, st.floats(-2000.0, 2000.0), doubles, st.sampled_from([80.0, 80.0005, 81.0]))
 
 
 @SETTINGS
