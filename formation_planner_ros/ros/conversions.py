@@ -23,6 +23,9 @@ from nav_msgs.msg import Path
 import numpy as np
 
 _NS_PER_S = 1_000_000_000
+#: Squared quaternion norm at and above which a pose is no suspect of the zero
+#: quaternion check (norm < 1e-9) however its sum rounds: (1.41e-9)^2.
+_SMALLEST_SQUARED_NORM = 2e-18
 #: Sums a pose's squared doubles (x, y, z, qx, qy, qz, qw) into (x^2 + y^2, |q|^2).
 _XY_AND_QUATERNION = np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 0.0],
                                [0.0, 1.0], [0.0, 1.0], [0.0, 1.0], [0.0, 1.0]])
@@ -239,7 +242,7 @@ def path_bytes_to_arrays(data, yaw: bool = True
         # no norm is zero, every position and orientation is good (nan and inf survive the
         # sum; an overflow or an underflow, or a z not finite, only send a path the long way)
         squares = np.square(poses) @ _XY_AND_QUATERNION
-        if not (math.isfinite(squares.sum()) and squares[:, 1].min() >= 2e-18):
+        if not (math.isfinite(squares.sum()) and squares[:, 1].min() >= _SMALLEST_SQUARED_NORM):
             _check_poses(xy, q)
         headings = None
         if yaw:
@@ -255,7 +258,10 @@ def path_bytes_to_arrays(data, yaw: bool = True
 def _check_poses(xy: np.ndarray, q: np.ndarray) -> None:
     """Raise the MessageError of the first bad pose (as path_to_arrays says it), if any."""
     bad_xy = ~np.isfinite(xy).all(axis=1)
-    bad = bad_xy | ~np.isfinite(q).all(axis=1) | (np.sqrt(np.einsum('ij,ij->i', q, q)) < 1e-9)
+    # suspect: not finite, or a norm within a margin of the scalar check's 1e-9 (this
+    # sum may round differently from its x*x + y*y + z*z + w*w)
+    bad = (bad_xy | ~np.isfinite(q).all(axis=1)
+           | ~(np.einsum('ij,ij->i', q, q) >= _SMALLEST_SQUARED_NORM))
     for i in np.flatnonzero(bad).tolist():    # the scalar check has the last word
         if bad_xy[i]:
             raise MessageError(f'pose {i}: position ({xy[i, 0]}, {xy[i, 1]}) is not finite')

@@ -24,7 +24,7 @@ from formation_planner_ros.ros.path_wire import (
     encode_paths,
     MAX_STAMP_NS, NS_PER_S, PathArrays, yaw_quaternions)
 from geometry_msgs.msg import PoseStamped
-from hypothesis import given, HealthCheck, settings, strategies as st
+from hypothesis import example, given, HealthCheck, settings, strategies as st
 from nav_msgs.msg import Path
 import numpy as np
 import pytest
@@ -676,6 +676,27 @@ def test_path_bytes_to_arrays_reads_huge_finite_poses_as_path_to_arrays():
     np.testing.assert_array_equal(t, slow_t)
     np.testing.assert_array_equal(xy, slow_xy)
     np.testing.assert_allclose(yaw, slow_yaw, rtol=0, atol=1e-12)
+
+
+#: A quaternion whose squared norm, summed by numpy, is not below the zero check's
+#: 1e-18, while the scalar sum of path_to_arrays is (found by a review's fuzzing).
+NEAR_ZERO_QUATERNION = (-5.26669632969592e-10, 2.5156830119502537e-11, 8.117808655258292e-10,
+                        2.509941393183303e-10)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(*[st.floats(-1.0, 1.0)] * 4), min_size=1, max_size=6),
+       st.floats(0.3, 1.5))
+@example([tuple(c * 1e9 for c in NEAR_ZERO_QUATERNION)], 1.0)
+def test_quaternions_near_zero_are_judged_as_path_to_arrays_judges_them(directions, scale):
+    """Norms about the zero check's 1e-9: the raw reader refuses what path_to_arrays refuses."""
+    quat = [[c * scale * 1e-9 for c in d] for d in directions]
+    msg = slow_path('map', 0, list(range(len(quat))), [[1.0, 2.0, 0.0]] * len(quat), quat)
+    kind, slow = _arrays_or_error(lambda: path_to_arrays(msg))
+    got_kind, fast = _arrays_or_error(lambda: path_bytes_to_arrays(serialize_message(msg)))
+    assert got_kind == kind, (slow, fast)
+    if kind == 'error':
+        assert fast == slow
 
 
 def test_path_bytes_to_arrays_names_what_is_wrong():
