@@ -27,10 +27,11 @@ UTF-8 replaced by U+FFFD), and so do the numbers, so that the threat set
 of them is the one it makes of ``deserialize_message``'s objects (tested on
 random and corrupted arrays). Refused with ValueError, before anything is
 read out of bounds: truncated or garbage bytes, a string of length 0 or
-without its terminator, a bool other than 0 or 1, and bytes after the last
-marker beyond the padding to a multiple of 4 that Fast DDS adds between
-processes (a MarkerArray ends on a bool: ``serialize_message`` gives 237
-bytes for one marker, a raw subscription in another process 240).
+without its terminator, and bytes after the last marker beyond the padding
+to a multiple of 4 that Fast DDS adds between processes (a MarkerArray ends
+on a bool: ``serialize_message`` gives 237 bytes for one marker, a raw
+subscription in another process 240). The two bools are stepped over, any
+byte: rclpy reads every byte other than 0 as True.
 """
 
 import functools
@@ -186,23 +187,16 @@ class _Reader:
             self._need(offset, count * item_size, field)
             self.offset = offset + count * item_size
 
-    def boolean(self, value: int, field: str) -> None:
-        """Raise ValueError unless ``value`` is a CDR bool (0 or 1), as Fast CDR does."""
-        if value > 1:
-            raise ValueError(f'{self.payload.message} CDR: {self._what(field)} is {value}, '
-                             'not a bool (0 or 1)')
-
     def _before_text(self) -> None:
         """Step from a marker's colour to its text (one read when all between is empty)."""
         layout = self.layout
         offset = self.offset            # a multiple of 8: after the pose
         if offset + layout.before_text.size <= self.size:
             v = layout.before_text.unpack_from(self.data, offset)[6:]    # from frame_locked
-            if v[0] <= 1 and v[1:5] == _EMPTY_COUNTS and v[7:] == _EMPTY_TEXTURE:
+            if v[1:5] == _EMPTY_COUNTS and v[7:] == _EMPTY_TEXTURE:
                 self.offset = offset + layout.before_text.size
                 return
-        *_, locked = self.unpack(layout.tail, 4, 'color')
-        self.boolean(locked, 'frame_locked')
+        self.unpack(layout.tail, 4, 'color')       # to frame_locked, any byte
         self.sequence(24, 8, 'points')
         self.sequence(16, 4, 'colors')
         self.string('texture_resource')
@@ -218,14 +212,13 @@ class _Reader:
         offset = align(self.offset, 4)
         if offset + layout.after_text.size <= self.size:
             v = layout.after_text.unpack_from(self.data, offset)
-            if v[:5] == _EMPTY_MESH and v[5] <= 1:
+            if v[:5] == _EMPTY_MESH:
                 self.offset = offset + layout.after_text.size
                 return
         self.string('mesh_resource')
         self.string('mesh_file.filename')
         self.sequence(1, 1, 'mesh_file.data')
-        self._need(self.offset, 1, 'mesh_use_embedded_materials')
-        self.boolean(self.data[self.offset], 'mesh_use_embedded_materials')
+        self._need(self.offset, 1, 'mesh_use_embedded_materials')     # any byte
         self.offset += 1
 
     def marker(self, i: int) -> WireMarker:

@@ -167,6 +167,27 @@ def test_strings_read_as_rclpy_reads_them():
     assert (got.markers[0].ns, got.markers[0].header.frame_id) == ('str', 'm\ufffdp')
 
 
+@pytest.mark.parametrize('value', [2, 128, 255])
+@pytest.mark.parametrize('points', [0, 2])
+def test_a_bool_byte_other_than_0_or_1_reads_as_rclpy_reads_it(value, points):
+    """Any byte but 0 is True to rclpy: such an array is read as rclpy reads it."""
+    marker = Marker(ns=STRIKE, type=Marker.CYLINDER, action=Marker.ADD)
+    marker.header.frame_id = 'map'
+    marker.scale.x = marker.scale.y = 160.0
+    marker.points = [Point(x=1.0)] * points       # the long way past frame_locked too
+    data = bytearray(serialize_message(MarkerArray(markers=[marker])))
+    # frame_locked at payload offset 152: the count 4, the header 13 (+ 3 padding), ns 11
+    # (+ 1), id, type, action 12 (+ 4), pose and scale 80, colour 16, lifetime 8; the
+    # last byte is mesh_use_embedded_materials
+    for where, field in ((4 + 152, 'frame_locked'),
+                         (len(data) - 1, 'mesh_use_embedded_materials')):
+        changed = bytearray(data)
+        changed[where] = value
+        msg = deserialize_message(bytes(changed), MarkerArray)
+        assert getattr(msg.markers[0], field) is True
+        assert_same_markers(decode_marker_array(bytes(changed)), msg)
+
+
 def test_bad_bytes_name_what_is_wrong():
     bare = serialize_message(MarkerArray(markers=[Marker(ns=STRIKE)]))
     with pytest.raises(ValueError, match='MarkerArray CDR is truncated: 2 bytes'):
@@ -177,12 +198,6 @@ def test_bad_bytes_name_what_is_wrong():
         decode_marker_array(bare[:4] + struct.pack('<I', 1000) + bare[8:])
     with pytest.raises(ValueError, match=r'markers\[0\]\.ns is not NUL-terminated'):
         decode_marker_array(bare.replace(b'strike\x00', b'strikes'))
-    locked = bytearray(bare)
-    # frame_locked at payload offset 152: the count 4, the header 13 (+ 3 padding), ns 11
-    # (+ 1), id, type, action 12 (+ 4), pose and scale 80, colour 16, lifetime 8
-    locked[4 + 152] = 2
-    with pytest.raises(ValueError, match=r'markers\[0\]\.frame_locked is 2, not a bool'):
-        decode_marker_array(bytes(locked))
     with pytest.raises(TypeError):
         decode_marker_array('not bytes')
 
