@@ -198,8 +198,13 @@ def path_to_arrays(msg: Path) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     t = np.empty(n)
     xy = np.empty((n, 2))
     yaw = np.empty(n)
+    back = False        # a stamp before the one before it [ns] (in seconds, a 1 ns step
+    last = start        # back is lost once the path is longer than about 2^23 s)
     for i, pose in enumerate(msg.poses):
-        t[i] = (time_to_ns(pose.header.stamp) - start) / _NS_PER_S
+        stamp = time_to_ns(pose.header.stamp)
+        back = back or stamp < last
+        last = stamp
+        t[i] = (stamp - start) / _NS_PER_S
         p = pose.pose.position
         if not all_finite(p.x, p.y):
             raise MessageError(f'pose {i}: position ({p.x}, {p.y}) is not finite')
@@ -209,7 +214,7 @@ def path_to_arrays(msg: Path) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
             yaw[i] = yaw_from_quaternion(q.x, q.y, q.z, q.w)
         except MessageError as err:
             raise MessageError(f'pose {i}: {err}') from None
-    if n > 1 and np.any(np.diff(t) < 0.0):
+    if back:
         raise MessageError('pose stamps go back in time')
     return t, xy, yaw
 
@@ -249,9 +254,9 @@ def path_bytes_to_arrays(data, yaw: bool = True
             x, y, z, w = (q / np.sqrt(np.einsum('ij,ij->i', q, q))[:, None]).T
             headings = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     start = int(stamps[0])
-    t = (stamps - start) / _NS_PER_S
-    if len(t) > 1 and (t[1:] < t[:-1]).any():
+    if len(stamps) > 1 and (stamps[1:] < stamps[:-1]).any():     # in ns: exact
         raise MessageError('pose stamps go back in time')
+    t = (stamps - start) / _NS_PER_S
     return frame_id, start, t, xy, headings
 
 

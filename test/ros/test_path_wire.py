@@ -699,6 +699,17 @@ def test_quaternions_near_zero_are_judged_as_path_to_arrays_judges_them(directio
         assert fast == slow
 
 
+def test_a_stamp_one_nanosecond_back_is_refused_on_any_span():
+    """After three years, 1 ns back is no step back in seconds (float64); in ns it is."""
+    msg = slow_path('map', 0, [0, 10 ** 17, 10 ** 17 - 1], [[0.0, 0.0, 0.0]] * 3,
+                    [[0.0, 0.0, 0.0, 1.0]] * 3)
+    assert (10 ** 17 - 1) / 10 ** 9 == 10 ** 17 / 10 ** 9
+    for read in (lambda: path_to_arrays(msg),
+                 lambda: path_bytes_to_arrays(serialize_message(msg))):
+        with pytest.raises(MessageError, match='pose stamps go back in time'):
+            read()
+
+
 def test_path_bytes_to_arrays_names_what_is_wrong():
     """Garbage is a MessageError that says so, not a crash of the subscriber."""
     with pytest.raises(MessageError, match='truncated'):
