@@ -20,15 +20,17 @@ when those hold those times; or the samples of a plan JSON):
   trajectory agrees at both ends;
 - every sample strictly outside every strike zone (distance > radius; a
   zone that no box of ``ZONE_WINDOW`` samples reaches cannot hold one, exact
-  in floating point too);
+  in floating point too: the box's distance is taken in a form that grows
+  with its coordinates, against the radius with a margin of the rounding);
 - every sample inside the bounds (when the scenario has bounds);
 - the sampled length <= ``L_max`` (when the scenario has one), and the
   plan's reported ``length_m`` equal to it within 1 % + 1 m;
 - speed <= ``max_speed_mps``, acceleration <= ``max_accel_mps2`` (and no
   slower than ``min_speed_mps`` once flying), see :mod:`.dynamics`;
 
-and for every pair of drones, at every time stamp of either drone, the
-distance >= ``d_min`` (a drone that arrived holds its goal). A pair whose
+and for every pair of drones, at every time stamp of any drone (each
+drone's positions linear between its samples), the distance >= ``d_min``
+(a drone that arrived holds its goal). A pair whose
 samples' bounding boxes are ``d_min`` apart in every window of
 ``SEPARATION_WINDOW`` time stamps cannot come closer at any of them and is
 not measured sample by sample (a lower bound, exact in floating point too:
@@ -53,6 +55,10 @@ _TIME_TOL_S = 1e-9
 SEPARATION_WINDOW = 16
 #: Samples per window of the strike-zone check's bounding boxes.
 ZONE_WINDOW = 32
+#: A window's box reaches a zone when its distance is at most the radius times this.
+ZONE_REACH_MARGIN = 1.0 + 1e-15
+#: Trajectories that arrive later than this [s] are not sampled (a violation).
+MAX_ARRIVAL_S = 1e5
 
 
 @dataclass(frozen=True)
@@ -92,14 +98,16 @@ def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
     always are.
     """
     horizon = scenario.horizon_s if horizon_s is None else float(horizon_s)
-    relaxed = set(plan.relaxed if isinstance(plan, Plan) else plan.get('relaxed') or ())
-    status, failure, paths = _paths_of(plan, dt)
+    if not isinstance(plan, (Plan, Mapping)):
+        return [f'the plan is a {type(plan).__name__}, not a Plan or a plan JSON object']
+    relaxed, malformed = _names(plan, 'relaxed')
+    # a plan that gave up the goal names the drones that hold short of it
+    held_ids, malformed_held = _names(plan, 'held')
+    status, failure, paths, unreadable = _paths_of(plan, dt)
     if status != 'ok':
         return ['plan status is %r: %s' % (status, failure)]
-    violations = _check_drone_set(paths, scenario)
+    violations = malformed + malformed_held + unreadable + _check_drone_set(paths, scenario)
     by_id = {p.drone_id: p for p in paths}
-    # a plan that gave up the goal names the drones that hold short of it
-    held_ids = set(plan.held if isinstance(plan, Plan) else plan.get('held') or ())
     starts = _start_points(scenario, poses)
     sound = []
     for drone in scenario.drones:
@@ -155,32 +163,75 @@ def min_pairwise_distance_m(paths: Sequence[SampledPath]) -> float:
     return best
 
 
-def _paths_of(plan, dt: float) -> Tuple[str, Optional[str], List[SampledPath]]:
-    """Return ``(status, failure, sampled paths)`` of a Plan or a plan JSON dict."""
+def _names(plan: Union[Plan, Mapping], key: str) -> Tuple[set, List[str]]:
+    """Return the names a plan lists under ``key`` (relaxed, held), and what is malformed."""
+    value = getattr(plan, key) if isinstance(plan, Plan) else plan.get(key) or ()
+    if isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
+        return set(value), []
+    return set(), [f'plan {key!r} is {value!r}, not a list of names']
+
+
+def _paths_of(plan, dt: float) -> Tuple[str, Optional[str], List[SampledPath], List[str]]:
+    """
+    Return ``(status, failure, sampled paths, violations)`` of a Plan or a plan JSON dict.
+
+    The violations name the drones whose trajectories cannot be sampled or
+    read (they have no sampled path).
+    """
     if isinstance(plan, Plan):
-        paths = []
+        paths, unreadable = [], []
         for d in plan.drones:
-            curve = d.trajectory
-            kinematics = dynamic_samples(curve)
-            t = _sample_times(float(curve.arrival_s), dt)
-            xy = _positions(curve, kinematics, t)
-            ends = kinematics[1][[0, -1]]
-            xy[0], xy[-1] = curve.start_xy, curve.end_xy
-            paths.append(SampledPath(d.id, t, xy, ends, d.length_m, curve, kinematics))
-        return plan.status, plan.failure, paths
-    paths = []
-    for d in plan.get('drones', []):
-        traj = d.get('trajectory', {})
-        t = np.asarray(traj.get('t', []), dtype=float)
-        xy = np.column_stack([np.asarray(traj.get('x', []), dtype=float),
-                              np.asarray(traj.get('y', []), dtype=float)]) \
-            if len(traj.get('x', [])) == len(traj.get('y', [])) else np.zeros((0, 2))
-        if len(xy) != len(t):
-            xy = np.full((len(t), 2), np.nan)
-        length = d.get('length_m')
-        paths.append(SampledPath(str(d.get('id')), t, xy,
-                                 reported_length_m=None if length is None else float(length)))
-    return plan.get('status'), plan.get('failure'), paths
+            try:
+                paths.append(_sampled_curve(d, dt))
+            except (ValueError, TypeError, IndexError) as err:
+                unreadable.append(f'{d.id}: its trajectory cannot be sampled: {err}')
+        return plan.status, plan.failure, paths, unreadable
+    drones = plan.get('drones')
+    if not isinstance(drones, list):
+        return plan.get('status'), plan.get('failure'), [], [
+            f'plan "drones" is {drones!r}, not a list']
+    paths, unreadable = [], []
+    for i, d in enumerate(drones):
+        try:
+            paths.append(_sampled_json(d))
+        except (ValueError, TypeError) as err:
+            name = d.get('id') if isinstance(d, Mapping) else f'drones[{i}]'
+            unreadable.append(f'{name}: malformed trajectory: {err}')
+    return plan.get('status'), plan.get('failure'), paths, unreadable
+
+
+def _sampled_curve(d, dt: float) -> SampledPath:
+    """Return a DronePlan's trajectory sampled; ValueError when it cannot be."""
+    curve = d.trajectory
+    arrival = float(curve.arrival_s)
+    if not 0.0 <= arrival <= MAX_ARRIVAL_S:
+        raise ValueError(f'arrives at t = {arrival!r} s (0 to {MAX_ARRIVAL_S:g} s audited)')
+    kinematics = dynamic_samples(curve)
+    if not all(np.shape(a) == (len(kinematics[0]), 2) for a in kinematics[1:]):
+        raise ValueError('its kinematics are not one (x, y) per sample time')
+    t = _sample_times(arrival, dt)
+    xy = _positions(curve, kinematics, t)
+    ends = kinematics[1][[0, -1]]
+    xy[0], xy[-1] = curve.start_xy, curve.end_xy
+    return SampledPath(d.id, t, xy, ends, d.length_m, curve, kinematics)
+
+
+def _sampled_json(d) -> SampledPath:
+    """Return the samples of a plan JSON drone; ValueError or TypeError when malformed."""
+    if not isinstance(d, Mapping):
+        raise ValueError(f'{d!r} is not a drone object')
+    traj = d.get('trajectory', {})
+    if not isinstance(traj, Mapping):
+        raise ValueError(f'"trajectory" is {traj!r}, not an object')
+    t, x, y = (np.asarray(traj.get(k, []), dtype=float) for k in ('t', 'x', 'y'))
+    if not t.ndim == x.ndim == y.ndim == 1:
+        raise ValueError('"t", "x" and "y" must be lists of numbers')
+    xy = np.column_stack([x, y]) if len(x) == len(y) else np.zeros((0, 2))
+    if len(xy) != len(t):
+        xy = np.full((len(t), 2), np.nan)
+    length = d.get('length_m')
+    return SampledPath(str(d.get('id')), t, xy,
+                       reported_length_m=None if length is None else float(length))
 
 
 def _sample_times(end_s: float, dt: float) -> np.ndarray:
@@ -300,7 +351,10 @@ def _check_strike_zones(path: SampledPath, scenario: Scenario) -> List[str]:
     lo = np.minimum.reduceat(path.xy, windows, axis=0)[:, None]     # (windows, 1, 2)
     hi = np.maximum.reduceat(path.xy, windows, axis=0)[:, None]
     gap = np.maximum(np.maximum(lo - centres, centres - hi), 0.0)   # (windows, zones, 2)
-    reach = np.hypot(gap[..., 0], gap[..., 1]) <= radii     # (windows, zones)
+    # sqrt(x^2 + y^2) grows with x and y in floating point too (np.hypot need not); its
+    # 1.5 ulp from the exact distance and np.hypot's 1 ulp are in the margin
+    reach = np.sqrt(gap[..., 0] * gap[..., 0] + gap[..., 1] * gap[..., 1]) <= \
+        radii * ZONE_REACH_MARGIN                             # (windows, zones)
     near = np.nonzero(reach.any(axis=0))[0]
     if not len(near):
         return []

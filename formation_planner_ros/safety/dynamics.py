@@ -4,11 +4,15 @@ The audit of how fast and how hard a drone flies: speed and acceleration limits.
 Uses nothing of the planner: only the curve's own answers (positions,
 velocities, accelerations), densely sampled. The curve is sampled every
 ``DYNAMICS_DT_S`` [s] and just before and after each of its breakpoints
-(where pieces meet and the acceleration may jump), and its velocities must
-agree with its own positions (the mean speed between two samples cannot
-exceed the larger sampled speed by more than the acceleration allows), so a
-curve cannot pass by misreporting its derivatives. A plan read from JSON
-has positions only: speed is judged from them.
+(where pieces meet and the acceleration may jump). Its velocities must agree
+with its own positions (the mean speed between any two samples, the two
+sides of a breakpoint too, cannot exceed the larger sampled speed by more
+than the acceleration allows, give or take ``POSITION_TOL_M`` [m]), and they
+may change between two samples no faster than the acceleration limit allows
+(give or take ``VELOCITY_TOL_MPS`` [m/s]): a curve cannot pass by jumping
+between samples or by misreporting its derivatives. Every position,
+velocity and acceleration sampled must be finite. A plan read from JSON has
+positions only: speed is judged from them.
 """
 
 from typing import List, Optional, Tuple
@@ -22,6 +26,12 @@ DYNAMICS_DT_S = 0.05
 MAX_SAMPLES = 200000
 _REL_TOL = 1e-6
 _EDGE_S = 1e-7
+#: What a curve may move between two samples beyond what its velocities allow [m]:
+#: the rounding of positions computed by different pieces.
+POSITION_TOL_M = 1e-6
+#: What a curve's velocity may change between two samples beyond what the
+#: acceleration limit allows [m/s]: the rounding of velocities of different pieces.
+VELOCITY_TOL_MPS = 1e-6
 
 
 def dynamic_times(curve, dt: float = DYNAMICS_DT_S) -> np.ndarray:
@@ -90,15 +100,30 @@ def check_dynamics(name: str, curve, max_speed: float, max_accel: float,
             k = int(np.argmax(slow))
             out.append(f'{name}: slows to {speed[k]:.3f} m/s at t = {t[k]:.2f} s, below '
                        f'min_speed_mps {min_speed:g}')
+    if not np.isfinite(xy).all():
+        k = int(np.argmax(~np.isfinite(xy).all(axis=1)))
+        return out + [f'{name}: non-finite position at t = {t[k]:.6g} s']
+    # between every two samples, the two sides of a breakpoint too (a jump there is no
+    # less a jump): no farther than its velocities and the acceleration limit allow
     dt = np.diff(t)             # > 0: the times are strictly increasing
-    moving = dt > 1e-3          # pairs of grid samples (not the two sides of a breakpoint)
     step = np.diff(xy, axis=0)
-    mean = np.hypot(step[:, 0], step[:, 1]) / dt
-    allowed = np.maximum(speed[:-1], speed[1:]) + 0.25 * max_accel * dt + 1e-6
-    if np.any(moving & (mean > allowed)):
-        k = int(np.argmax(np.where(moving, mean - allowed, -np.inf)))
-        out.append(f'{name}: moves {mean[k]:.3f} m/s between samples near t = '
-                   f'{t[k]:.2f} s, faster than its own velocities say')
+    moved = np.hypot(step[:, 0], step[:, 1])
+    allowed = (np.maximum(speed[:-1], speed[1:]) + 0.25 * max_accel * dt + 1e-6) * dt \
+        + POSITION_TOL_M
+    if np.any(moved > allowed):
+        k = int(np.argmax(moved - allowed))
+        out.append(f'{name}: moves {moved[k] / dt[k]:.3f} m/s between samples near t = '
+                   f'{t[k]:.2f} s ({moved[k]:.3g} m in {dt[k]:.3g} s), faster than its own '
+                   'velocities say')
+    # and its velocity changes no faster than the acceleration limit allows, whatever
+    # accelerations it reports
+    change = np.diff(velocity, axis=0)
+    turned = np.hypot(change[:, 0], change[:, 1])
+    possible = max_accel * (1.0 + _REL_TOL) * dt + VELOCITY_TOL_MPS
+    if np.any(turned > possible):
+        k = int(np.argmax(turned - possible))
+        out.append(f'{name}: its velocity changes by {turned[k]:.3g} m/s in {dt[k]:.3g} s near '
+                   f't = {t[k]:.2f} s, more than max_accel_mps2 {max_accel:g} allows')
     return out
 
 

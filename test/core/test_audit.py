@@ -6,7 +6,10 @@ to pass a good plan and to fail a plan built to violate exactly that check.
 """
 
 from dataclasses import replace
+import math
+from typing import Tuple
 
+from formation_planner_ros.core.curves import Curve, Spliced, Straight
 from formation_planner_ros.core.model import (
     Bounds, DETECTION, Drone, Pose2D, Scenario, STRIKE, Threat)
 from formation_planner_ros.core.result import DronePlan, Plan, Trajectory
@@ -337,3 +340,138 @@ def test_the_separation_check_finds_what_every_sample_pair_finds(n, seed, sample
                 expected.append('%s-%s: %.3f m apart at t = %.2f s (< d_min %.3f m)'
                                 % (paths[i].drone_id, paths[j].drone_id, d[k], times[k], d_min))
     assert _check_separation(paths, d_min) == expected
+
+
+# ------------------------------------------- what a review found the audit let through
+
+
+def _one_drone(curve, zone_xy=(300.0, 5000.0), radius=10.0) -> Tuple[Plan, Scenario]:
+    """Return a plan of drone a flying ``curve`` and its scenario (one strike zone)."""
+    scenario = Scenario(name='audit-test', drones=(Drone('a', tuple(curve.start_xy),
+                                                         tuple(curve.end_xy)),),
+                        threats=(Threat('z', STRIKE, zone_xy, radius),), horizon_s=100.0)
+    length = sampled_length_m(curve.sample(0.1)[1])
+    drone = DronePlan(id='a', waypoints=np.zeros((2, 2)), trajectory=curve, length_m=length,
+                      exposure_m=0.0, cost=0.0)
+    return Plan(scenario='audit-test', status='ok', seed=0, planning_time_s=0.0,
+                drones=(drone,)), scenario
+
+
+def test_a_jump_between_the_two_sides_of_a_breakpoint_fails():
+    """Two straight flights that do not meet: 200 m across a zone between 5.0 and 5.1 s."""
+    split = 5.025
+    first = Straight(np.array([0.0, 0.0]), np.array([20.0, 0.0]), 30.0)
+    second = Straight(np.array([20.0 * split + 200.0, 0.0]), np.array([20.0, 0.0]), 14.975)
+    result, scenario = _one_drone(Spliced(first, second, split), (200.5, 0.0), 99.0)
+    only(audit_plan(result, scenario), 'faster than its own velocities say')
+
+
+class _Told(Curve):
+    """A straight flight at 20 m/s along x that reports what it is told to (for the audit)."""
+
+    def __init__(self, breaks, xy=None, velocity=None, acceleration=None) -> None:
+        self.breaks = np.asarray(breaks, dtype=float)
+        self.xy = xy or (lambda t: np.column_stack([20.0 * t, 0.0 * t]))
+        self.v = velocity or (lambda t: np.tile([20.0, 0.0], (len(t), 1)))
+        self.a = acceleration or (lambda t: np.zeros((len(t), 2)))
+
+    arrival_s = 20.0
+
+    @property
+    def breakpoints_t(self) -> np.ndarray:
+        return self.breaks
+
+    @property
+    def start_xy(self) -> np.ndarray:
+        return self(np.array([0.0]))[0]
+
+    @property
+    def end_xy(self) -> np.ndarray:
+        return self(np.array([20.0]))[0]
+
+    def __call__(self, t) -> np.ndarray:
+        return self.kinematics(t)[0]
+
+    def kinematics(self, t):
+        t = np.clip(np.asarray(t, dtype=float), 0.0, 20.0)
+        return self.xy(t), self.v(t), self.a(t)
+
+
+def test_breakpoints_closer_than_a_millisecond_do_not_hide_a_lie():
+    """Flown at 23 m/s, told 20 m/s, breakpoints every 0.9 ms: its positions give it away."""
+    told = _Told(np.arange(0.0, 20.0, 0.0009), xy=lambda t: np.column_stack([23.0 * t, 0 * t]))
+    result, scenario = _one_drone(told)
+    assert any('faster than its own velocities say' in v for v in audit_plan(result, scenario))
+
+
+def test_a_position_that_is_not_finite_between_the_grid_samples_fails():
+    def xy(t):
+        out = np.column_stack([20.0 * t, 0.0 * t])
+        out[np.isclose(t, 5.05)] = np.nan           # a 0.05 s sample, not on the 0.1 s grid
+        return out
+
+    result, scenario = _one_drone(_Told([0.0, 20.0], xy=xy))
+    only(audit_plan(result, scenario), 'non-finite position at t = 5.05 s')
+
+
+def test_a_turn_on_the_spot_told_as_no_acceleration_fails():
+    """At 20 m/s a right angle in no time, accelerations told as zero: not in 5 m/s^2."""
+    def xy(t):
+        return np.column_stack([20.0 * np.minimum(t, 5.0), 20.0 * np.maximum(t - 5.0, 0.0)])
+
+    def velocity(t):
+        return np.where((t < 5.0)[:, None], [20.0, 0.0], [0.0, 20.0])
+
+    result, scenario = _one_drone(_Told([0.0, 5.0, 20.0], xy=xy, velocity=velocity))
+    only(audit_plan(result, scenario), 'its velocity changes by 28.3 m/s')
+
+
+def test_a_sample_on_a_zone_edge_is_found_however_hypot_rounds_the_box():
+    """np.hypot of this window's box corner is 1 ulp above the radius, its sample on it."""
+    px, py, qy = 1388.5470344434907, 231.5806438923278, 231.58064389232777
+    radius = float(np.hypot(px, py))
+
+    def xy(t):        # down to (px, py) at 5 s, then along +x at y = qy
+        return np.column_stack([np.where(t <= 5.0, px, px + (t - 5.0) ** 2),
+                                np.where(t <= 5.0, py + (5.0 - t) ** 2, qy)])
+
+    def velocity(t):
+        return np.column_stack([np.where(t <= 5.0, 0.0, 2.0 * (t - 5.0)),
+                                np.where(t <= 5.0, -2.0 * (5.0 - t), 0.0)])
+
+    def acceleration(t):
+        return np.column_stack([np.where(t <= 5.0, 0.0, 2.0), np.where(t <= 5.0, 2.0, 0.0)])
+
+    curve = _Told([0.0, 5.0, 20.0], xy, velocity, acceleration)
+    result, scenario = _one_drone(curve, (0.0, 0.0), radius)
+    scenario = replace(scenario, max_speed_mps=60.0)
+    assert np.hypot(*curve(np.array([5.0]))[0]) == radius      # on the edge: inside
+    assert any('enters strike zone z at t = 5.00 s' in v for v in audit_plan(result, scenario))
+
+
+#: Samples whose x is a number, not a list.
+SCALAR_X = {'t': [0.0], 'x': 0.0, 'y': 0.0}
+
+
+@pytest.mark.parametrize('broken', [
+    lambda p: [],
+    lambda p: {**p, 'drones': None},
+    lambda p: {**p, 'drones': ['a', p['drones'][1]]},
+    lambda p: {**p, 'drones': [{**p['drones'][0], 'trajectory': None}, p['drones'][1]]},
+    lambda p: {**p, 'drones': [{**p['drones'][0], 'trajectory': SCALAR_X}, p['drones'][1]]},
+    lambda p: {**p, 'drones': [{**p['drones'][0], 'length_m': 'long'}, p['drones'][1]]},
+    lambda p: {**p, 'relaxed': 5},
+    lambda p: {**p, 'held': 5},
+])
+def test_a_malformed_plan_json_is_a_violation_not_an_error(broken):
+    violations = audit_plan(broken(plan_json(good_plan())), make_scenario())
+    assert violations and all(isinstance(v, str) for v in violations)
+
+
+@pytest.mark.parametrize('arrival_s', [-1.0, math.nan, math.inf, 1e15])
+def test_a_trajectory_that_cannot_be_sampled_is_a_violation_not_an_error(arrival_s):
+    told = _Told([0.0, 20.0])
+    told.arrival_s = arrival_s
+    result, scenario = _one_drone(_Told([0.0, 20.0]))
+    result = replace(result, drones=(replace(result.drones[0], trajectory=told),))
+    assert any('a: its trajectory cannot be sampled' in v for v in audit_plan(result, scenario))
