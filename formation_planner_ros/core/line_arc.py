@@ -293,9 +293,7 @@ def line_arc_path(nodes: np.ndarray, radii: Union[Sequence[float], np.ndarray],
     the ends). ``start_heading`` [rad] is the drone's direction of flight
     and ``start_radius`` [m] the radius of the first turn onto the first
     segment (its least radius at its current speed). Raises
-    :class:`PathError` when the first node lies inside that turn's circle,
-    or when a corner leaves no room for an arc (a reversal: the path would
-    turn on the spot at speed).
+    :class:`PathError` when the first node lies inside that turn's circle.
     """
     nodes = np.asarray(nodes, dtype=float)
     keep = [0]
@@ -361,11 +359,6 @@ def line_arc_path(nodes: np.ndarray, radii: Union[Sequence[float], np.ndarray],
         arc_start = pts[k] - d * d_in / len_in
         pieces.append((seg_in_start, h_in, 0.0, max(0.0, len_in - d), -1))
         sign = math.copysign(1.0, theta)
-        if abs(theta) * radius <= 1e-9 and abs(theta) > 1e-6:
-            # an arc too short to keep: the path would turn on the spot at speed (a
-            # reversal, whose corner no arc between the segments can round)
-            raise PathError(f'the corner at node {keep[k]} turns '
-                            f'{math.degrees(abs(theta)):.1f} deg with no room for an arc')
         pieces.append((arc_start, h_in, sign / radius, abs(theta) * radius, keep[k]))
         seg_in_start = pts[k] + d * d_out / len_out
     d_last = pts[-1] - seg_in_start

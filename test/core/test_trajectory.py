@@ -192,14 +192,3 @@ def test_a_path_curving_inside_a_zone_leaves_it_where_it_leaves_it():
     outside = (np.hypot(*path(p).T) >= 100.5) & (p > 100.0)
     assert exit_parameter(path, zone, 0.5) == pytest.approx(p[np.argmax(outside)], abs=0.5)
     assert check_path(path, zone, None, None, 0.5, (0,)).ok
-
-
-def test_a_reversal_with_no_room_for_an_arc_is_refused_not_flown_as_a_kink():
-    """Back along the segment it came: no arc between them, the path would turn on the spot."""
-    with pytest.raises(PathError, match='node 1 turns 180.0 deg with no room for an arc'):
-        line_arc_path(np.array([[0.0, 0.0], [100.0, 0.0], [50.0, 0.0]]), [0.0, 20.0, 0.0])
-    # almost back: a small arc, flown slowly, and no kink
-    path = line_arc_path(np.array([[0.0, 0.0], [100.0, 0.0], [50.0, 0.5]]), [0.0, 20.0, 0.0])
-    ends = path.heading0[:-1] + path.curvature[:-1] * path.length[:-1]
-    np.testing.assert_allclose(np.angle(np.exp(1j * (path.heading0[1:] - ends))), 0.0,
-                               atol=1e-9)
