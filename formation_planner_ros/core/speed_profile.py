@@ -36,6 +36,7 @@ LATERAL_SHARE = 0.8          # of max_accel_mps2 available for turning [-]
 GRID_SPACING_M = 10.0        # largest distance between profile grid points [m]
 MAX_GRID_POINTS = 2000       # grid points of a very long path, besides piece boundaries
 _U_TOL = 1e-6                # tolerance on v^2 [m^2/s^2]
+KINK_RAD = 1e-6              # a heading jump between pieces above this is a kink [rad]
 CRUISE_ITERATIONS = 40       # most steps of the cruise speed search
 CRUISE_TOL_S = 0.01          # the cruise search stops this close to the wished arrival [s]
 AT_REST_MPS = 0.01           # below this speed a drone is at rest and turns on the spot [m/s]
@@ -249,7 +250,19 @@ def speed_limits(path: LineArcPath, p: np.ndarray, limits: Limits) -> np.ndarray
     node_u[0] = interval_u[0]
     node_u[-1] = interval_u[-1]
     node_u[1:-1] = np.minimum(interval_u[:-1], interval_u[1:])
+    # where the heading jumps (a corner with no room for its arc: a reversal) the drone
+    # turns on the spot: at rest
+    node_u[np.searchsorted(p, kinks(path))] = 0.0
     return node_u
+
+
+def kinks(path: LineArcPath) -> np.ndarray:
+    """Return the parameters [m] where ``path``'s heading jumps (by more than ``KINK_RAD``)."""
+    if len(path.p0) < 2:
+        return np.zeros(0)
+    ends = path.heading0[:-1] + path.curvature[:-1] * path.length[:-1]
+    jump = np.abs(np.remainder(path.heading0[1:] - ends + math.pi, 2.0 * math.pi) - math.pi)
+    return path.p0[1:][jump > KINK_RAD]
 
 
 def speed_reach(path: LineArcPath, p: np.ndarray, limits: Limits) -> np.ndarray:

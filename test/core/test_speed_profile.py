@@ -10,7 +10,8 @@ import math
 
 from formation_planner_ros.core.line_arc import line_arc_path, PathError
 from formation_planner_ros.core.speed_profile import (
-    fastest, Limits, max_speed_and_accel, ProfileError)
+    fastest, kinks, Limits, max_speed_and_accel, ProfileError)
+from formation_planner_ros.safety.dynamics import check_dynamics
 from hypothesis import assume, given, settings, strategies as st
 import numpy as np
 import pytest
@@ -101,3 +102,20 @@ def test_a_drone_at_rest_can_wait_before_it_starts():
     assert np.hypot(*curve(np.array([4.0]))[0]) > 0.1
     with pytest.raises(ValueError):
         fastest(line_arc_path(NODES, [40.0] * 4), LIMITS, 5.0).timed([], delay_s=1.0)
+
+
+def test_a_reversal_is_flown_to_a_stop_and_back_not_at_speed():
+    """Back along the segment it came: no arc between them, so the drone stops to turn."""
+    nodes = np.array([[0.0, 0.0], [100.0, 0.0], [40.0, 0.0], [40.0, 100.0]])
+    path = line_arc_path(nodes, [0.0, 20.0, 20.0, 0.0])
+    at = kinks(path)
+    assert len(at) == 1
+    assert np.degrees(abs(path.heading0[1] - path.heading0[0])) == pytest.approx(180.0)
+    plan = fastest(path, LIMITS)
+    curve = plan.timed()
+    p, v, _ = curve.state_at(curve.breakpoints_t)
+    assert v[np.flatnonzero(p == at[0])].tolist() == [0.0]
+    assert check_dynamics('a', curve, LIMITS.max_speed_mps, LIMITS.max_accel_mps2) == []
+    # a corner with room for its arc is no kink
+    assert len(kinks(line_arc_path(np.array([[0.0, 0.0], [100.0, 0.0], [50.0, 30.0]]),
+                                   [0.0, 20.0, 0.0]))) == 0
