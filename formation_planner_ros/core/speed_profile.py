@@ -287,10 +287,21 @@ def fastest(path: LineArcPath, limits: Limits, v_start: float = 0.0,
     """
     if v_end is None:
         v_end = limits.min_speed_mps
-    p = profile_grid(path)
-    reach = speed_reach(path, p, limits)
-    x = speed_limits(path, p, limits)
     u0, u1 = v_start * v_start, v_end * v_end
+    p = profile_grid(path)
+    x = speed_limits(path, p, limits)
+    # an interval at rest at both ends (a short path from rest to rest, a turn on the
+    # spot next to the start, the stop or the end) would take forever: split it
+    rest = x <= 0.0
+    rest[0] |= u0 <= 0.0
+    rest[-1] |= u1 <= 0.0
+    if stop_at_m is not None and 0.0 < stop_at_m < path.total_length:
+        rest[int(np.clip(np.searchsorted(p, stop_at_m), 1, len(p) - 2))] = True
+    still = np.flatnonzero(rest[:-1] & rest[1:])
+    if len(still):
+        p = np.insert(p, still + 1, 0.5 * (p[still] + p[still + 1]))
+        x = speed_limits(path, p, limits)
+    reach = speed_reach(path, p, limits)
     if u0 > x[0] + _U_TOL:
         raise ProfileError(f'start speed {v_start:.1f} m/s is above what the first piece '
                            f'allows ({math.sqrt(x[0]):.1f} m/s)')

@@ -57,8 +57,9 @@ SEPARATION_WINDOW = 16
 ZONE_WINDOW = 32
 #: A window's box reaches a zone when its distance is at most the radius times this.
 ZONE_REACH_MARGIN = 1.0 + 1e-15
-#: Trajectories that arrive later than this [s] are not sampled (a violation).
-MAX_ARRIVAL_S = 1e5
+#: Trajectories that arrive later than this [s] are not sampled (a violation): 23 days,
+#: more than any flight across the coordinate limit (1e7 m) takes at 25 m/s.
+MAX_ARRIVAL_S = 2e6
 
 
 @dataclass(frozen=True)

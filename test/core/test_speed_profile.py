@@ -119,3 +119,9 @@ def test_a_reversal_is_flown_to_a_stop_and_back_not_at_speed():
     # a corner with room for its arc is no kink
     assert len(kinks(line_arc_path(np.array([[0.0, 0.0], [100.0, 0.0], [50.0, 30.0]]),
                                    [0.0, 20.0, 0.0]))) == 0
+
+
+def test_a_short_path_from_rest_to_rest_takes_its_time_not_forever():
+    """1 m, one grid interval at rest at both ends: split, it is flown in 2 sqrt(d / a)."""
+    plan = fastest(line_arc_path(np.array([[0.0, 0.0], [0.0, 1.0]]), [0.0, 0.0]), LIMITS)
+    assert plan.fastest_s == pytest.approx(2.0 * math.sqrt(1.0 / LIMITS.max_accel_mps2))
