@@ -295,8 +295,9 @@ def fastest(path: LineArcPath, limits: Limits, v_start: float = 0.0,
     rest = x <= 0.0
     rest[0] |= u0 <= 0.0
     rest[-1] |= u1 <= 0.0
-    if stop_at_m is not None and 0.0 < stop_at_m < path.total_length:
-        rest[int(np.clip(np.searchsorted(p, stop_at_m), 1, len(p) - 2))] = True
+    stop = _stop_index(p, stop_at_m, path.total_length)
+    if stop is not None:
+        rest[stop] = True
     still = np.flatnonzero(rest[:-1] & rest[1:])
     if len(still):
         p = np.insert(p, still + 1, 0.5 * (p[still] + p[still + 1]))
@@ -306,9 +307,8 @@ def fastest(path: LineArcPath, limits: Limits, v_start: float = 0.0,
         raise ProfileError(f'start speed {v_start:.1f} m/s is above what the first piece '
                            f'allows ({math.sqrt(x[0]):.1f} m/s)')
     x[0] = u0
-    stop = None
-    if stop_at_m is not None and 0.0 < stop_at_m < path.total_length:
-        stop = int(np.clip(np.searchsorted(p, stop_at_m), 1, len(p) - 2))
+    stop = _stop_index(p, stop_at_m, path.total_length)      # on the grid as split
+    if stop is not None:
         x[stop] = 0.0
     fwd = reach + np.minimum.accumulate(x - reach)
     if fwd[-1] < u1 - _U_TOL:
@@ -328,6 +328,13 @@ def fastest(path: LineArcPath, limits: Limits, v_start: float = 0.0,
     if stop is not None:
         bwd[stop] = 0.0
     return SpeedPlan(path, limits, p, bwd, reach, float(v_start), float(v_end), stop)
+
+
+def _stop_index(p: np.ndarray, stop_at_m: Optional[float], length_m: float) -> Optional[int]:
+    """Return the interior grid index of a stop at ``stop_at_m`` [m] (None: no stop there)."""
+    if stop_at_m is None or not 0.0 < stop_at_m < length_m:
+        return None
+    return int(np.clip(np.searchsorted(p, stop_at_m), 1, len(p) - 2))
 
 
 def max_speed_and_accel(curve: TimedPath) -> Tuple[float, float]:
