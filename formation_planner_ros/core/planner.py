@@ -225,9 +225,9 @@ def _escapes(scenario: Scenario, starts: Sequence[_Start],
             warnings.append(f'{d.id}: started inside strike zone {names}; leaves it first by '
                             f'the soonest way out ({lead.inside_m:.1f} m inside)')
         elif lead.crosses:
-            warnings.append(f'{d.id}: cannot avoid strike zone {crossed} (popped up too close '
-                            f'at {s.speed:.1f} m/s); crosses it on the shortest way through '
-                            f'({lead.inside_m:.1f} m inside)')
+            warnings.append(f'{d.id}: its lead-in at {s.speed:.1f} m/s cannot keep out of '
+                            f'strike zone {crossed} (it popped up too close); crosses it on '
+                            f'the shortest way through ({lead.inside_m:.1f} m inside)')
     return warnings
 
 

@@ -104,4 +104,7 @@ def proven_unavoidable(xy: np.ndarray, velocity: np.ndarray,
                    centres[:, None, 1] - circles[None, :, 1])
     if np.any(gap + reach[:, None] < circles[None, :, 2] - 1e-6):
         return True             # one zone holds the whole disc (all taus at once)
-    return any(disc_covered(c, r, circles) for c, r in zip(centres, reach))
+    # a covered disc has its centre in a zone and no more area than all of them
+    hopeful = (gap < circles[None, :, 2]).any(axis=1) & \
+        (reach * reach <= float(np.sum(circles[:, 2] ** 2)))
+    return any(disc_covered(centres[k], reach[k], circles) for k in np.flatnonzero(hopeful))

@@ -33,9 +33,10 @@ first, and says which step gave the plan (``Replan.step``):
    arrival by ``T`` and the formation's common arrival (already inside each
    step), then ``path_length`` (``L_max``) and ``bounds``, each retried from
    step 2.
-6. ``unavoidable``: a drone that cannot avoid a zone at its speed crosses it
-   on the lead-in that spends the least length inside; the plan names the
-   zone (``DronePlan.unavoidable``) and says so in its warnings.
+6. ``unavoidable``: a drone for which no evasion tried keeps out of a zone
+   crosses it on the lead-in that spends the least length inside; the plan
+   names the zone (``DronePlan.unavoidable``) and says so in its warnings,
+   and whether the crossing is proven unavoidable (:func:`_proof_noted`).
 
 7. ``hold``: a drone whose committed flight enters a known strike zone and
    that still has no plan at all (no route to its goal outside the zones,
@@ -693,7 +694,7 @@ def _turn_away(world: Scenario, drone: str, state: Optional[Pose2D], fixed, atte
 
     Every evasive lead-in is tried (:func:`_evasive_leads`); the first plan
     that avoids every zone wins. Otherwise, when allowed, the plan that
-    crosses the zones it cannot avoid with the least length inside.
+    crosses the zones it cannot keep out of with the least length inside.
     """
     crossing: List[Tuple[float, int, Plan]] = []
     # one random try per turn: the turns themselves are the alternatives
@@ -719,8 +720,35 @@ def _turn_away(world: Scenario, drone: str, state: Optional[Pose2D], fixed, atte
                 and not result.drones[0].caught_in:
             return _after_swerve(swerve, result), STEP_EVASIVE
     if crossing and allow_unavoidable:
-        return min(crossing)[2], STEP_UNAVOIDABLE
+        return _proof_noted(world, state, min(crossing)[2]), STEP_UNAVOIDABLE
     return None, STEP_UNAVOIDABLE
+
+
+def _proven(world: Scenario, state: Pose2D) -> bool:
+    """Return True when no flight from ``state`` keeps out of every strike zone (proven)."""
+    v = (state.speed_mps or 0.0) * np.array([math.cos(state.heading_rad or 0.0),
+                                             math.sin(state.heading_rad or 0.0)])
+    return proven_unavoidable(np.array([state.x, state.y]), v, world.strike_zones,
+                              world.max_accel_mps2)
+
+
+def _proof_noted(world: Scenario, state: Optional[Pose2D], result: Plan) -> Plan:
+    """
+    Return the crossing ``result`` with a warning that says whether its crossing is proven.
+
+    Proven (:func:`~.reach.proven_unavoidable`): no flight from the drone's
+    state keeps out of every strike zone. Otherwise no evasion tried keeps
+    out, but one the planner does not fly may exist: the warning says so.
+    """
+    drone = result.drones[0]
+    zones = ', '.join(drone.unavoidable)
+    if state is not None and _proven(world, state):
+        note = (f'{drone.id}: proven unavoidable: no flight from its state keeps out of '
+                f'every strike zone')
+    else:
+        note = (f'{drone.id}: strike zone {zones} is not proven unavoidable: no evasion tried '
+                f'keeps out of it, but one the planner does not fly may')
+    return dataclasses.replace(result, warnings=result.warnings + (note,))
 
 
 def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float,
@@ -1098,15 +1126,11 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     if urgent and not saved:
         return None             # nothing the full replan's time would cost
     # no flight keeps a proven one out: it crosses where it is shortest; the rest plan
-    strike = world.strike_zones
     for drone in list(close):
         state = states.get(drone)
         if state is None or out_of_time():
             return None
-        v = (state.speed_mps or 0.0) * np.array([math.cos(state.heading_rad or 0.0),
-                                                 math.sin(state.heading_rad or 0.0)])
-        if not proven_unavoidable(np.array([state.x, state.y]), v, strike,
-                                  world.max_accel_mps2):
+        if not _proven(world, state):
             continue
         one = _through_one(world, drone, state, fixed)
         if one is None:

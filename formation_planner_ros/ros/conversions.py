@@ -294,8 +294,9 @@ def plan_to_diagnostic_status(plan: Plan, name: str, hardware_id: str = '',
 
     Level OK for a plan that is safe to fly, WARN for a safe plan with
     warnings or that gave something up (``plan.relaxed``), ERROR for a plan
-    in which a drone cannot avoid a strike zone that popped up too close
-    (it crosses it by the shortest way: act on it) or in which drones hold
+    in which a drone crosses a strike zone that popped up too close to keep
+    out of (by the shortest way; the warnings say whether that is proven
+    unavoidable: act on it) or in which drones hold
     short of their goals (``plan.held``: no safe plan reaches them), and
     (message = failure text) for a failed plan.
     Values: status, failure, failure_code, warnings, planning_time_s, nodes,
@@ -316,7 +317,7 @@ def plan_to_diagnostic_status(plan: Plan, name: str, hardware_id: str = '',
                           f'goals and hold: ' + '; '.join(warnings))
     elif plan.ok and crossing:
         status.level = DiagnosticStatus.ERROR
-        status.message = (f'published a plan in which a drone cannot avoid a strike zone: '
+        status.message = (f'published a plan in which a drone crosses a strike zone: '
                           f'{"; ".join(crossing)}; ' + '; '.join(warnings))
     elif plan.ok and (warnings or plan.relaxed):
         status.level = DiagnosticStatus.WARN

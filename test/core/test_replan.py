@@ -18,7 +18,7 @@ from formation_planner_ros.core.escape import BrakeTurn, STOP, way_out
 from formation_planner_ros.core.model import (
     DETECTION, Drone, Pose2D, RELAX_ARRIVAL, RELAX_GOAL, STRIKE, Threat)
 from formation_planner_ros.core.planner import plan
-from formation_planner_ros.core.reach import disc_covered, proven_unavoidable
+from formation_planner_ros.core.reach import disc_covered, PROOF_TAUS_S, proven_unavoidable
 from formation_planner_ros.core.replan import (
     _comes_within, _hold_one, _keep_one, _swerves, ahead as ahead_of)
 from formation_planner_ros.core.replan import (
@@ -134,9 +134,11 @@ def test_a_zone_too_close_to_turn_away_from_is_stopped_for_or_crossed_by_the_sho
     assert out.step == STEP_UNAVOIDABLE
     uav2 = out.plan.drone('uav2')
     assert uav2.unavoidable == ('pop',)
-    assert any('cannot avoid strike zone pop' in w for w in out.plan.warnings)
+    assert any('cannot keep out of strike zone pop ' in w for w in out.plan.warnings)
     v = committed.curves['uav2'].velocity(np.array([50.0]))[0]
     assert proven_unavoidable(np.array([state.x, state.y]), v, zone, SCENARIO.max_accel_mps2)
+    assert 'uav2: proven unavoidable: no flight from its state keeps out of every strike ' \
+        'zone' in out.plan.warnings
     # 35 m ahead it can brake to a stop in time: then it must not enter it
     centre = np.array([state.x, state.y]) + (35.0 + 150.0) * heading
     zone = Threat('pop', STRIKE, tuple(centre), 150.0, 49.7)
@@ -343,6 +345,11 @@ def test_in_the_reflex_a_drone_too_close_to_stop_that_may_evade_is_planned():
     judge(out, world, committed, 50.1)
     states = {d.id: committed.state(d.id, 50.1) for d in world.drones}
     assert safety_gate(out.plan, world, states, 99.9)[0] == []
+    # it crosses a zone, and the plan does not claim more than it knows
+    crossed = out.plan.drone('uav2').unavoidable
+    assert crossed and f'uav2: strike zone {", ".join(crossed)} is not proven unavoidable: ' \
+        'no evasion tried keeps out of it, but one the planner does not fly may' \
+        in out.plan.warnings
 
 
 def test_a_drone_flying_into_a_zone_soon_brakes_before_the_full_replan_then_refines():
@@ -820,6 +827,29 @@ def test_a_drone_flying_into_the_gap_of_two_zones_is_proven_unavoidable_only_by_
     assert not proven_unavoidable(xy, v, a, 5.0)
     assert not proven_unavoidable(xy, v, b, 5.0)
     assert not proven_unavoidable(xy, v, [a, b], 50.0)    # a drone that can brake hard can
+
+
+def test_the_proof_skips_only_instants_whose_disc_cannot_be_covered():
+    """The same verdict as trying the disc of every instant, proven or not."""
+    rng = np.random.default_rng(5)
+    verdicts = []
+    for n in range(160):
+        if n % 2:       # anywhere
+            zones = [Threat(f'z{j}', STRIKE, tuple(rng.uniform(-20.0, 120.0, 2)),
+                            float(rng.uniform(5.0, 80.0)), 0.0)
+                     for j in range(rng.integers(1, 5))]
+        else:           # into the gap of two zones, where only both cover the disc
+            r, ahead = rng.uniform(40.0, 100.0), rng.uniform(20.0, 120.0)
+            side = rng.uniform(0.5, 1.0)
+            zones = [Threat(f'z{j}', STRIKE, (ahead, sign * side * r), r, 0.0)
+                     for j, sign in enumerate((1.0, -1.0))]
+        xy, v = rng.uniform(-30.0, 30.0, 2), np.array([rng.uniform(5.0, 25.0), 0.0])
+        circles = np.array([[z.center[0], z.center[1], z.radius] for z in zones])
+        every = any(disc_covered(xy + tau * v, 2.5 * tau * tau, circles)
+                    for tau in PROOF_TAUS_S)
+        assert proven_unavoidable(xy, v, zones, 5.0) == every
+        verdicts.append(every)
+    assert 20 < sum(verdicts) < 100         # both verdicts are tried
 
 
 @pytest.mark.parametrize('kind', ['far', 'close'])
