@@ -40,11 +40,15 @@ first, and says which step gave the plan (``Replan.step``):
 
 7. ``hold``: a drone whose committed flight enters a known strike zone and
    that still has no plan at all (no route to its goal outside the zones,
-   no feasible direction) brakes to a stop outside every zone (straight,
-   or after a swerve) and holds there, short of its goal (``RELAX_GOAL``,
-   ``Plan.held``), in the last step 2-6 pass; the others are planned as
-   before. A hovering drone is replanned again at the next change (the
-   node also retries every ``retry_period_s`` while one holds).
+   its goal inside one, no feasible direction) brakes to a stop outside
+   every zone (straight, or after a swerve; one inside a zone that cannot
+   stop outside it leaves by the soonest way out first) and holds there,
+   short of its goal (``RELAX_GOAL``, ``Plan.held``), in the last step 2-6
+   pass; the others are planned as before. A hovering drone is replanned
+   again at the next change (the node also retries every
+   ``retry_period_s`` while one holds). Inputs the planner refuses (a goal
+   inside a zone, say) end the replan after step 1 only when no drone's
+   committed flight enters a zone.
 
 Steps 2-7 cost more time than the full replan. When the caller says how
 late they may hand over (``ladder_handover``, a :class:`LadderSlot`), they
@@ -123,7 +127,7 @@ from formation_planner_ros.core.reach import proven_unavoidable
 from formation_planner_ros.core.result import (
     CUT_SHORT, DronePlan, FAIL_INPUT, FAIL_NO_ROUTE, FAIL_PATH_LENGTH, FAIL_TIMEOUT, Plan,
     STATUS_FAILED, STATUS_OK)
-from formation_planner_ros.core.speed_profile import fastest, Limits, ProfileError
+from formation_planner_ros.core.speed_profile import fastest, is_flying, Limits, ProfileError
 import numpy as np
 
 STEP_FULL, STEP_PARTIAL, STEP_PRIORITY = 'full', 'partial', 'priority'
@@ -724,12 +728,18 @@ def _turn_away(world: Scenario, drone: str, state: Optional[Pose2D], fixed, atte
     return None, STEP_UNAVOIDABLE
 
 
-def _proven(world: Scenario, state: Pose2D) -> bool:
-    """Return True when no flight from ``state`` keeps out of every strike zone (proven)."""
+def _proven(world: Scenario, state: Pose2D, entering: bool = False) -> bool:
+    """
+    Return True when no flight from ``state`` keeps out of every strike zone (proven).
+
+    With ``entering``, of the zones it is not inside: that entering one of
+    them is unavoidable (a zone it is in holds it already, trivially).
+    """
     v = (state.speed_mps or 0.0) * np.array([math.cos(state.heading_rad or 0.0),
                                              math.sin(state.heading_rad or 0.0)])
-    return proven_unavoidable(np.array([state.x, state.y]), v, world.strike_zones,
-                              world.max_accel_mps2)
+    zones = [z for z in world.strike_zones if not entering
+             or math.hypot(state.x - z.center[0], state.y - z.center[1]) >= z.radius]
+    return proven_unavoidable(np.array([state.x, state.y]), v, zones, world.max_accel_mps2)
 
 
 def _proof_noted(world: Scenario, state: Optional[Pose2D], result: Plan) -> Plan:
@@ -742,7 +752,7 @@ def _proof_noted(world: Scenario, state: Optional[Pose2D], result: Plan) -> Plan
     """
     drone = result.drones[0]
     zones = ', '.join(drone.unavoidable)
-    if state is not None and _proven(world, state):
+    if state is not None and _proven(world, state, entering=True):
         note = (f'{drone.id}: proven unavoidable: no flight from its state keeps out of '
                 f'every strike zone')
     else:
@@ -1020,7 +1030,10 @@ def replan(scenario: Scenario, committed: Optional[Committed], handover_s: float
     no_plan = ('the full replan ended after the time the urgent reflex left it'
                if full is not None else 'planning time budget exceeded before the first '
                'replan attempt')
-    if failure is not None and failure.failure_code == FAIL_INPUT:
+    if failure is not None and failure.failure_code == FAIL_INPUT and not _bound_in(
+            scenario, committed, handover_s, names):
+        # what the inputs refuse no step can plan; but a drone flying into a zone (one over
+        # its goal, say) still brakes and holds on the ladder's last step
         return Replan(failure, handover_s, handover_s, {}, STEP_FULL, tuple(tried),
                       states=states, horizon_s=horizon_s, full_cut_s=full_cut_s)
     at_full = (handover_s, horizon_s, dict(states), list(others), failure)
@@ -1223,6 +1236,20 @@ def _stops(world: Scenario, state: Pose2D) -> Iterator[Curve]:
         yield _then_stop(swerve, accel)
 
 
+def _inside_zone(world: Scenario, state: Optional[Pose2D]) -> bool:
+    """Return True when ``state`` is inside a strike zone of ``world``."""
+    return state is not None and any(
+        math.hypot(state.x - z.center[0], state.y - z.center[1]) < z.radius
+        for z in world.strike_zones)
+
+
+def _bound_in(world: Scenario, committed: Optional[Committed], at_s: float,
+              names: Sequence[str]) -> bool:
+    """Return True when a drone's committed flight from ``at_s`` [s] enters a strike zone."""
+    return committed is not None and any(
+        _enters_zone(world, committed.rest(d, at_s)) for d in names if d in committed.curves)
+
+
 def _enters_zone(world: Scenario, curve: Curve) -> bool:
     """Return True when ``curve`` comes inside a strike zone of ``world`` (sampled)."""
     strike = geometry.circles_array(world.strike_zones)
@@ -1334,51 +1361,62 @@ def _through_one(world: Scenario, drone: str, state: Optional[Pose2D],
     """
     Return the plan of a drone too close to stop outside: through, then a stop and a hold.
 
-    It flies the lead-in with the least length inside zones of the soonest
-    way out (:func:`~.escape.way_out`: a turn at its speed, then straight)
-    and the braked turns (:data:`THROUGH_TURNS` off its heading, braking to
-    :data:`THROUGH_SHARES` of its speed first) at its fastest and stops at its
-    end, outside every zone, inside the area and ``d_min`` from the
-    ``fixed`` flights; the zones it enters are named unavoidable. ``None``
-    when there is no such way.
+    Of the soonest way out (:func:`~.escape.way_out`: a turn at its speed,
+    then straight) and the braked turns (:data:`THROUGH_TURNS` off its
+    heading, braking to :data:`THROUGH_SHARES` of its speed first), least
+    length inside new zones first, it flies the first lead-in at its fastest
+    that stops at its end outside every zone, inside the area and ``d_min``
+    from the ``fixed`` flights, and is inside each zone on one stretch at
+    most (a zone it starts in, from the start: it never flies back into
+    one it left). The zones it enters are named unavoidable. A drone at rest
+    (inside a zone) has only the soonest way out. ``None`` when there is no
+    such way.
     """
-    if state is None or state.heading_rad is None or not state.speed_mps:
+    if state is None:
         return None
+    flying = is_flying(state.heading_rad, state.speed_mps or 0.0)
+    heading, speed = (state.heading_rad, state.speed_mps or 0.0) if flying else (None, 0.0)
     strike = geometry.circles_array(world.strike_zones)
     here = np.array([state.x, state.y])
     limits = Limits.of(world)
     clearance = ESCAPE_CLEARANCE_FACTOR * world.planner.safety_margin_m
-    turns = [BrakeTurn(state.heading_rad + side * turn, share) for turn in THROUGH_TURNS
-             for side in (1.0, -1.0) for share in THROUGH_SHARES]
-    leads = [way_out(here, state.heading_rad, state.speed_mps, strike, clearance, world.bounds,
-                     limits, psi) for psi in [None] + turns]
-    found = [lead for lead in leads if lead is not None]
-    if not found:
-        return None
-    lead = min(found, key=lambda c: (c.entered_m, c.inside_m, c.length_m))
-    try:
-        stop = fastest(lead.path, limits, state.speed_mps, 0.0).timed()
-    except ProfileError:
-        return None
-    t, xy = stop.sample(0.05)
-    gap = geometry.points_clearance_each(xy, strike)
-    if gap[-1].min() <= 0.0 or not _holds_clear(world, stop, t, xy, fixed):
-        return None
-    caught = gap[0] < 0.0
-    entered = (gap < 0.0).any(axis=0) & ~caught
-    ids = [z.id for z in world.strike_zones]
-    length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
-    inside_m = float(np.hypot(*np.diff(xy, axis=0).T)[(gap[1:] < 0.0).any(axis=1)].sum())
-    names = ', '.join(ids[k] for k in np.nonzero(entered | caught)[0])
-    note = (f'{drone}: cannot stop outside strike zone {names} at {state.speed_mps:.1f} m/s; '
-            f'crosses it where it is shortest ({inside_m:.1f} m inside), brakes to a stop at '
-            f'({xy[-1][0]:.1f}, {xy[-1][1]:.1f}) and holds there')
-    return Plan(scenario=world.name, status=STATUS_OK, seed=0, planning_time_s=0.0,
-                drones=(DronePlan(drone, xy[[0, -1]], stop, length, 0.0, length,
-                                  caught_in=tuple(ids[k] for k in np.nonzero(caught)[0]),
-                                  unavoidable=tuple(ids[k] for k in np.nonzero(entered)[0])),),
-                method=world.planner.method, warnings=(note,), relaxed=(RELAX_GOAL,),
-                held=(drone,))
+    turns = [BrakeTurn(heading + side * turn, share) for turn in THROUGH_TURNS
+             for side in (1.0, -1.0) for share in THROUGH_SHARES] if heading is not None else []
+    leads = [way_out(here, heading, speed, strike, clearance, world.bounds, limits, psi)
+             for psi in [None] + turns]
+    found = sorted((lead for lead in leads if lead is not None),
+                   key=lambda c: (c.entered_m, c.inside_m, c.length_m))
+    for lead in found:
+        try:
+            stop = fastest(lead.path, limits, speed, 0.0).timed()
+        except ProfileError:
+            continue
+        t, xy = stop.sample(0.05)
+        gap = geometry.points_clearance_each(xy, strike)
+        inside = gap < 0.0
+        stretches = inside[0].astype(int) + (inside[1:] & ~inside[:-1]).sum(axis=0)
+        if gap[-1].min() <= 0.0 or np.any(stretches > 1) or \
+                not _holds_clear(world, stop, t, xy, fixed):
+            continue
+        caught = inside[0]
+        entered = inside.any(axis=0) & ~caught
+        ids = [z.id for z in world.strike_zones]
+        length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+        inside_m = float(np.hypot(*np.diff(xy, axis=0).T)[inside[1:].any(axis=1)].sum())
+        names = ', '.join(ids[k] for k in np.nonzero(entered | caught)[0])
+        how = (f'cannot stop outside strike zone {names} at {speed:.1f} m/s; crosses it where '
+               f'it is shortest' if flying else
+               f'inside strike zone {names} at rest, no plan reaches its goal; leaves it by the '
+               f'soonest way out')
+        note = (f'{drone}: {how} ({inside_m:.1f} m inside), brakes to a stop at '
+                f'({xy[-1][0]:.1f}, {xy[-1][1]:.1f}) and holds there')
+        return Plan(scenario=world.name, status=STATUS_OK, seed=0, planning_time_s=0.0,
+                    drones=(DronePlan(drone, xy[[0, -1]], stop, length, 0.0, length,
+                                      caught_in=tuple(ids[k] for k in np.nonzero(caught)[0]),
+                                      unavoidable=tuple(ids[k] for k in np.nonzero(entered)[0])),),
+                    method=world.planner.method, warnings=(note,), relaxed=(RELAX_GOAL,),
+                    held=(drone,))
+    return None
 
 
 def _given_up(scenario: Scenario, world: Scenario) -> Tuple[str, ...]:
@@ -1510,6 +1548,9 @@ def _one_by_one(world: Scenario, order: Sequence[str], kept: Mapping[str, Curve]
             flight = holdable[drone]
             one, how = (_hold_one(world, drone, states.get(drone), fixed) if flight is None
                         else _keep_one(world, drone, flight, horizon_s)), STEP_HOLD
+            if one is None and _inside_zone(world, states.get(drone)):
+                # it cannot stop where it is: out by the soonest way, then it holds
+                one = _through_one(world, drone, states.get(drone), fixed)
         step = max(step, how, key=_GRAVITY.index)
         if one is None:
             return drone

@@ -20,7 +20,7 @@ from formation_planner_ros.core.model import (
 from formation_planner_ros.core.planner import plan
 from formation_planner_ros.core.reach import disc_covered, PROOF_TAUS_S, proven_unavoidable
 from formation_planner_ros.core.replan import (
-    _comes_within, _hold_one, _keep_one, _swerves, ahead as ahead_of)
+    _comes_within, _hold_one, _keep_one, _swerves, _through_one, ahead as ahead_of)
 from formation_planner_ros.core.replan import (
     bound_for, BRAKE_SHARES, Committed, LADDER_AGAIN, LADDER_QUICK, LADDER_REFLEX, LADDER_URGENT,
     LadderSlot, replan, STEP_EVASIVE, STEP_FULL, STEP_HOLD, STEP_UNAVOIDABLE,
@@ -146,6 +146,51 @@ def test_a_zone_too_close_to_turn_away_from_is_stopped_for_or_crossed_by_the_sho
     out = replan(world, committed, 50.0, seed=4, horizon_s=100.0)
     judge(out, world, committed, 50.0)
     assert out.step == STEP_EVASIVE and not out.plan.drone('uav2').unavoidable
+
+
+def inside_stretches(curve, zone, dt=0.01):
+    """Return how many times ``curve`` is inside ``zone`` (stretches of samples), and its depth."""
+    t = np.arange(0.0, curve.arrival_s + dt, dt)
+    depth = zone.radius - np.hypot(*(curve(t) - np.asarray(zone.center)).T)
+    inside = depth > 0.0
+    return int(inside[0]) + int((inside[1:] & ~inside[:-1]).sum()), float(depth.max())
+
+
+def test_a_zone_over_a_drones_goal_stops_it_outside_instead_of_keeping_its_flight_into_it():
+    """No plan reaches a goal inside a strike zone: the drone brakes and holds outside it."""
+    committed = first_plan()
+    goal = next(d.goal for d in SCENARIO.drones if d.id == 'uav2')
+    zone = Threat('over_goal', STRIKE, (goal[0] + 2.0, goal[1]), 40.0, 59.7)
+    world = dataclasses.replace(SCENARIO, threats=(zone,))
+    assert inside_stretches(committed.rest('uav2', 60.0), zone)[1] > 30.0    # as it flies now
+    out = replan(world, committed, 60.0, seed=3, horizon_s=SCENARIO.horizon_s - 60.0)
+    judge(out, world, committed, 60.0)
+    assert out.step == STEP_HOLD and out.plan.held == ('uav2',)
+    assert inside_stretches(Shifted(out.flown['uav2'], 60.0), zone)[0] == 0
+    # one hovering at its goal when the zone pops up over it leaves it, then holds
+    at = committed.curves['uav2'].arrival_s + 5.0
+    out = replan(world, committed, at, seed=3, horizon_s=10.0)
+    assert out.ok and out.plan.held == ('uav2',), out.plan.failure
+    assert out.plan.drone('uav2').caught_in == ('over_goal',)
+    assert safety_gate(out.plan, world, out.states, 10.0)[0] == []
+    flight = Shifted(out.flown['uav2'], at)
+    assert inside_stretches(flight, zone)[0] == 1
+    assert math.dist(flight.end_xy, zone.center) > zone.radius
+
+
+def test_a_drone_crossing_out_of_its_zone_never_flies_back_into_it():
+    """The lead-in with least length in new zones, unless its stop re-enters the zone it left."""
+    committed = first_plan()
+    a = Threat('A', STRIKE, (1240.5782031177732, 1301.1073200684264), 86.08684302174382, 0.0)
+    b = Threat('B', STRIKE, (1253.6522914417046, 1496.5543150857472), 100.8388476739815, 0.0)
+    world = dataclasses.replace(SCENARIO, threats=(a, b))
+    state = committed.state('uav1', 109.08)      # just inside A, flying out towards B
+    one = _through_one(world, 'uav1', state, [])
+    assert one is not None and one.drones[0].caught_in == ('A',)
+    flight = one.drones[0].trajectory
+    assert [inside_stretches(flight, z)[0] for z in (a, b)] == [1, 1]
+    alone = dataclasses.replace(world, drones=tuple(d for d in world.drones if d.id == 'uav1'))
+    assert safety_gate(one, alone, {'uav1': state}, 1e9)[0] == []
 
 
 def test_the_ladder_hands_over_later_when_the_caller_says_it_takes_longer():

@@ -133,23 +133,36 @@ def test_replan_starts_from_the_current_poses(rig):
         assert t[-1] <= 150.0 + 1e-3
 
 
-def test_failed_plan_keeps_the_last_path_and_reports_error(rig):
+def test_a_zone_over_a_goal_holds_the_drone_outside_and_failed_replans_keep_that(rig):
     first = rig.wait_paths(1)
-    rig.publish_threats([Threat('strike/9', STRIKE, GOALS['uav1'], 60.0)])
-    status = rig.wait_plan_status(2)
-    assert status.level == DiagnosticStatus.ERROR
+    zone = Threat('strike/9', STRIKE, GOALS['uav1'], 60.0)
+    mark = rig.mark()
+    rig.publish_threats([zone])
+    # its flight ran into the zone: it brakes to a stop outside it and holds (ERROR)
+    held = rig.wait_paths(2)
+    status = rig.wait_status(DIAG_PLAN, mark, lambda s: diagnostic_values(s)['held'] != '')
+    assert status.level == DiagnosticStatus.ERROR and 'uav1' in status.message
+    assert diagnostic_values(status)['held'] == 'uav1'
+    _, xy, _ = path_to_arrays(held['uav1'])
+    assert np.hypot(*(xy - np.asarray(zone.center)).T).min() > zone.radius
+    assert stamp(held['uav1']) > stamp(first['uav1'])
+    # replanned again (it holds short of its goal): no plan reaches the goal, the hold stays
+    mark = rig.mark()
+    status = rig.wait_status(DIAG_PLAN, mark, lambda s: s.level == DiagnosticStatus.ERROR
+                             and diagnostic_values(s)['failure_code'] == 'input')
     assert 'uav1' in status.message and 'goal' in status.message
-    assert diagnostic_values(status)['failure_code'] == 'input'
     assert diagnostic_values(status)['last_plan_kept'] == 'True'
+    count = rig.publications()
     spin_for(rig.executor, 0.5)
-    assert rig.publications() == 1, 'a failed plan publishes nothing'
+    assert rig.publications() == count, 'a failed plan publishes nothing'
     late = Collector(rig.probe, Path, '/uav1/planned_path', PATH_QOS)
     assert spin_until(rig.executor, lambda: len(late) >= 1, TIMEOUT_S)
-    assert stamp(late.last) == stamp(first['uav1']), 'the last safe plan stays published'
-    # The next event (the threat goes away) plans again.
+    assert stamp(late.last) == stamp(rig.paths['uav1'].last), 'the last safe plan stays'
+    # The next event (the threat goes away) plans again, to the goal.
     rig.publish_threats([])
-    rig.wait_paths(2)
-    assert rig.wait_plan_status(3).level == DiagnosticStatus.OK
+    again = rig.wait_paths(count + 1)
+    end = again['uav1'].poses[-1].pose.position
+    assert (end.x, end.y) == pytest.approx(GOALS['uav1'])
 
 
 def test_replan_service_answers_and_republishes(rig):
@@ -160,8 +173,12 @@ def test_replan_service_answers_and_republishes(rig):
     assert response.success, response.message
     second = rig.wait_paths(2)
     assert stamp(second['uav2']) > stamp(first['uav2'])
-    rig.publish_threats([Threat('strike/9', STRIKE, GOALS['uav2'], 60.0)])
+    # a goal moved into a zone no flight enters: no plan
+    zone = Threat('strike/9', STRIKE, (1000.0, 200.0), 60.0)
+    rig.publish_threats([zone])
     rig.wait_plan_status(3)
+    rig.publish_goal('uav2', *zone.center)
+    rig.wait_plan_status(4)
     response = call_service(client, Trigger.Request(), rig.executor)
     assert not response.success
     assert 'planning failed' in response.message and 'uav2' in response.message
