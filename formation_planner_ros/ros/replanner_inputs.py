@@ -78,7 +78,10 @@ class InputsMixin:
         except MessageError as err:
             self._report_rejected('goals', [f'/{drone}/goal: {err}'])
             return
-        self._state.set_goal(drone, (pose.x, pose.y))
+        problem = self._state.set_goal(drone, (pose.x, pose.y))
+        if problem is not None:
+            self._report_rejected('goals', [f'/{drone}/goal: {problem}; the goal stays'])
+            return
         self._plan_soon()
 
     def _report_rejected(self, category: str, reasons: List[str]) -> None:

@@ -17,6 +17,7 @@ import threading
 from typing import Callable, Deque, Dict, List, Optional, Set, Tuple
 
 from formation_planner_ros.core.model import Pose2D, Threat
+from formation_planner_ros.core.placement import placement_problems
 from formation_planner_ros.core.replan import (
     Committed, LADDER_AGAIN, LADDER_REFLEX, LADDER_URGENT)
 from formation_planner_ros.core.result import Plan
@@ -288,12 +289,27 @@ class ReplannerState:
             self._bump()
             return True
 
-    def set_goal(self, drone: str, goal: Point) -> None:
-        """Take a drone's goal [m] from its goal topic."""
+    def set_goal(self, drone: str, goal: Point) -> Optional[str]:
+        """
+        Take a drone's goal [m] from its goal topic; return why not when it cannot be one.
+
+        Refused as the ``goals`` parameter refuses it: outside ``bounds``, or
+        closer than ``min_separation_m`` to another drone's goal. The drone
+        then keeps its goal.
+        """
         with self.lock:
+            settings = self.settings
+            others = [d for d in settings.drones if d != drone]
+            goals = [self._goals.get(d) or settings.goal_of(d) for d in others] + [goal]
+            problems = [p.text for p in placement_problems(
+                others + [drone], [None] * len(goals), goals, settings.min_separation_m,
+                settings.bounds) if p.index == len(others)]
+            if problems:
+                return '; '.join(problems)
             if self._goals.get(drone) != goal:
                 self._goals[drone] = goal
                 self._bump()
+            return None
 
     def published(self, plan: Plan, now_ns: int, committed: Committed, latency_s: float,
                   states: Optional[Dict[str, Pose2D]] = None,

@@ -198,6 +198,25 @@ def test_goal_topic_moves_a_goal(rig):
     assert (end.x, end.y) == pytest.approx(GOALS['uav1'])
 
 
+@pytest.mark.parametrize('where, why', [
+    ((2500.0, 1850.0), 'outside the bounds'),
+    ((GOALS['uav2'][0] + 2.0, GOALS['uav2'][1]), 'closer than min_separation_m')])
+def test_a_goal_the_goals_parameter_refuses_is_refused_on_the_topic_too(rig, where, why):
+    """Outside the bounds, or next to another goal: a WARN naming it, the goal stays."""
+    rig.wait_paths(1)
+    mark = rig.mark()
+    rig.publish_goal('uav1', *where)
+    status = rig.wait_status(f'{DIAG_INPUT} goals', mark)
+    assert status.level == DiagnosticStatus.WARN
+    assert '/uav1/goal' in status.message and why in status.message, status.message
+    assert 'uav1' not in rig.replanner.goals
+    # the formation still replans: a zone across its paths gives new paths to the goals
+    rig.publish_threats([Threat('strike/9', STRIKE, (900.0, 900.0), 80.0)])
+    paths = rig.wait_paths(2)
+    end = paths['uav1'].poses[-1].pose.position
+    assert (end.x, end.y) == pytest.approx(GOALS['uav1'])
+
+
 def test_bad_markers_and_poses_are_reported_and_ignored(rig):
     rig.wait_paths(1)
     bad = Marker()
