@@ -17,7 +17,9 @@ when those hold those times; or the samples of a plan JSON):
   step exceeds ``dt`` [s];
 - the first sample is the drone's start (or its replan pose) and the last
   its goal, to ``tol_m`` [m], reached by the horizon ``T``; the callable
-  trajectory agrees at both ends;
+  trajectory agrees at both ends (a drone the plan names as held, its goal
+  given up, ends at rest instead);
+- the plan gives up only what the scenario's ``planner.relax`` allows;
 - every sample strictly outside every strike zone (distance > radius; a
   zone that no box of ``ZONE_WINDOW`` samples reaches cannot hold one, exact
   in floating point too: the box's distance is taken in a form that grows
@@ -44,7 +46,7 @@ from formation_planner_ros.core.model import (
     Pose2D, RELAX_ARRIVAL, RELAX_BOUNDS, RELAX_GOAL, RELAX_LENGTH, Scenario, STRIKE)
 from formation_planner_ros.core.result import Plan
 from formation_planner_ros.safety.dynamics import (
-    check_dynamics, check_sampled_speed, dynamic_samples, Kinematics)
+    check_dynamics, check_sampled_speed, dynamic_samples, Kinematics, VELOCITY_TOL_MPS)
 import numpy as np
 
 AUDIT_DT_S = 0.1
@@ -95,8 +97,9 @@ def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
     (default: the scenario's ``T``). A plan that is not ``ok`` is itself a
     violation. What the plan says it gave up (``plan.relaxed``: the arrival
     by ``T``, ``L_max``, the bounds; the goal of the drones it names as
-    ``held``) is not checked; strike zones, ``d_min`` and the dynamic limits
-    always are.
+    ``held``) is not checked, when the scenario's ``planner.relax`` lets it
+    give that up (anything else it claims is a violation); strike zones,
+    ``d_min`` and the dynamic limits always are.
     """
     horizon = scenario.horizon_s if horizon_s is None else float(horizon_s)
     if not isinstance(plan, (Plan, Mapping)):
@@ -108,6 +111,9 @@ def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
     if status != 'ok':
         return ['plan status is %r: %s' % (status, failure)]
     violations = malformed + malformed_held + unreadable + _check_drone_set(paths, scenario)
+    violations += _check_given_up(relaxed, held_ids, scenario)
+    # only what it may give up is given up
+    relaxed &= set(scenario.planner.relax) | {RELAX_GOAL}
     by_id = {p.drone_id: p for p in paths}
     starts = _start_points(scenario, poses)
     sound = []
@@ -123,6 +129,8 @@ def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
         held = RELAX_GOAL in relaxed and path.drone_id in held_ids
         violations.extend(_check_ends(path, starts[drone.id], None if held else drone.goal,
                                       tol_m))
+        if held:
+            violations.extend(_check_holds(path, scenario.max_accel_mps2, dt))
         if RELAX_ARRIVAL not in relaxed and not held:
             violations.extend(_check_arrival(path, horizon))
         violations.extend(_check_strike_zones(path, scenario))
@@ -195,7 +203,7 @@ def _paths_of(plan, dt: float) -> Tuple[str, Optional[str], List[SampledPath], L
     for i, d in enumerate(drones):
         try:
             paths.append(_sampled_json(d))
-        except (ValueError, TypeError) as err:
+        except (ValueError, TypeError, OverflowError) as err:
             name = d.get('id') if isinstance(d, Mapping) else f'drones[{i}]'
             unreadable.append(f'{name}: malformed trajectory: {err}')
     return plan.get('status'), plan.get('failure'), paths, unreadable
@@ -285,6 +293,47 @@ def _check_drone_set(paths: Sequence[SampledPath], scenario: Scenario) -> List[s
             for i in ids if i not in wanted]
     out += ['%s: %d trajectories' % (i, ids.count(i)) for i in set(ids) if ids.count(i) > 1]
     return out
+
+
+def _check_given_up(relaxed: set, held_ids: set, scenario: Scenario) -> List[str]:
+    """
+    Return violations for what a plan gave up that the scenario does not let it give up.
+
+    A plan may give up what ``planner.relax`` allows, and the goal of the
+    drones it names as held (a replan's drones that stop short and hold),
+    which must be drones of the scenario; nothing else.
+    """
+    allowed = set(scenario.planner.relax) | {RELAX_GOAL}
+    out = [f'plan gave up {item!r}, which the scenario does not allow (planner.relax: '
+           f'{", ".join(scenario.planner.relax) or "nothing"})' for item in sorted(relaxed - allowed)]
+    ids = {d.id for d in scenario.drones}
+    out += [f'plan names {name!r} as held, a drone the scenario does not have'
+            for name in sorted(held_ids - ids)]
+    return out
+
+
+def _check_holds(path: SampledPath, max_accel: float, dt: float) -> List[str]:
+    """
+    Return a violation when a drone that holds short of its goal does not end at rest.
+
+    Its curve's velocity at its last sample must be zero (``VELOCITY_TOL_MPS``);
+    from samples alone (a plan JSON), the last step no longer than a stop at
+    ``max_accel`` [m/s^2] covers in it.
+    """
+    if path.kinematics is not None:
+        speed = float(np.hypot(*path.kinematics[2][-1]))
+        if speed > VELOCITY_TOL_MPS:
+            return [f'{path.drone_id}: holds short of its goal, but flies at {speed:.3f} m/s '
+                    f'at its last sample (t = {path.t[-1]:.2f} s)']
+        return []
+    if len(path.t) < 2:
+        return []
+    step = float(np.hypot(*(path.xy[-1] - path.xy[-2])))
+    step_dt = float(path.t[-1] - path.t[-2])
+    if step > 0.5 * max_accel * step_dt * step_dt * (1.0 + 1e-6) + TOL_M:
+        return [f'{path.drone_id}: holds short of its goal, but moves {step:.3f} m in its last '
+                f'{step_dt:.3g} s (more than a stop at max_accel_mps2 covers)']
+    return []
 
 
 def _check_numbers_and_time(path: SampledPath, dt: float) -> List[str]:

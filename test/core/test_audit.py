@@ -75,7 +75,8 @@ def plan_json(plan: Plan, dt=0.1) -> dict:
                                       'y': xy[:, 1].tolist()},
                        'length_m': d.length_m, 'exposure_m': d.exposure_m})
     return {'scenario': plan.scenario, 'status': plan.status, 'failure': plan.failure,
-            'seed': plan.seed, 'planning_time_s': plan.planning_time_s, 'drones': drones}
+            'seed': plan.seed, 'planning_time_s': plan.planning_time_s, 'drones': drones,
+            'relaxed': list(plan.relaxed), 'held': list(plan.held)}
 
 
 def only(violations, fragment):
@@ -462,6 +463,7 @@ SCALAR_X = {'t': [0.0], 'x': 0.0, 'y': 0.0}
     lambda p: {**p, 'drones': [{**p['drones'][0], 'length_m': 'long'}, p['drones'][1]]},
     lambda p: {**p, 'relaxed': 5},
     lambda p: {**p, 'held': 5},
+    lambda p: {**p, 'drones': [{**p['drones'][0], 'length_m': 10 ** 400}, p['drones'][1]]},
 ])
 def test_a_malformed_plan_json_is_a_violation_not_an_error(broken):
     violations = audit_plan(broken(plan_json(good_plan())), make_scenario())
@@ -475,3 +477,39 @@ def test_a_trajectory_that_cannot_be_sampled_is_a_violation_not_an_error(arrival
     result, scenario = _one_drone(_Told([0.0, 20.0]))
     result = replace(result, drones=(replace(result.drones[0], trajectory=told),))
     assert any('a: its trajectory cannot be sampled' in v for v in audit_plan(result, scenario))
+
+
+def test_giving_up_what_the_scenario_does_not_allow_fails():
+    """The plan's word that it gave the arrival up counts only where relax allows it."""
+    late = replace(make_plan(straight(A_START, A_GOAL, 120.0), straight(B_START, B_GOAL)),
+                   relaxed=('arrival',))
+    assert audit_plan(late, make_scenario()) == []
+    strict = make_scenario(planner=replace(make_scenario().planner, relax=()))
+    violations = audit_plan(late, strict)
+    assert "plan gave up 'arrival', which the scenario does not allow (planner.relax: " \
+        "nothing)" in violations
+    assert any(v.startswith('a: arrives at t = 120.000 s') for v in violations)
+    nonsense = replace(good_plan(), relaxed=('no_such_thing',), held=('ghost',))
+    assert sorted(audit_plan(nonsense, make_scenario())) == [
+        "plan gave up 'no_such_thing', which the scenario does not allow (planner.relax: "
+        f"{', '.join(make_scenario().planner.relax)})",
+        "plan names 'ghost' as held, a drone the scenario does not have"]
+
+
+def test_a_drone_that_holds_short_of_its_goal_ends_at_rest():
+    """Held (its goal given up): it stops where it ends, as a plan and as samples."""
+    short = (500.0, 100.0)
+    t = np.array([0.0, 50.0])
+    stops = Trajectory(knots_t=t, knots_xy=np.array([A_START, short]),
+                       spline=CubicSpline(t, np.array([A_START, short]), bc_type='clamped'))
+    flies_on = straight(A_START, short, 50.0)
+    for curve, at_rest in ((stops, True), (flies_on, False)):
+        held = replace(make_plan(curve, straight(B_START, B_GOAL)), relaxed=('goal',),
+                       held=('a',))
+        for plan in (held, plan_json(held)):
+            violations = audit_plan(plan, make_scenario())
+            if at_rest:
+                assert violations == []
+            else:
+                assert len(violations) == 1 and violations[0].startswith(
+                    'a: holds short of its goal, but ')
