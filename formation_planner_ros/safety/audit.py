@@ -304,8 +304,9 @@ def _check_given_up(relaxed: set, held_ids: set, scenario: Scenario) -> List[str
     which must be drones of the scenario; nothing else.
     """
     allowed = set(scenario.planner.relax) | {RELAX_GOAL}
-    out = [f'plan gave up {item!r}, which the scenario does not allow (planner.relax: '
-           f'{", ".join(scenario.planner.relax) or "nothing"})' for item in sorted(relaxed - allowed)]
+    may = ', '.join(scenario.planner.relax) or 'nothing'
+    out = [f'plan gave up {item!r}, which the scenario does not allow (planner.relax: {may})'
+           for item in sorted(relaxed - allowed)]
     ids = {d.id for d in scenario.drones}
     out += [f'plan names {name!r} as held, a drone the scenario does not have'
             for name in sorted(held_ids - ids)]
