@@ -487,7 +487,7 @@ def test_giving_up_what_the_scenario_does_not_allow_fails():
     strict = make_scenario(planner=replace(make_scenario().planner, relax=()))
     violations = audit_plan(late, strict)
     assert "plan gave up 'arrival', which the scenario does not allow (planner.relax: " \
-        "nothing)" in violations
+        'nothing)' in violations
     assert any(v.startswith('a: arrives at t = 120.000 s') for v in violations)
     nonsense = replace(good_plan(), relaxed=('no_such_thing',), held=('ghost',))
     assert sorted(audit_plan(nonsense, make_scenario())) == [
