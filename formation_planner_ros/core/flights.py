@@ -23,7 +23,7 @@ from typing import Callable, List, Mapping, Optional, Sequence, Tuple
 
 from formation_planner_ros.core.curves import Curve
 from formation_planner_ros.core.line_arc import MIN_RADIUS_M
-from formation_planner_ros.core.model import RELAX_ARRIVAL, RELAX_TIMING, Scenario
+from formation_planner_ros.core.model import MAX_FLIGHT_S, RELAX_ARRIVAL, RELAX_TIMING, Scenario
 from formation_planner_ros.core.result import (
     CUT_SHORT, DronePlan, FAIL_HORIZON, FAIL_PATH_LENGTH, FAIL_SEPARATION, FAIL_TIMEOUT,
     FAIL_TRAJECTORY)
@@ -154,6 +154,11 @@ def fly(scenario: Scenario, names: Sequence[str], waypoints: Sequence[np.ndarray
         repairs += fixes
     out = Flights([], [p.path.total_length for p in plans], repairs=repairs)
     needed = max((p.fastest_s for p in plans), default=0.0)
+    if needed > MAX_FLIGHT_S:
+        slowest = names[int(np.argmax([p.fastest_s for p in plans]))]
+        raise FlightFailure(FAIL_HORIZON, f'{slowest}: needs {needed:.3g} s at max_speed_mps='
+                            f'{limits.max_speed_mps:g} m/s, more than the {MAX_FLIGHT_S:g} s a '
+                            f'flight may take')
     arrival = horizon
     if needed > horizon + 1e-9:
         slowest = names[int(np.argmax([p.fastest_s for p in plans]))]

@@ -20,6 +20,12 @@ METHODS = (METHOD_GUIDED, METHOD_PAPER)
 
 #: Coordinates farther from the origin are refused as corrupt input [m].
 COORDINATE_LIMIT_M = 1.0e7
+#: Top speeds [m/s] and accelerations [m/s^2] above these are refused as corrupt input.
+SPEED_LIMIT_MPS = 1000.0
+ACCEL_LIMIT_MPS2 = 1000.0
+#: No flight is planned that takes longer than this [s] (11.6 days; the audit samples
+#: flights up to twice as long).
+MAX_FLIGHT_S = 1.0e6
 
 #: What a plan may give up when it cannot keep everything, in the default order
 #: (strike zones and ``d_min`` are never given up): the arrival by ``T``, the

@@ -111,6 +111,10 @@ def write_plan_json(plan: Plan, path, dt: float = 0.1) -> None:
         stream.write('\n')
 
 
+#: A plan JSON file longer than this is refused unread [characters].
+MAX_PLAN_JSON_CHARS = 512 * 1024 * 1024
+
+
 def read_plan_json(path) -> Dict[str, Any]:
     """
     Return the mapping stored in the plan JSON file at ``path``.
@@ -119,9 +123,18 @@ def read_plan_json(path) -> Dict[str, Any]:
     """
     with open(path, encoding='utf-8') as stream:
         try:
-            data = json.load(stream)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f'{path}: not JSON: {exc}') from None
+            text = stream.read(MAX_PLAN_JSON_CHARS + 1)
+        except UnicodeDecodeError as exc:
+            raise ValueError(f'{path}: not UTF-8 text ({exc.reason} at byte {exc.start})'
+                             ) from None
+    if len(text) > MAX_PLAN_JSON_CHARS:
+        raise ValueError(f'{path}: longer than {MAX_PLAN_JSON_CHARS} characters')
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f'{path}: not JSON: {exc}') from None
+    except RecursionError:
+        raise ValueError(f'{path}: JSON nested too deeply') from None
     if not isinstance(data, dict) or 'status' not in data or 'drones' not in data:
         raise ValueError(f'{path}: not a plan JSON object (no "status" and "drones")')
     return data

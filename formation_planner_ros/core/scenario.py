@@ -17,7 +17,8 @@ import re
 from typing import Any, Dict, List, Mapping, NoReturn, Optional, Tuple
 
 from formation_planner_ros.core.model import (
-    Bounds, Drone, METHODS, PlannerConfig, RELAXATIONS, Scenario, Threat, THREAT_KINDS)
+    ACCEL_LIMIT_MPS2, Bounds, Drone, MAX_FLIGHT_S, METHODS, PlannerConfig, RELAXATIONS,
+    Scenario, SPEED_LIMIT_MPS, Threat, THREAT_KINDS)
 from formation_planner_ros.core.placement import placement_problems
 import yaml
 
@@ -52,6 +53,10 @@ MAX_CHECK_DT_S = 0.1
 # --------------------------------------------------------------------------- YAML
 
 
+#: A scenario file longer than this is refused unread (a device, a wrong file).
+MAX_SCENARIO_CHARS = 16 * 1024 * 1024
+
+
 class _Loader(yaml.SafeLoader):
     """SafeLoader that reads ``1e3`` as a number and rejects duplicate keys."""
 
@@ -65,6 +70,20 @@ _Loader.add_implicit_resolver(
                 |[-+]?\.(?:inf|Inf|INF)
                 |\.(?:nan|NaN|NAN))$""", re.X),
     list('-+0123456789.'))
+
+
+def _construct_int(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> int:
+    """Return a YAML integer; refuse ``010`` and ``1:30``, which YAML 1.1 reads as 8 and 90."""
+    text = str(loader.construct_scalar(node))
+    digits = text.replace('_', '').lstrip('+-')
+    if ':' in digits or (len(digits) > 1 and digits[0] == '0' and digits[1].isdigit()):
+        raise yaml.constructor.ConstructorError(
+            None, None, f'{text!r} is read as an octal or base-60 number by YAML 1.1: write '
+            f'it without leading zeros or colons', node.start_mark)
+    return yaml.constructor.SafeConstructor.construct_yaml_int(loader, node)
+
+
+_Loader.add_constructor('tag:yaml.org,2002:int', _construct_int)
 
 
 class _DuplicateKey(yaml.MarkedYAMLError):
@@ -104,6 +123,8 @@ def _parse_yaml(text: str, source: str) -> Any:
         raise ScenarioError(f'{source}: {where}: YAML syntax error: {problem}') from None
     except yaml.YAMLError as exc:
         raise ScenarioError(f'{source}: YAML syntax error: {exc}') from None
+    except RecursionError:
+        raise ScenarioError(f'{source}: YAML nested too deeply') from None
 
 
 # --------------------------------------------------------------------------- public API
@@ -129,7 +150,7 @@ def read_scenario_yaml(path) -> Any:
     source = str(path)
     try:
         with open(path, encoding='utf-8') as stream:
-            text = stream.read()
+            text = stream.read(MAX_SCENARIO_CHARS + 1)
     except FileNotFoundError:
         raise ScenarioError(f'{source}: cannot read scenario: no such file') from None
     except IsADirectoryError:
@@ -139,6 +160,9 @@ def read_scenario_yaml(path) -> Any:
                             f'at byte {exc.start})') from None
     except OSError as exc:
         raise ScenarioError(f'{source}: cannot read scenario: {exc.strerror}') from None
+    if len(text) > MAX_SCENARIO_CHARS:
+        raise ScenarioError(f'{source}: cannot read scenario: longer than '
+                            f'{MAX_SCENARIO_CHARS} characters')
     return _parse_yaml(text, source)
 
 
@@ -496,7 +520,9 @@ class _Validator:
             self.fail('name', f'must be non-empty text, got {s.name!r}')
         if not isinstance(s.frame_id, str) or not s.frame_id.strip():
             self.fail('frame_id', f'must be non-empty text, got {s.frame_id!r}')
-        self.positive(s.horizon_s, 'horizon_s')
+        if self.positive(s.horizon_s, 'horizon_s') > MAX_FLIGHT_S:
+            self.fail('horizon_s', f'must be at most {_fmt(MAX_FLIGHT_S)} s (the longest flight '
+                      f'planned), got {_fmt(s.horizon_s)}')
         self.positive(s.min_separation_m, 'min_separation_m')
         turn = self.finite(s.max_turn_rad, 'max_turn_rad')
         if not 0.0 < turn <= math.pi:
@@ -507,7 +533,13 @@ class _Validator:
         if not 0.0 <= eta <= 1.0:
             self.fail('eta', f'must be in [0, 1], got {_fmt(eta)}')
         top = self.positive(s.max_speed_mps, 'max_speed_mps')
-        self.positive(s.max_accel_mps2, 'max_accel_mps2')
+        accel = self.positive(s.max_accel_mps2, 'max_accel_mps2')
+        if top > SPEED_LIMIT_MPS:
+            self.fail('max_speed_mps', f'must be at most {_fmt(SPEED_LIMIT_MPS)} m/s, got '
+                      f'{_fmt(top)}')
+        if accel > ACCEL_LIMIT_MPS2:
+            self.fail('max_accel_mps2', f'must be at most {_fmt(ACCEL_LIMIT_MPS2)} m/s^2, got '
+                      f'{_fmt(accel)}')
         low = self.finite(s.min_speed_mps, 'min_speed_mps')
         if not 0.0 <= low < top:
             self.fail('min_speed_mps', f'must be >= 0 and below max_speed_mps ({_fmt(top)}), '

@@ -20,8 +20,8 @@ import re
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from formation_planner_ros.core.model import (
-    Bounds, Drone, MAX_ACCEL_MPS2, MAX_SPEED_MPS, METHOD_GUIDED, METHODS, PlannerConfig,
-    RELAX_ARRIVAL, RELAXATIONS, Scenario, Threat)
+    ACCEL_LIMIT_MPS2, Bounds, Drone, MAX_ACCEL_MPS2, MAX_FLIGHT_S, MAX_SPEED_MPS, METHOD_GUIDED,
+    METHODS, PlannerConfig, RELAX_ARRIVAL, RELAXATIONS, Scenario, SPEED_LIMIT_MPS, Threat)
 from formation_planner_ros.core.placement import placement_problems
 from formation_planner_ros.core.planner import MAX_THREATS
 from formation_planner_ros.ros.conversions import COORDINATE_LIMIT_M
@@ -67,9 +67,9 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
     _P('horizon_s', 150.0, Type.DOUBLE,
        'Mission time T to reach the goals, counted from the mission start (mission_clock); '
        'a target: when the dynamic limits need longer, the drones arrive later and the plan '
-       'says so (unless strict_horizon).', 's', 0.0, _BIG, low_open=True),
+       'says so (unless strict_horizon).', 's', 0.0, MAX_FLIGHT_S, low_open=True),
     _P('min_horizon_s', 10.0, Type.DOUBLE, 'Shortest horizon of a replan late in the mission.',
-       's', 0.0, _BIG, low_open=True),
+       's', 0.0, MAX_FLIGHT_S, low_open=True),
     _P('min_separation_m', 10.0, Type.DOUBLE, 'Minimum distance d_min between any two drones.',
        'm', 0.0, _BIG, low_open=True),
     _P('max_turn_rad', math.pi / 3.0, Type.DOUBLE,
@@ -114,11 +114,11 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
        'last plan holds drones short of their goals, the same state is planned again this '
        'much later (steady time).', 's', 0.01, 3600.0),
     _P('max_speed_mps', MAX_SPEED_MPS, Type.DOUBLE,
-       'Top speed of the drones: every published path keeps it.', 'm/s', 0.0, 1000.0,
+       'Top speed of the drones: every published path keeps it.', 'm/s', 0.0, SPEED_LIMIT_MPS,
        low_open=True),
     _P('max_accel_mps2', MAX_ACCEL_MPS2, Type.DOUBLE,
        'Largest acceleration of the drones, turns included: every published path keeps it.',
-       'm/s^2', 0.0, 1000.0, low_open=True),
+       'm/s^2', 0.0, ACCEL_LIMIT_MPS2, low_open=True),
     _P('min_speed_mps', 0.0, Type.DOUBLE,
        'Least flying speed (fixed-wing drones); 0 for drones that hover.', 'm/s', 0.0, 1000.0),
     _P('strict_horizon', False, Type.BOOL,

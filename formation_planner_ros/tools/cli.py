@@ -54,14 +54,19 @@ class _Parser(argparse.ArgumentParser):
         raise _ArgumentError(f'{self.format_usage()}{self.prog}: error: {message}')
 
 
-def positive_seconds(text: str) -> float:
-    """Return ``text`` as a finite number of seconds > 0 (an argparse type) [s]."""
+#: The sample steps [s] of a plan JSON the CLI writes.
+MIN_SAMPLE_DT_S, MAX_SAMPLE_DT_S = 0.01, 60.0
+
+
+def sample_seconds(text: str) -> float:
+    """Return ``text`` as a sample step of a plan JSON, 0.01 to 60 s (an argparse type) [s]."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f'must be a number of seconds, got {text!r}') from None
-    if not math.isfinite(value) or value <= 0.0:
-        raise argparse.ArgumentTypeError(f'must be a number of seconds > 0, got {text!r}')
+    if not MIN_SAMPLE_DT_S <= value <= MAX_SAMPLE_DT_S:      # nan too
+        raise argparse.ArgumentTypeError(
+            f'must be {MIN_SAMPLE_DT_S:g} to {MAX_SAMPLE_DT_S:g} s, got {text!r}')
     return value
 
 
@@ -115,7 +120,7 @@ def _register_plan(subparsers) -> None:
     p.add_argument('--plot', metavar='FIG.png', help='also draw the plan (PNG)')
     p.add_argument('--seed', type=seed_value, default=0,
                    help='seed of the random step lengths (default 0)')
-    p.add_argument('--dt', type=positive_seconds, default=0.1, metavar='SECONDS',
+    p.add_argument('--dt', type=sample_seconds, default=0.1, metavar='SECONDS',
                    help='sampling step of the trajectories in the JSON [s] (default 0.1)')
     p.add_argument('--method', choices=METHODS, default=None,
                    help="override the scenario's planner.method")

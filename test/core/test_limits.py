@@ -127,3 +127,11 @@ def test_the_audit_refuses_a_curve_whose_velocities_lie():
     violations = audit_plan(dataclasses.replace(result, drones=(dataclasses.replace(
         result.drones[0], trajectory=fast),)), one)
     assert any('faster than its own velocities say' in v for v in violations), violations
+
+
+def test_a_flight_of_weeks_is_not_planned():
+    """At 1 mm/s the formation would need months: a failure saying so, no plan to sample."""
+    crawl = dataclasses.replace(SCENARIO_1, max_speed_mps=1e-3, max_accel_mps2=1e-3)
+    result = plan(crawl, seed=1)
+    assert not result.ok and result.failure_code == 'horizon'
+    assert 'more than the 1e+06 s a flight may take' in result.failure, result.failure

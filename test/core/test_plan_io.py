@@ -112,3 +112,9 @@ def test_read_plan_json_refuses_other_json(tmp_path):
     path.write_text('{"status": ')
     with pytest.raises(ValueError, match='not JSON'):
         read_plan_json(path)
+    path.write_text('[' * 100000)
+    with pytest.raises(ValueError, match='other.json: JSON nested too deeply'):
+        read_plan_json(path)
+    path.write_bytes(b'\xff\xfe\x00')
+    with pytest.raises(ValueError, match='other.json: not UTF-8 text'):
+        read_plan_json(path)

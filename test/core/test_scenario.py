@@ -226,6 +226,11 @@ BAD_CASES = [
     ('goals-too-close', _set(('drones', 1, 'goal'), [1600, 1845]), 'drones[1].goal:',
      ['closer than min_separation_m', 'uav1 and uav2', 'goals']),
     ('horizon-zero', _set(('horizon_s',), 0), 'horizon_s:', ['must be > 0', 'got 0']),
+    ('horizon-weeks', _set(('horizon_s',), 2e6), 'horizon_s:', ['at most 1e+06 s', 'got 2e+06']),
+    ('speed-absurd', _set(('max_speed_mps',), 1e300), 'max_speed_mps:',
+     ['at most 1000 m/s', 'got 1e+300']),
+    ('accel-absurd', _set(('max_accel_mps2',), 5e3), 'max_accel_mps2:',
+     ['at most 1000 m/s^2', 'got 5000']),
     ('d-min-negative', _set(('min_separation_m',), -1), 'min_separation_m:',
      ['must be > 0', 'got -1']),
     ('turn-zero', _set(('max_turn_rad',), 0), 'max_turn_rad:', ['(0, pi]', 'got 0']),
@@ -307,6 +312,9 @@ YAML_CASES = [
     ('top-level-list', '- a\n- b\n', ['the top level must be a mapping', 'list']),
     ('top-level-text', 'hello\n', ['the top level must be a mapping', "'hello'"]),
     ('empty', '', ['the file is empty']),
+    ('octal', 'name: x\nmin_separation_m: 010\n', ['line 2', "'010' is read as an octal"]),
+    ('base-60', 'name: x\nhorizon_s: 1:30\n', ['line 2', "'1:30' is read as an octal or base-60"]),
+    ('nested-deep', 'name: ' + '[' * 5000 + '\n', ['YAML nested too deeply']),
 ]
 
 
@@ -318,6 +326,12 @@ def test_broken_yaml_names_file_and_line(tmp_path, text, words):
     assert message.startswith(f'{path}: '), message
     for word in words:
         assert word in message, message
+
+
+def test_a_file_too_long_to_be_a_scenario_is_refused_unread(tmp_path, monkeypatch):
+    monkeypatch.setattr('formation_planner_ros.core.scenario.MAX_SCENARIO_CHARS', 100)
+    path = write(tmp_path, 'name: x\n' + '#' * 200 + '\n')
+    assert error_of(path) == f'{path}: cannot read scenario: longer than 100 characters'
 
 
 def test_missing_file_is_a_clear_error(tmp_path):

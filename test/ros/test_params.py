@@ -125,7 +125,7 @@ def test_the_markdown_table_lists_every_parameter_the_node_declares(ros_context)
     listed = [row.split('|')[1].strip().strip('`') for row in rows]
     assert sorted(listed) == sorted(declared) == sorted(PARAMETER_NAMES)
     horizon = next(row for row in rows if row.startswith('| `horizon_s` '))
-    assert horizon.split('|')[2:5] == [' `150` ', ' s ', ' (0, 1e+07] ']
+    assert horizon.split('|')[2:5] == [' `150` ', ' s ', ' (0, 1e+06] ']
 
 
 @pytest.mark.parametrize('module', [mock_formation, threat_publisher, path_echo],
