@@ -370,9 +370,17 @@ def touched(scenario: Scenario, committed: Committed, at_s: float) -> List[str]:
             out.append(d.id)
             continue
         rest = committed.rest(d.id, at_s)
-        if _off_goal(rest, d.goal) or _near_zone(rest, circles):
+        if _off_goal(rest, d.goal) or _near_zone(rest, circles) or _too_long(scenario, rest):
             out.append(d.id)
     return out
+
+
+def _too_long(world: Scenario, flight: Curve) -> bool:
+    """Return True when ``flight`` is longer than the scenario's ``L_max`` (sampled)."""
+    if world.max_path_length_m is None:
+        return False
+    _, xy = flight.sample(CHECK_DT_S)
+    return float(np.hypot(*np.diff(xy, axis=0).T).sum()) > world.max_path_length_m
 
 
 def _off_goal(flight: Curve, goal) -> bool:
@@ -1113,7 +1121,8 @@ def _reflex(world: Scenario, committed: Optional[Committed], handover_s: float,
     if not into:
         return None
     circles = geometry.circles_array(world.strike_zones)
-    if any(_near_zone(rests[d], circles) for d in names if d not in into):
+    if any(_near_zone(rests[d], circles) or _too_long(world, rests[d])
+           for d in names if d not in into):
         return None                 # the others (short of their goals, too) keep theirs
     kept = {d: rests[d] for d in names if d not in into}
     if RELAX_ARRIVAL not in world.planner.relax and _arrive_late(kept, horizon_s):
@@ -1260,13 +1269,15 @@ def _enters_zone(world: Scenario, curve: Curve) -> bool:
 
 
 def _keep_one(world: Scenario, drone: str, flight: Curve,
-              horizon_s: Optional[float] = None) -> Plan:
+              horizon_s: Optional[float] = None) -> Optional[Plan]:
     """
-    Return the plan of a drone that finds no plan and keeps its safe ``flight``.
+    Return the plan of a drone that finds no plan and keeps its safe ``flight``, or None.
 
     A flight that reaches the goal after ``horizon_s`` [s] gives the arrival
-    up where ``relax`` allows it.
+    up where ``relax`` allows it; one longer than ``L_max`` is not kept (None).
     """
+    if _too_long(world, flight):
+        return None
     _, xy = flight.sample(CHECK_DT_S)
     length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
     goal = next(d.goal for d in world.drones if d.id == drone)
@@ -1330,7 +1341,8 @@ def _out_on_its_flight(world: Scenario, drone: str, rest: Curve,
     _, xy = rest.sample(CHECK_DT_S)
     inside = geometry.points_clearance_each(xy, strike) < 0.0
     caught = inside[0]
-    if not caught.any() or inside[:, ~caught].any() or _arrive_late({drone: rest}, horizon_s):
+    if not caught.any() or inside[:, ~caught].any() or _arrive_late({drone: rest}, horizon_s) \
+            or _too_long(world, rest):
         return None
     anywhere = np.asarray(inside.any(axis=1))
     out = int(np.argmin(anywhere))

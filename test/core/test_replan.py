@@ -193,6 +193,19 @@ def test_a_drone_crossing_out_of_its_zone_never_flies_back_into_it():
     assert safety_gate(one, alone, {'uav1': state}, 1e9)[0] == []
 
 
+def test_flights_longer_than_a_strict_l_max_are_not_kept():
+    """L_max may not be given up: the ladder keeps no flight over it, the replan says why."""
+    committed = first_plan()
+    world = dataclasses.replace(
+        SCENARIO, max_path_length_m=100.0,
+        planner=dataclasses.replace(SCENARIO.planner, relax=()),
+        drones=tuple(dataclasses.replace(d, goal=(d.goal[0] + 50.0, d.goal[1]))
+                     if d.id == 'uav1' else d for d in SCENARIO.drones))
+    out = replan(world, committed, 50.0, seed=3, horizon_s=100.0)
+    assert not out.ok and out.plan.failure_code == 'path_length', out.plan.failure
+    assert 'exceeds L_max 100 m' in out.plan.failure
+
+
 def test_the_ladder_hands_over_later_when_the_caller_says_it_takes_longer():
     """A replan past the full step plans from the later handover; the full step never asks."""
     committed = first_plan()
