@@ -18,7 +18,8 @@ when those hold those times; or the samples of a plan JSON):
 - the first sample is the drone's start (or its replan pose) and the last
   its goal, to ``tol_m`` [m], reached by the horizon ``T``; the callable
   trajectory agrees at both ends (a drone the plan names as held, its goal
-  given up, ends at rest instead);
+  given up, ends at rest instead) and starts with its replan pose's
+  velocity (its speed along its heading);
 - the plan gives up only what the scenario's ``planner.relax`` allows;
 - every sample strictly outside every strike zone (distance > radius; a
   zone that no box of ``ZONE_WINDOW`` samples reaches cannot hold one, exact
@@ -59,6 +60,8 @@ SEPARATION_WINDOW = 16
 ZONE_WINDOW = 32
 #: A window's box reaches a zone when its distance is at most the radius times this.
 ZONE_REACH_MARGIN = 1.0 + 1e-15
+#: A trajectory may start this far [m/s] from the drone's velocity (rounding).
+START_VELOCITY_TOL_MPS = 1e-3
 #: Trajectories that arrive later than this [s] are not sampled (a violation): 23 days,
 #: more than any flight across the coordinate limit (1e7 m) takes at 25 m/s.
 MAX_ARRIVAL_S = 2e6
@@ -129,6 +132,7 @@ def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
         held = RELAX_GOAL in relaxed and path.drone_id in held_ids
         violations.extend(_check_ends(path, starts[drone.id], None if held else drone.goal,
                                       tol_m))
+        violations.extend(_check_start_velocity(path, (poses or {}).get(drone.id)))
         if held:
             violations.extend(_check_holds(path, scenario.max_accel_mps2, dt))
         if RELAX_ARRIVAL not in relaxed and not held:
@@ -311,6 +315,28 @@ def _check_given_up(relaxed: set, held_ids: set, scenario: Scenario) -> List[str
     out += [f'plan names {name!r} as held, a drone the scenario does not have'
             for name in sorted(held_ids - ids)]
     return out
+
+
+def _check_start_velocity(path: SampledPath, pose: Optional[Pose2D]) -> List[str]:
+    """
+    Return a violation when a trajectory does not start with the drone's velocity.
+
+    That of its replan ``pose`` (speed along its heading; no speed: at rest),
+    to ``START_VELOCITY_TOL_MPS``; not checked without a pose (a fresh plan),
+    for a pose with a speed but no heading, nor for samples alone (a plan JSON).
+    """
+    if pose is None or path.kinematics is None or not len(path.kinematics[2]):
+        return []
+    speed = pose.speed_mps or 0.0
+    if speed and pose.heading_rad is None:
+        return []
+    heading = pose.heading_rad or 0.0
+    expected = speed * np.array([np.cos(heading), np.sin(heading)])
+    jump = float(np.hypot(*(path.kinematics[2][0] - expected)))
+    if not jump <= START_VELOCITY_TOL_MPS:
+        return [f"{path.drone_id}: starts with a velocity {jump:.3g} m/s off the drone's "
+                f'({speed:.3f} m/s at heading {heading:.3f} rad)']
+    return []
 
 
 def _check_holds(path: SampledPath, max_accel: float, dt: float) -> List[str]:

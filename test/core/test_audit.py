@@ -120,8 +120,15 @@ def test_replan_pose_is_the_expected_start():
     pose = (300.0, 120.0)
     plan = make_plan(straight(pose, A_GOAL), straight(B_START, B_GOAL))
     scenario = make_scenario()
-    assert audit_plan(plan, scenario, poses={'a': Pose2D(*pose)}) == []
+    vx, vy = plan.drones[0].trajectory.velocity(np.array([0.0]))[0]
+    flying = Pose2D(*pose, math.atan2(vy, vx), math.hypot(vx, vy))
+    assert audit_plan(plan, scenario, poses={'a': flying}) == []
     only(audit_plan(plan, scenario), 'a: starts')
+    # and with the pose's velocity: one at rest cannot start at speed, nor one flying across
+    only(audit_plan(plan, scenario, poses={'a': Pose2D(*pose)}),
+         "a: starts with a velocity 6 m/s off the drone's (0.000 m/s at heading 0.000 rad)")
+    across = replace(flying, heading_rad=flying.heading_rad + 0.5 * math.pi)
+    only(audit_plan(plan, scenario, poses={'a': across}), 'a: starts with a velocity 8.49 m/s')
 
 
 def test_arriving_after_the_horizon_fails():

@@ -325,12 +325,12 @@ def test_the_gate_refuses_a_way_out_that_goes_back_in_or_through_another_zone():
     violations, _ = safety_gate(plan, dataclasses.replace(caught, threats=(start_zone, other)),
                                 poses, 100.0)
     assert any('strike zone b' in v for v in violations), violations
-    # a way out that goes back into the start zone (within the speed and acceleration
-    # limits, so that only the re-entry is wrong): refused
+    # a way out that goes back into the start zone (from rest, as the pose says, and within
+    # the speed and acceleration limits, so that only the re-entry is wrong): refused
     t = np.array([0.0, 20.0, 40.0, 60.0, 150.0])
     xy = np.array([[110.0, 100.0], [200.0, 100.0], [100.0, 110.0], [100.0, 300.0],
                    [1000.0, 1000.0]])
-    trajectory = Trajectory(t, xy, CubicSpline(t, xy))
+    trajectory = Trajectory(t, xy, CubicSpline(t, xy, bc_type=((1, np.zeros(2)), 'not-a-knot')))
     _, samples = trajectory.sample(0.1)
     length = float(np.sum(np.hypot(*np.diff(samples, axis=0).T)))
     back = dataclasses.replace(plan, drones=(dataclasses.replace(
