@@ -520,8 +520,9 @@ def flights_directions(xy: np.ndarray, velocity: np.ndarray, sizes) -> np.ndarra
     velocity over the speed; where a drone stands still its forward
     difference (at a flight's last sample the backward one) stands for its
     velocity, and where that is still too the direction of its last motion
-    in the same flight is held (``(1, 0)`` before any). The standing
-    samples, few, are handled alone.
+    in the same flight is held (before any, that of its first; ``(1, 0)``
+    in a flight that never moves). The standing samples, few, are handled
+    alone.
     """
     sizes = np.asarray(sizes, dtype=np.intp)
     speed = np.hypot(velocity[:, 0], velocity[:, 1])
@@ -546,9 +547,13 @@ def flights_directions(xy: np.ndarray, velocity: np.ndarray, sizes) -> np.ndarra
     known[moves[moving]] = True
     if known.all():
         return direction
-    # hold the direction of the last sample that moves, within the same flight
-    held = np.maximum.accumulate(np.where(known, np.arange(len(xy)), -1))[still]
-    direction[still] = np.where((held >= first)[:, None], direction[np.maximum(held, 0)],
+    # hold the direction of the last sample that moves, within the same flight; before
+    # the first one, take that one's
+    index = np.arange(len(xy))
+    held = np.maximum.accumulate(np.where(known, index, -1))[still]
+    coming = np.minimum.accumulate(np.where(known, index, len(xy))[::-1])[::-1][still]
+    source = np.where(held >= first, held, np.where(coming <= last, coming, -1))
+    direction[still] = np.where((source >= 0)[:, None], direction[np.maximum(source, 0)],
                                 [1.0, 0.0])
     return direction
 

@@ -38,8 +38,8 @@ def flights_to_path_bytes(curves: Mapping[str, Curve], now_ns: int, from_s: floa
     is stamped ``now_ns + (t - from_s)``, the header with the first pose's
     stamp: ``now_ns`` exactly. Poses come every ``dt`` [s] and the last is
     the goal, bit for bit (a flight that ended before ``from_s`` is its one
-    pose, the goal, stamped with the arrival); a pose's orientation is the
-    direction of travel
+    pose, the goal, stamped with the arrival, facing the way the drone
+    arrived); a pose's orientation is the direction of travel
     (:func:`~formation_planner_ros.core.curves.flights_directions`, turned
     into a quaternion without trigonometry:
     :func:`~formation_planner_ros.ros.path_wire.direction_quaternions`), its
@@ -65,6 +65,14 @@ def flights_to_path_bytes(curves: Mapping[str, Curve], now_ns: int, from_s: floa
     xy, velocity = motions_flat([curves[d] for d in names], t, bounds)
     xy[ends - 1] = [curves[d].end_xy for d in names]
     direction = flights_directions(xy, velocity, sizes)
+    if not flying.all():
+        # an ended flight's one pose faces the way it arrived: its last path_dt told
+        ended = np.flatnonzero(~flying)
+        t_end = np.column_stack([np.maximum(arrival[ended] - dt, 0.0), arrival[ended]])
+        xy_end, v_end = motions_flat([curves[names[i]] for i in ended], t_end.reshape(-1),
+                                     np.arange(len(ended) + 1) * 2)
+        direction[ends[ended] - 1] = flights_directions(xy_end, v_end,
+                                                        np.full(len(ended), 2))[1::2]
     stamps = now_ns + np.round((t - from_s) * _NS_PER_S).astype(np.int64)
     xyz = np.column_stack([xy, np.repeat([float((altitudes_m or {}).get(d, 0.0))
                                           for d in names], sizes)])

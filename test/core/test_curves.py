@@ -64,13 +64,17 @@ def test_no_curves_and_no_times_are_nothing(flights):
 
 def _directions_one_by_one(xy, velocity):
     """Return the directions of travel of one flight, sample by sample (the reference)."""
-    out, last = [], np.array([1.0, 0.0])
+    known = []
     for i in range(len(xy)):
         v = velocity[i]
         if np.hypot(*v) < STILL_SPEED_MPS and len(xy) > 1:
             v = xy[i + 1] - xy[i] if i + 1 < len(xy) else xy[i] - xy[i - 1]
-        if np.hypot(*v) >= STILL_SPEED_MPS:
-            last = v / np.hypot(*v)
+        known.append(v / np.hypot(*v) if np.hypot(*v) >= STILL_SPEED_MPS else None)
+    # standing: the last motion's direction, before any the first's, (1, 0) without one
+    last = next((d for d in known if d is not None), np.array([1.0, 0.0]))
+    out = []
+    for d in known:
+        last = last if d is None else d
         out.append(last)
     return np.array(out).reshape(-1, 2)
 

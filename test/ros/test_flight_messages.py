@@ -1,6 +1,7 @@
 """Tests of the Paths the replanner publishes: every drone's flight, sampled together."""
 
-from formation_planner_ros.core.curves import sample_times, Spliced, travel_directions
+from formation_planner_ros.core.curves import (
+    sample_times, Spliced, Straight, travel_directions)
 from formation_planner_ros.core.planner import plan
 from formation_planner_ros.evaluation.scenarios import formation_scenario
 from formation_planner_ros.ros.flight_messages import flights_to_path_bytes
@@ -22,8 +23,11 @@ def _one_flight(curve, from_s: float, dt: float, altitude: float) -> bytes:
     xy[-1] = curve.end_xy
     stamps = NOW_NS + np.round((t - from_s) * 1e9).astype(np.int64)
     xyz = np.column_stack([xy, np.full(len(xy), altitude)])
-    return encode_path('map', int(stamps[0]), stamps, xyz,
-                       direction_quaternions(travel_directions(curve, t, xy)))
+    direction = travel_directions(curve, t, xy)
+    if end <= from_s:               # ended: it faces the way it arrived, its last dt told
+        t_end = np.array([max(end - dt, 0.0), end])
+        direction = travel_directions(curve, t_end, curve(t_end))[1:]
+    return encode_path('map', int(stamps[0]), stamps, xyz, direction_quaternions(direction))
 
 
 @pytest.fixture(scope='module')
@@ -53,6 +57,17 @@ def test_all_flights_together_are_the_paths_of_each_flight_alone(flights, from_s
         assert np.all(path.xyz[:, 2] == altitudes[d])
         message = deserialize_message(data, Path)        # rclpy reads the same
         assert len(message.poses) == len(path.pose_stamp_ns)
+
+
+def test_an_ended_or_waiting_flight_faces_the_way_it_flies():
+    """Not east (yaw 0): the one pose of an arrived drone, the poses before a first move."""
+    north = Straight(np.zeros(2), np.array([0.0, 10.0]), 10.0)
+    waits = Spliced(Straight(np.zeros(2), np.zeros(2), 5.0), north, 5.0)
+    for from_s, curve, poses in ((15.0, north, 1), (0.0, waits, 31)):
+        path = decode_path(flights_to_path_bytes({'d': curve}, NOW_NS, from_s, 'map', 0.5)['d'])
+        assert len(path.pose_stamp_ns) == poses
+        x, y, z, w = path.quat_xyzw.T
+        np.testing.assert_allclose(np.degrees(2.0 * np.arctan2(z, w)), 90.0, atol=1e-9)
 
 
 def test_no_flights_are_no_paths():

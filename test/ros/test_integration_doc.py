@@ -11,16 +11,21 @@ in the doc. Its Python blocks compile and its parameter YAML is valid
 replanner input.
 """
 
+import math
 import os
 import re
 from typing import Dict, Iterator, List, Set, Tuple
 
+from formation_planner_ros.core.curves import Straight
 from formation_planner_ros.evaluation.ros_harness import spin_until
+from formation_planner_ros.ros.flight_messages import flights_to_path_bytes
 from formation_planner_ros.ros.mock_formation import MockFormation
 from formation_planner_ros.ros.params import PARAMETERS, settings_from_values
 from formation_planner_ros.ros.path_echo import PathEcho
+from formation_planner_ros.ros.path_wire import decode_path
 from formation_planner_ros.ros.replanner import Replanner
 from formation_planner_ros.ros.threat_publisher import ThreatPublisher
+import numpy as np
 import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -191,6 +196,39 @@ def test_the_python_blocks_compile_and_the_yaml_is_valid_replanner_input():
         defaults = {spec.name: spec.default for spec in PARAMETERS}
         assert set(values) <= set(defaults)
         settings_from_values({**defaults, **values})
+
+
+def _doc_function(name: str):
+    """Return the function ``name`` of the doc's Python blocks, compiled on its own."""
+    for language, text in _blocks():
+        match = re.search(rf'^def {name}\(.*?(?=^\S)', text + '\nEND', re.M | re.S)
+        if language == 'python' and match:
+            namespace: Dict[str, object] = {}
+            exec(compile('import bisect\n' + match.group(0), DOC, 'exec'), namespace)
+            return namespace[name]
+    raise AssertionError(f'no function {name} in the doc')
+
+
+def test_the_doc_follower_flies_the_stamps_and_holds_an_arrived_drones_one_pose():
+    """Its reference: the Path's poses at their stamps, straight between; one pose is held."""
+    reference = _doc_function('reference')
+    north = Straight(np.zeros(2), np.array([0.0, 10.0]), 10.0)
+    for from_s, poses in ((0.0, 21), (15.0, 1)):     # flying, then after its arrival
+        data = flights_to_path_bytes({'d': north}, 100 * 10 ** 9, from_s, 'map', 0.5)['d']
+        path = decode_path(data)
+        times = (path.pose_stamp_ns * 1e-9 - 100.0 + from_s).tolist()     # on the curve's clock
+        points = path.xyz[:, :2].tolist()
+        x, y, z, w = path.quat_xyzw.T
+        yaws = (2.0 * np.arctan2(z, w)).tolist()
+        assert len(times) == poses
+        for now in (-1.0, 0.0, 3.3, 9.99, 10.0, 30.0):
+            xr, yr, vx, vy, yaw = reference(times, points, yaws, now)
+            flying = poses > 1 and 0.0 <= now <= 10.0
+            at = north(np.array([min(max(now, 0.0), 10.0) if poses > 1 else 10.0]))[0]
+            np.testing.assert_allclose((xr, yr), at, atol=1e-9)
+            np.testing.assert_allclose((vx, vy), (0.0, 10.0) if flying else (0.0, 0.0),
+                                       atol=1e-9)
+            assert yaw == pytest.approx(math.pi / 2)
 
 
 def test_the_name_parser():
