@@ -31,8 +31,8 @@ from builtin_interfaces.msg import Time as TimeMsg
 from formation_planner_ros.core.geometry import wrap_angle
 from formation_planner_ros.core.model import COORDINATE_LIMIT_M, Pose2D
 from formation_planner_ros.ros.conversions import (
-    EmptyPathError, MessageError, ns_to_time, path_bytes_to_arrays, pose2d_to_pose_stamped,
-    time_to_ns)
+    check_frame, EmptyPathError, MessageError, ns_to_time, path_bytes_to_arrays,
+    pose2d_to_pose_stamped, time_to_ns)
 from formation_planner_ros.ros.node_support import (
     docstring_summary, Endpoint, NodeHelp, NodeInputError, optional_list, PUBLISHES, run_node,
     SUBSCRIBES)
@@ -109,7 +109,10 @@ HELP = NodeHelp(
                  'with follow_clock: one step per tick of the time owner'),
     ),
     notes=('<drone> is each name of the drones parameter. Before its first path a drone '
-           'hovers at its start; after the last pose it holds the goal. Names without a '
+           'hovers at its start; after the last pose it holds the goal. A path whose first '
+           'stamp is still ahead takes over then (the drone flies its current path until '
+           'then); a path it cannot fly (another frame, stamps back in time) is ignored '
+           'with a warning. Names without a '
            'leading / resolve under the node namespace (--ros-args -r __ns:=/alpha).',
            'Example: mock_formation --ros-args --params-file config/formation.yaml'))
 
@@ -126,13 +129,21 @@ class UnicycleState:
 
 @dataclass(frozen=True)
 class TimedPath:
-    """A path as times [s] (shape ``(n,)``, non-decreasing) and positions [m] ``(n, 2)``."""
+    """
+    A path as times [s] (shape ``(n,)``, increasing) and positions [m] ``(n, 2)``.
+
+    ``before`` is the path flown until its first stamp (``None``: its first
+    pose is held before it).
+    """
 
     t: np.ndarray
     xy: np.ndarray
+    before: Optional['TimedPath'] = None
 
     def position(self, t: float) -> np.ndarray:
         """Return the position [m] at time ``t`` [s], held at the ends."""
+        if self.before is not None and t < self.t[0]:
+            return self.before.position(t)
         if self.t.size == 1 or t <= self.t[0]:
             return self.xy[0].copy()
         if t >= self.t[-1]:
@@ -176,20 +187,26 @@ def step_unicycle(state: UnicycleState, path: Optional[TimedPath], hold: np.ndar
     return UnicycleState(float(new[0]), float(new[1]), heading, advance / dt)
 
 
-def timed_path_from_cdr(data) -> Tuple[Optional[TimedPath], str]:
+def timed_path_from_cdr(data, frame_id: Optional[str] = None
+                        ) -> Tuple[Optional[TimedPath], str]:
     """
     Return a path's absolute stamps [s] and positions [m] from its CDR bytes.
 
-    ``(None, reason)`` for a path that cannot be flown; ``(None, '')`` for
-    an empty one (a hover command).
+    ``(None, reason)`` for a path that cannot be flown (in another frame
+    than ``frame_id``, when given); ``(None, '')`` for an empty one (a hover
+    command). Of poses with the same stamp the last one stands (as
+    :class:`~formation_planner_ros.core.stamped_polyline.StampedPolyline`
+    reads them).
     """
     try:
-        _, start_ns, t, xy, _ = path_bytes_to_arrays(data, yaw=False)
+        frame, start_ns, t, xy, _ = path_bytes_to_arrays(data, yaw=False)
+        check_frame(frame, frame_id)
     except EmptyPathError:
         return None, ''
     except MessageError as err:
         return None, str(err)
-    return TimedPath(start_ns * 1e-9 + t, xy), ''
+    last = np.append(t[1:] != t[:-1], True)
+    return TimedPath(start_ns * 1e-9 + t[last], xy[last]), ''
 
 
 def time_msg(seconds: float) -> TimeMsg:
@@ -332,13 +349,32 @@ class MockFormation(Node):
         return self._states[drone]
 
     def _on_path(self, drone: str, data: bytes) -> None:
-        """Store the drone's latest path (CDR bytes); an empty or unusable path means hover."""
-        path, reason = timed_path_from_cdr(data)
-        if path is None and reason:
-            self.get_logger().warn(f'{drone}: unusable path ignored ({reason}), hovering')
+        """
+        Store the drone's latest path (CDR bytes); an empty path means hover.
+
+        An unusable path is ignored (the drone flies on as before); one whose
+        first stamp is still ahead is flown from then on, the current path
+        until then.
+        """
+        path, reason = timed_path_from_cdr(data, self._frame_id)
+        if reason:
+            self.get_logger().warn(f'{drone}: unusable path ignored ({reason}); it flies on as '
+                                   'before')
+            return
         state = self._states[drone]
         self._holds[drone] = np.array([state.x, state.y])
+        current = self._paths[drone]
+        if path is not None and current is not None and path.t[0] > self._time_s():
+            if current.before is not None and self._time_s() >= current.t[0]:
+                current = TimedPath(current.t, current.xy)      # what it flew before is past
+            path = TimedPath(path.t, path.xy, current)
         self._paths[drone] = path
+
+    def _time_s(self) -> float:
+        """Return the time [s] the drones were flown to last (before that, the node clock)."""
+        if self._last_wall_s is not None:
+            return self._last_wall_s
+        return self._sim_time_s if self._owns_time else self.get_clock().now().nanoseconds * 1e-9
 
     def _now_s(self) -> float:
         """Return the time [s] of this step and advance it; node clock without owned time."""

@@ -97,7 +97,7 @@ def test_the_replanner_help_names_every_parameter_its_units_and_its_topics():
     for topic in ('threats', '<drone>/pose', '<drone>/odom', '<drone>/goal',
                   '<drone>/planned_path', '/diagnostics', '~/replan', '~/start'):
         assert f'  {topic}  ' in out, topic
-    assert '(0, 1e+07]' in _row(out, 'horizon_s') and '150' in _row(out, 'horizon_s')
+    assert '(0, 1e+06]' in _row(out, 'horizon_s') and '150' in _row(out, 'horizon_s')
 
 
 def test_path_echo_lists_its_own_options_and_they_still_work():

@@ -197,6 +197,36 @@ def test_mock_follows_a_timed_path_by_its_stamps_and_holds_the_goal(ros_context)
         _destroy(mock, probe)
 
 
+def test_mock_flies_its_path_until_a_new_one_starts_and_ignores_an_unusable_one(ros_context):
+    """A path that starts ahead takes over at its first stamp; a bad one changes nothing."""
+    mock = _mock(ros_context)
+    probe = Node('probe', context=ros_context)
+    poses = Collector(probe, PoseStamped, '/uav1/pose', POSE_SUB_QOS)
+    publisher = probe.create_publisher(Path, '/uav1/planned_path', PATH_QOS)
+    executor = _executor(ros_context, mock, probe)
+
+    def past(seconds):
+        return spin_until(executor, lambda: poses.last is not None and time_to_ns(
+            poses.last.header.stamp) > seconds * 1e9, 30.0)
+
+    try:
+        assert wait_for_discovery(probe, '/uav1/planned_path', n_subs=1, executor=executor)
+        t = np.arange(0.0, 40.01, 0.5)
+        east = np.column_stack([10.0 * t, np.zeros(len(t))])        # x = 10 t
+        publisher.publish(_path(t, east))
+        assert past(10.0)
+        later = t >= 15.0                       # the same flight, from 15 s on
+        publisher.publish(_path(t[later], east[later]))
+        publisher.publish(_path(t, east + 300.0, frame_id='odom'))       # another frame
+        publisher.publish(_path(t[::-1], east))                            # back in time
+        assert past(20.0)
+        errors = [abs(m.pose.position.x - 10.0 * time_to_ns(m.header.stamp) * 1e-9)
+                  + abs(m.pose.position.y) for m in poses.messages]
+        assert max(errors) < 0.5, f'{max(errors):.2f} m off the stamps'
+    finally:
+        _destroy(mock, probe)
+
+
 def test_mock_in_real_time_uses_the_node_clock_and_no_clock_topic(ros_context):
     mock = _mock(ros_context, time_scale=1.0, rate_hz=20.0)
     probe = Node('probe', context=ros_context)
@@ -467,6 +497,13 @@ def test_mock_formation_reads_the_path_bytes_it_subscribes_raw():
     path, reason = timed_path_from_cdr(serialize_message(back))
     assert path is None and reason == 'pose stamps go back in time'
     assert timed_path_from_cdr(b'garbage')[1].startswith('Path CDR')
+    assert timed_path_from_cdr(serialize_message(_path(t, xy, 'odom')), 'map') == (
+        None, "frame 'odom' is not the planning frame 'map'")
+    # of poses with one stamp the last one stands, as other formations read them
+    path, _ = timed_path_from_cdr(serialize_message(_path(
+        np.array([0.0, 1.0, 1.0, 2.0]), np.array([[0.0, 0], [10, 0], [50, 0], [60, 0]]))))
+    np.testing.assert_array_equal(path.t, [0.0, 1.0, 2.0])
+    np.testing.assert_array_equal(path.xy[:, 0], [0.0, 50.0, 60.0])
 
 
 def test_a_fault_while_the_context_shuts_down_in_another_thread_is_a_shutdown(ros_context):
