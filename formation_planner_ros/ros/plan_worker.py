@@ -22,6 +22,7 @@ state and the worker's in one consistent snapshot. It holds no ROS entities
 and no planning logic.
 """
 
+import itertools
 import threading
 from typing import Callable, List, Optional, Tuple
 
@@ -42,6 +43,10 @@ Outcome = Tuple[Optional[Plan], str]
 #: The replan the worker runs: ``run(trigger, waits_for_inputs, token)``.
 RunReplan = Callable[[str, bool, int], Outcome]
 
+
+#: Tokens of planning threads, unique across workers: the thread of a worker a lifecycle
+#: cleanup replaced never holds a token the new one calls current.
+_TOKENS = itertools.count(1)
 
 class PlanJob:
     """
@@ -101,7 +106,7 @@ class PlanWorker:
         self._jobs: List[PlanJob] = []
         self._running: List[PlanJob] = []
         self._busy_since_ns: Optional[int] = None
-        self._token = 0
+        self._token = next(_TOKENS)
         self._stopping = False
         self._thread: Optional[threading.Thread] = None
         self._retry_at_ns: Optional[int] = None
@@ -126,7 +131,7 @@ class PlanWorker:
         """Stop planning (a running plan is abandoned); wait up to ``timeout_s`` [s]."""
         with self._wake:
             self._stopping = True
-            self._token += 1
+            self._token = next(_TOKENS)
             self._wake.notify_all()
             thread = self._thread
         if thread is not None and thread is not threading.current_thread():
@@ -255,7 +260,7 @@ class PlanWorker:
             abandoned = self._running
             self._running = []
             self._busy_since_ns = None
-            self._token += 1
+            self._token = next(_TOKENS)
             self.hung += 1
             restart = self.hung <= MAX_HUNG_PLANNERS
             self._on_abandon()

@@ -199,6 +199,26 @@ def test_a_plan_running_at_deactivation_is_never_published(managed, planner):
     assert client.state() == 'inactive'
 
 
+def test_a_plan_running_across_a_cleanup_is_never_published_by_the_next_configuration(
+        managed, planner):
+    """The thread of the configuration a cleanup ended holds no token the next one honours."""
+    replanner, client = managed
+    executor = client.executor
+    assert client.transition(Transition.TRANSITION_CONFIGURE)
+    planner.mode = 'hang'    # the first plan blocks in the planner until released
+    assert client.transition(Transition.TRANSITION_ACTIVATE)
+    assert spin_until(executor, lambda: len(planner.budgets) >= 1, TIMEOUT_S), 'a plan runs'
+    for transition in (Transition.TRANSITION_DEACTIVATE, Transition.TRANSITION_CLEANUP,
+                       Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+        assert client.transition(transition)
+    assert spin_until(executor, lambda: client.publications() >= 1, TIMEOUT_S)
+    published = client.publications()
+    planner.release.set()
+    assert planner.hung_returned.wait(TIMEOUT_S), 'the planner returned its plan'
+    spin_for(executor, 1.0)
+    assert client.publications() == published == replanner.stats['published']
+
+
 def test_autostart_configures_and_activates_at_start(ros_context):
     replanner = Replanner(context=ros_context, cli_args=params_file_args())
     try:
