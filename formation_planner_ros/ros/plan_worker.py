@@ -48,6 +48,7 @@ RunReplan = Callable[[str, bool, int], Outcome]
 #: cleanup replaced never holds a token the new one calls current.
 _TOKENS = itertools.count(1)
 
+
 class PlanJob:
     """
     A replan request handed to the planning worker; ``wait`` returns its outcome.
