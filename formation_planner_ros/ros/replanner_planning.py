@@ -215,7 +215,7 @@ class PlanningMixin:
             if not self._publish_paths(paths, result, token, published_ns, committed,
                                        wall_ns * 1e-9, out.states, ladder_s, out.ladder,
                                        (published_steady_ns - planned_steady_ns) * 1e-9,
-                                       bool(short)):
+                                       bool(short), round(out.handover_s * 1e9)):
                 return None, 'abandoned by the watchdog or deactivated: result discarded'
             if set(short) - set(result.held):
                 self.get_logger().warn(
@@ -266,12 +266,13 @@ class PlanningMixin:
                        states: Dict[str, Pose2D],
                        ladder_latency_s: Optional[float] = None,
                        ladder: Optional[str] = None, post_s: Optional[float] = None,
-                       short: bool = False) -> bool:
+                       short: bool = False, handover_ns: Optional[int] = None) -> bool:
         """
         Publish the paths unless the worker ``token`` was abandoned; return True if so.
 
         ``short``: a drone's flight ends short of its goal (it holds), so the
-        state is planned again after ``retry_period_s``.
+        state is planned again after ``retry_period_s``; ``handover_ns`` [ns]
+        the plan's handover (node time).
         """
         with self._state.lock:
             # Published under the lock: neither the watchdog nor a deactivation
@@ -281,7 +282,7 @@ class PlanningMixin:
             for drone, path in paths.items():
                 self._path_pubs[drone].publish(path)
             self._state.published(result, now_ns, committed, latency_s, states,
-                                  ladder_latency_s, ladder, post_s)
+                                  ladder_latency_s, ladder, post_s, handover_ns)
             self._worker.cancel_retry()   # a fresh safe plan: no retry of an old fault
             if short:           # drones hover short of their goals: plan them again later
                 self._worker.schedule_retry(self._state.settings.retry_period_s)

@@ -314,7 +314,7 @@ class ReplannerState:
     def published(self, plan: Plan, now_ns: int, committed: Committed, latency_s: float,
                   states: Optional[Dict[str, Pose2D]] = None,
                   ladder_latency_s: Optional[float] = None, ladder: Optional[str] = None,
-                  post_s: Optional[float] = None) -> None:
+                  post_s: Optional[float] = None, handover_ns: Optional[int] = None) -> None:
         """
         Note a published plan (node time ``now_ns`` [ns]) and what the drones now fly.
 
@@ -325,7 +325,8 @@ class ReplannerState:
         planning's end to the publication. A reflex (``'reflex'``, ``'urgent'``) that holds
         drones (they brake and hold short of their goals) asks for a replan
         at once (:attr:`refine`). With ``mission_clock: first_plan`` the first plan
-        starts the mission clock.
+        starts the mission clock, at its handover ``handover_ns`` [ns] (node
+        time: the instant its horizon counts from; default ``now_ns``).
         """
         with self.lock:
             self.last_plan = plan
@@ -344,7 +345,7 @@ class ReplannerState:
             self._stats['published'] += 1
             if self._mission_start_ns is None and \
                     self.settings.mission_clock == MISSION_FIRST_PLAN:
-                self._mission_start_ns = now_ns
+                self._mission_start_ns = now_ns if handover_ns is None else handover_ns
 
     def full_replan_cut(self, after_s: float) -> None:
         """

@@ -165,6 +165,24 @@ def test_a_zone_over_a_goal_holds_the_drone_outside_and_failed_replans_keep_that
     assert (end.x, end.y) == pytest.approx(GOALS['uav1'])
 
 
+def test_a_strict_horizon_counted_from_the_first_plan_is_the_one_its_flights_meet(ros_context):
+    """mission_clock first_plan starts at that plan's handover: kept flights are not late."""
+    overrides = [Parameter('strict_horizon', value=True),
+                 Parameter('mission_clock', value='first_plan')]
+    with Rig(ros_context, overrides) as rig:
+        first = rig.wait_paths(1)
+        zone = Threat('strike/9', STRIKE, GOALS['uav1'], 30.0)
+        mark = rig.mark()
+        rig.publish_threats([zone])
+        # uav1 holds outside the zone; the others keep their flights, on time by T
+        status = rig.wait_status(DIAG_PLAN, mark, lambda s: diagnostic_values(s)['held'] != '')
+        assert diagnostic_values(status)['held'] == 'uav1', status.message
+        assert diagnostic_values(status)['audit'].startswith('passed'), status.message
+        held = rig.wait_paths(2)['uav1']
+        assert stamp(held) > stamp(first['uav1'])
+        assert rig.replanner.stats['faults'] == 0
+
+
 def test_replan_service_answers_and_republishes(rig):
     first = rig.wait_paths(1)
     client = rig.probe.create_client(Trigger, '/replanner/replan')
