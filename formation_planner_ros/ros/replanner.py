@@ -302,7 +302,10 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
 
     def _check_parameters(self, parameters) -> SetParametersResult:
         try:
-            settings_from_values(values_with(self._parameter_values(), parameters))
+            settings = settings_from_values(values_with(self._parameter_values(), parameters))
+            problems = self._state.goal_problems(settings)
+            if problems:        # the goals the drones have now, those of the topics too
+                raise ParameterError('; '.join(problems))
         except ParameterError as err:
             return SetParametersResult(successful=False, reason=str(err))
         except Exception as err:  # noqa: B902 - a bad value must be refused, not crash

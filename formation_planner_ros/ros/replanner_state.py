@@ -289,6 +289,18 @@ class ReplannerState:
             self._bump()
             return True
 
+    def goal_problems(self, settings: ReplannerSettings) -> List[str]:
+        """Return what ``settings`` refuse of the goals taken from the goal topics (none: [])."""
+        with self.lock:
+            topic = {d: g for d, g in self._goals.items() if d in settings.drones}
+        if not topic:
+            return []
+        goals = [topic.get(d) or settings.goal_of(d) for d in settings.drones]
+        return [f'{p.text} (with the goal{"s" if len(topic) > 1 else ""} of '
+                f'{", ".join(f"/{d}/goal" for d in sorted(topic))})'
+                for p in placement_problems(list(settings.drones), [None] * len(goals), goals,
+                                            settings.min_separation_m, settings.bounds)]
+
     def set_goal(self, drone: str, goal: Point) -> Optional[str]:
         """
         Take a drone's goal [m] from its goal topic; return why not when it cannot be one.

@@ -235,6 +235,18 @@ def test_a_goal_the_goals_parameter_refuses_is_refused_on_the_topic_too(rig, whe
     assert (end.x, end.y) == pytest.approx(GOALS['uav1'])
 
 
+def test_a_parameter_the_goals_from_the_topic_break_is_refused(rig):
+    """d_min above the gap of a topic goal to another goal: refused, naming the topic."""
+    rig.wait_paths(1)
+    rig.publish_goal('uav2', GOALS['uav1'][0] + 15.0, GOALS['uav1'][1])
+    assert spin_until(rig.executor, lambda: 'uav2' in rig.replanner.goals, TIMEOUT_S)
+    (result,) = rig.set_parameters(Parameter('min_separation_m', value=20.0))
+    assert not result.successful
+    assert 'goals 15.00 m apart' in result.reason and '/uav2/goal' in result.reason, \
+        result.reason
+    assert rig.replanner.settings.min_separation_m == 10.0
+
+
 def test_bad_markers_and_poses_are_reported_and_ignored(rig):
     rig.wait_paths(1)
     bad = Marker()
