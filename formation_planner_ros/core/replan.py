@@ -1274,14 +1274,17 @@ def _keep_one(world: Scenario, drone: str, flight: Curve,
     Return the plan of a drone that finds no plan and keeps its safe ``flight``, or None.
 
     A flight that reaches the goal after ``horizon_s`` [s] gives the arrival
-    up where ``relax`` allows it; one longer than ``L_max`` is not kept (None).
+    up where ``relax`` allows it (elsewhere it is not kept: None), and one
+    longer than ``L_max`` is not kept either (a flight short of the goal,
+    a drone holding, has no arrival to keep).
     """
-    if _too_long(world, flight):
-        return None
     _, xy = flight.sample(CHECK_DT_S)
     length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
     goal = next(d.goal for d in world.drones if d.id == drone)
     short = math.dist(xy[-1], goal) > 1e-6
+    if _too_long(world, flight) or (not short and RELAX_ARRIVAL not in world.planner.relax
+                                    and _arrive_late({drone: flight}, horizon_s)):
+        return None
     note = (f'{drone}: no safe plan reaches its goal; it keeps its flight'
             + (f', which ends at ({xy[-1][0]:.1f}, {xy[-1][1]:.1f})' if short else ''))
     late = (not short and RELAX_ARRIVAL in world.planner.relax
@@ -1461,6 +1464,9 @@ def _ladder(world: Scenario, committed: Optional[Committed], handover_s: float,
     if committed is not None:
         hit = touched(world, committed, handover_s)
         hit += [d for d in names if d in off_plan and d not in hit]
+        if RELAX_ARRIVAL not in world.planner.relax:        # a strict horizon: late is refused
+            hit += _arrive_late({d: committed.rest(d, handover_s) for d in names
+                                 if d not in hit}, horizon_s)
         kept = {d: committed.rest(d, handover_s) for d in names if d not in hit}
         moving = [d for d in names if d in hit]
         if moving and kept:

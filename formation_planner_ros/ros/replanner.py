@@ -303,8 +303,10 @@ class Replanner(LifecycleMixin, InputsMixin, PlanningMixin, LifecycleNode):
     def _check_parameters(self, parameters) -> SetParametersResult:
         try:
             settings = settings_from_values(values_with(self._parameter_values(), parameters))
-            problems = self._state.goal_problems(settings)
-            if problems:        # the goals the drones have now, those of the topics too
+            # the goals the drones have now (those of the topics too) and how they fly now
+            problems = self._state.goal_problems(settings) + self._state.flight_problems(
+                settings, self.get_clock().now().nanoseconds * 1e-9)
+            if problems:
                 raise ParameterError('; '.join(problems))
         except ParameterError as err:
             return SetParametersResult(successful=False, reason=str(err))

@@ -289,6 +289,47 @@ class ReplannerState:
             self._bump()
             return True
 
+    def flight_problems(self, settings: ReplannerSettings, now_s: float) -> List[str]:
+        """
+        Return what ``settings`` refuse of how the drones fly at ``now_s`` [s] (node clock).
+
+        A top speed below the speed a drone flies now, or a least speed above
+        it: no plan from its state keeps the new limit. Under
+        ``strict_horizon``, a horizon that a committed flight to its goal
+        arrives after: a replan that keeps it would be refused, the safety
+        holds of the others too. None: ``[]``.
+        """
+        with self.lock:
+            committed, start_ns = self.committed, self._mission_start_ns
+        if committed is None:
+            return []
+        out = []
+        # the horizon counts from the mission start, or (before) from the next handover
+        deadline = None if not settings.strict_horizon else max(
+            (now_s if start_ns is None else start_ns * 1e-9) + settings.horizon_s,
+            now_s + settings.min_horizon_s)
+        for drone in settings.drones:
+            if drone not in committed.curves:
+                continue
+            flight = committed.curves[drone]
+            arrival = committed.start_s + flight.arrival_s
+            goal = settings.goal_of(drone)
+            speed = committed.state(drone, now_s).speed_mps or 0.0
+            # before the mission starts, a drone at rest is planned for the horizon anew
+            if deadline is not None and arrival > deadline + 1e-6 and (
+                    start_ns is not None or speed > 0.0) and (
+                    goal is None or math.dist(flight.end_xy, goal) <= 1e-6):
+                out.append(f'horizon_s={settings.horizon_s:g} with strict_horizon: {drone} '
+                           f'arrives {arrival - deadline:.1f} s after it on its flight now '
+                           f'(give the arrival up first: strict_horizon false)')
+            if speed > settings.max_speed_mps * (1.0 + 1e-6):
+                out.append(f'max_speed_mps={settings.max_speed_mps:g} is below the '
+                           f'{speed:.2f} m/s {drone} flies now (no plan from there keeps it)')
+            if 0.0 < speed < settings.min_speed_mps * (1.0 - 1e-6):
+                out.append(f'min_speed_mps={settings.min_speed_mps:g} is above the '
+                           f'{speed:.2f} m/s {drone} flies now (no plan from there keeps it)')
+        return out
+
     def goal_problems(self, settings: ReplannerSettings) -> List[str]:
         """Return what ``settings`` refuse of the goals taken from the goal topics (none: [])."""
         with self.lock:

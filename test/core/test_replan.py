@@ -206,6 +206,17 @@ def test_flights_longer_than_a_strict_l_max_are_not_kept():
     assert 'exceeds L_max 100 m' in out.plan.failure
 
 
+def test_flights_late_for_a_strict_horizon_are_not_kept():
+    """The arrival may not be given up: no late flight is kept, the replan says why."""
+    committed = first_plan()
+    world = dataclasses.replace(
+        SCENARIO, planner=dataclasses.replace(SCENARIO.planner, relax=()),
+        drones=tuple(dataclasses.replace(d, goal=(d.goal[0] + 50.0, d.goal[1]))
+                     if d.id == 'uav1' else d for d in SCENARIO.drones))
+    out = replan(world, committed, 50.0, seed=3, horizon_s=30.0)
+    assert not out.ok and out.plan.failure_code == 'horizon', out.plan.failure
+
+
 def test_the_ladder_hands_over_later_when_the_caller_says_it_takes_longer():
     """A replan past the full step plans from the later handover; the full step never asks."""
     committed = first_plan()

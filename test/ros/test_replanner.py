@@ -247,6 +247,21 @@ def test_a_parameter_the_goals_from_the_topic_break_is_refused(rig):
     assert rig.replanner.settings.min_separation_m == 10.0
 
 
+def test_limits_the_drones_break_as_they_fly_now_are_refused(rig):
+    """No plan from where they are keeps them: refused, saying which drone flies how."""
+    rig.wait_paths(1)
+    rig.spin(2.0)                               # the drones fly their first plan
+    (slower,) = rig.set_parameters(Parameter('max_speed_mps', value=5.0))
+    assert not slower.successful and 'max_speed_mps=5 is below the ' in slower.reason
+    assert 'uav1 flies now' in slower.reason, slower.reason
+    strict, sooner = rig.set_parameters(Parameter('strict_horizon', value=True),
+                                        Parameter('horizon_s', value=60.0))
+    assert strict.successful and not sooner.successful
+    assert 'horizon_s=60 with strict_horizon: uav1 arrives ' in sooner.reason, sooner.reason
+    assert rig.replanner.settings.max_speed_mps == 25.0
+    assert rig.replanner.settings.horizon_s == 150.0
+
+
 def test_bad_markers_and_poses_are_reported_and_ignored(rig):
     rig.wait_paths(1)
     bad = Marker()
