@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from formation_planner_ros.core.curves import Curve, Shifted
+from formation_planner_ros.core.model import MAX_FLIGHT_S
 from formation_planner_ros.core.stamped_polyline import StampedPolyline
 from formation_planner_ros.ros.conversions import (
     EmptyPathError, MessageError, path_bytes_to_arrays)
@@ -199,6 +200,10 @@ class OtherFormations:
                 raise MessageError(f'frame {frame_id!r} is not the planning frame '
                                    f'{self._frame_id!r}')
             t_s = start_ns / NS_PER_S + t
+            offset_s = start_ns / NS_PER_S - self._node.get_clock().now().nanoseconds / NS_PER_S
+            if abs(offset_s) > MAX_FLIGHT_S:
+                raise MessageError(f"its stamps start {offset_s:+.3g} s from this node's clock "
+                                   '(another clock? use_sim_time on one side only?)')
             start_s, curve = StampedPolyline.from_stamps(t_s, xy)
             path: Optional[OtherPath] = OtherPath(formation_of(topic), t_s, xy, start_s, curve)
         except EmptyPathError:

@@ -18,6 +18,7 @@ from formation_planner_ros.ros.conversions import time_to_ns, yaw_from_quaternio
 from formation_planner_ros.ros.mock_formation import (
     MockFormation, step_unicycle, timed_path_from_cdr, TimedPath, UnicycleState)
 from formation_planner_ros.ros.node_support import NodeInputError, shutting_down
+from formation_planner_ros.ros.other_formations import OtherFormations
 from formation_planner_ros.ros.path_echo import PathEcho, summarize_path
 from formation_planner_ros.ros.qos import PATH_QOS, THREATS_QOS
 from formation_planner_ros.ros.threat_markers import apply_marker_array, threats_to_marker_array
@@ -29,6 +30,7 @@ import pytest
 import rclpy
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.lifecycle import LifecycleNode
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -516,3 +518,28 @@ def test_a_fault_while_the_context_shuts_down_in_another_thread_is_a_shutdown(ro
     finally:
         timer.join()
     assert not rclpy.ok(context=ros_context)
+
+
+def test_a_path_of_another_formation_on_another_clock_is_refused(ros_context):
+    """Wall-clock stamps read on simulated time (none yet: 0 s): refused, naming the offset."""
+    node = LifecycleNode('replanner', namespace='/alpha', context=ros_context,
+                         parameter_overrides=[Parameter('use_sim_time', value=True)])
+    rejected = []
+    others = OtherFormations(node, ['/bravo/uav1/planned_path'], 0, 'map', threading.RLock(),
+                             lambda: None, rejected.extend)
+    probe = Node('bravo', context=ros_context)
+    publisher = probe.create_publisher(Path, '/bravo/uav1/planned_path', PATH_QOS)
+    executor = _executor(ros_context, node, probe)
+    try:
+        assert wait_for_discovery(probe, '/bravo/uav1/planned_path', n_subs=1,
+                                  executor=executor)
+        t = np.arange(0.0, 10.0, 0.5)
+        east = np.column_stack([10.0 * t, np.zeros(len(t))])
+        publisher.publish(_path(1.8e9 + t, east))          # wall clock
+        assert spin_until(executor, lambda: len(rejected) >= 1, 10.0)
+        assert "its stamps start +1.8e+09 s from this node's clock" in rejected[0], rejected
+        publisher.publish(_path(t, east))                  # the same clock
+        assert spin_until(executor, lambda: others.received >= 1, 10.0)
+        assert len(rejected) == 1
+    finally:
+        _destroy(node, probe)
