@@ -21,23 +21,27 @@ when those hold those times; or the samples of a plan JSON):
   given up, ends at rest instead) and starts with its replan pose's
   velocity (its speed along its heading);
 - the plan gives up only what the scenario's ``planner.relax`` allows;
-- every sample strictly outside every strike zone (distance > radius; a
-  zone that no box of ``ZONE_WINDOW`` samples reaches cannot hold one, exact
-  in floating point too: the box's distance is taken in a form that grows
-  with its coordinates, against the radius with a margin of the rounding);
+- every sample, and the straight line from it to the next, strictly
+  outside every strike zone (distance > radius; the flown curve keeps
+  within ``a_max dt^2 / 8`` of that line, 6 mm at 5 m/s^2; a zone that no
+  box of ``ZONE_WINDOW`` samples, and the next one, reaches cannot hold one,
+  exact in floating point too: the box's distance is taken in a form that
+  grows with its coordinates, against the radius with a margin of the
+  rounding);
 - every sample inside the bounds (when the scenario has bounds);
 - the sampled length <= ``L_max`` (when the scenario has one), and the
   plan's reported ``length_m`` equal to it within 1 % + 1 m;
 - speed <= ``max_speed_mps``, acceleration <= ``max_accel_mps2`` (and no
   slower than ``min_speed_mps`` once flying), see :mod:`.dynamics`;
 
-and for every pair of drones, at every time stamp of any drone (each
-drone's positions linear between its samples), the distance >= ``d_min``
-(a drone that arrived holds its goal). A pair whose
-samples' bounding boxes are ``d_min`` apart in every window of
-``SEPARATION_WINDOW`` time stamps cannot come closer at any of them and is
-not measured sample by sample (a lower bound, exact in floating point too:
-the boxes are made of the samples themselves).
+and for every pair of drones, at every time stamp of any drone and on the
+straight lines between two stamps (each drone's positions linear between
+its samples: their closest approach there), the distance >= ``d_min`` (a
+drone that arrived holds its goal). A pair whose bounding boxes of the
+positions are ``d_min`` apart in every window of ``SEPARATION_WINDOW`` time
+stamps (and the next one) cannot come closer at any of them and is not
+measured sample by sample (a lower bound, exact in floating point too: the
+boxes are made of the positions themselves).
 """
 
 from dataclasses import dataclass
@@ -416,17 +420,52 @@ def _check_arrival(path: SampledPath, horizon_s: float) -> List[str]:
     return []
 
 
+def _window_boxes(xy: np.ndarray, windows: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return the low and high corners of the boxes of samples ``xy`` in ``windows``.
+
+    ``windows`` are the first sample of each window along the last-but-one
+    axis; a window's box also holds the next window's first sample, so that
+    it holds every straight line between two samples of the window.
+    """
+    n = xy.shape[-2]
+    nxt = np.minimum(np.append(windows[1:], n - 1), n - 1)
+    lo = np.minimum(np.minimum.reduceat(xy, windows, axis=-2), xy[..., nxt, :])
+    hi = np.maximum(np.maximum.reduceat(xy, windows, axis=-2), xy[..., nxt, :])
+    return lo, hi
+
+
+def closest_on_chords(rel: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return the least distance [m] on each line between two samples of ``rel``, and where.
+
+    ``rel`` (..., n, 2) holds a relative position at n times, linear between
+    them; returns the distance (..., n - 1) on each of the n - 1 lines and
+    its share (0 to 1) along the line. A single time is its own distance.
+    """
+    if rel.shape[-2] < 2:
+        return np.hypot(rel[..., 0], rel[..., 1]), np.zeros(rel.shape[:-1])
+    a, step = rel[..., :-1, :], np.diff(rel, axis=-2)
+    length2 = step[..., 0] * step[..., 0] + step[..., 1] * step[..., 1]
+    with np.errstate(invalid='ignore', divide='ignore'):
+        share = np.where(length2 > 0.0, -(a[..., 0] * step[..., 0] + a[..., 1] * step[..., 1])
+                         / length2, 0.0)
+    share = np.minimum(np.maximum(share, 0.0), 1.0)
+    closest = a + share[..., None] * step
+    return np.hypot(closest[..., 0], closest[..., 1]), share
+
+
 def _check_strike_zones(path: SampledPath, scenario: Scenario) -> List[str]:
-    """Return one violation per strike zone that a sample touches or enters."""
+    """Return one violation per strike zone that a sample, or the line to the next, enters."""
     strike = [t for t in scenario.threats if t.kind == STRIKE]
     if not strike or not len(path.xy):
         return []
     centres = np.array([t.center for t in strike], dtype=float)
     radii = np.array([t.radius for t in strike], dtype=float)
-    # broad phase: a zone no window's box of samples reaches holds none of its samples
+    # broad phase: a zone no window's box of samples reaches holds none of its samples,
+    # nor of the lines between them
     windows = np.arange(0, len(path.xy), ZONE_WINDOW)
-    lo = np.minimum.reduceat(path.xy, windows, axis=0)[:, None]     # (windows, 1, 2)
-    hi = np.maximum.reduceat(path.xy, windows, axis=0)[:, None]
+    lo, hi = (b[:, None] for b in _window_boxes(path.xy, windows))  # (windows, 1, 2)
     gap = np.maximum(np.maximum(lo - centres, centres - hi), 0.0)   # (windows, zones, 2)
     # sqrt(x^2 + y^2) grows with x and y in floating point too (np.hypot need not); its
     # 1.5 ulp from the exact distance and np.hypot's 1 ulp are in the margin
@@ -440,6 +479,14 @@ def _check_strike_zones(path: SampledPath, scenario: Scenario) -> List[str]:
     rows = np.flatnonzero(np.repeat(reach.any(axis=1), ZONE_WINDOW)[:len(path.xy)])
     xy, t = path.xy[rows], path.t[rows]
     d = np.hypot(xy[:, None, 0] - centres[:, 0], xy[:, None, 1] - centres[:, 1])
+    # and the line from each of them to the next sample: a fast drone may cross a small
+    # zone between two samples (the curve keeps within a_max dt^2 / 8 of that line)
+    following = np.minimum(rows + 1, len(path.xy) - 1)
+    pair = np.stack([xy, path.xy[following]], axis=1)[:, None] - centres[None, :, None]
+    line, share = closest_on_chords(pair)                 # (those samples, near zones, 1)
+    line, share = line[..., 0], share[..., 0]
+    d = np.minimum(d, line)
+    t = t[:, None] + share * (path.t[following] - t)[:, None]
     inside = d <= radii                                   # (those samples, near zones)
     if not inside.any():
         return []
@@ -447,7 +494,7 @@ def _check_strike_zones(path: SampledPath, scenario: Scenario) -> List[str]:
     for j in np.nonzero(inside.any(axis=0))[0]:
         k = int(np.argmin(d[:, j]))
         out.append('%s: enters strike zone %s at t = %.2f s (%.3f m inside, '
-                   '%d samples)' % (path.drone_id, strike[near[j]].id, t[k],
+                   '%d samples)' % (path.drone_id, strike[near[j]].id, t[k, j],
                                     radii[j] - d[k, j], int(inside[:, j].sum())))
     return out
 
@@ -493,8 +540,7 @@ def _check_separation(paths: Sequence[SampledPath], d_min: float) -> List[str]:
     times = np.unique(np.concatenate([p.t for p in paths]))
     pos = np.stack([_position_at(p, times) for p in paths])
     windows = np.arange(0, len(times), SEPARATION_WINDOW)
-    lo = np.minimum.reduceat(pos, windows, axis=1)         # (drones, windows, 2)
-    hi = np.maximum.reduceat(pos, windows, axis=1)
+    lo, hi = _window_boxes(pos, windows)                    # (drones, windows, 2)
     out = []
     for i in range(len(paths) - 1):
         # drone i against every later one whose boxes come within d_min in a window
@@ -505,11 +551,15 @@ def _check_separation(paths: Sequence[SampledPath], d_min: float) -> List[str]:
             continue
         delta = pos[i + 1 + near] - pos[i]      # the distances as np.linalg.norm's
         d = np.sqrt(delta[..., 0] * delta[..., 0] + delta[..., 1] * delta[..., 1])
-        for row in np.flatnonzero((d < d_min).any(axis=1)):
-            k = int(np.argmin(d[row]))
+        # and between two time stamps, where both fly straight: the closest approach
+        line, share = closest_on_chords(delta)
+        for row in np.flatnonzero((d < d_min).any(axis=1) | (line < d_min).any(axis=1)):
+            k, m = int(np.argmin(d[row])), int(np.argmin(line[row]))
+            gap, at = (d[row, k], times[k]) if d[row, k] <= line[row, m] else (
+                line[row, m], times[m] + share[row, m] * (times[m + 1] - times[m]))
             out.append('%s-%s: %.3f m apart at t = %.2f s (< d_min %.3f m)'
-                       % (paths[i].drone_id, paths[i + 1 + near[row]].drone_id, d[row, k],
-                          times[k], d_min))
+                       % (paths[i].drone_id, paths[i + 1 + near[row]].drone_id, gap, at,
+                          d_min))
     return out
 
 

@@ -15,7 +15,8 @@ start instead of starting inside: one crossing, then never again.
 Drones of other formations that this formation yields to (``others``: each
 one's stamped positions on the plan's clock, straight between stamps) are
 checked too: every planned drone keeps ``d_min`` from each of them at every
-sample time of either.
+sample time of either, and on the straight lines between (the closest
+approach of two drones that both fly straight from one time to the next).
 """
 
 import dataclasses
@@ -23,7 +24,7 @@ from typing import Dict, List, Mapping, Optional, Tuple
 
 from formation_planner_ros.core.model import Pose2D, Scenario, STRIKE
 from formation_planner_ros.core.result import Plan
-from formation_planner_ros.safety.audit import AUDIT_DT_S, audit_plan
+from formation_planner_ros.safety.audit import AUDIT_DT_S, audit_plan, closest_on_chords
 import numpy as np
 
 #: Stamps [s] and positions [m] (n, 2) of a drone of another formation.
@@ -66,11 +67,13 @@ def others_violations(plan: Plan, others: Mapping[str, Samples], d_min: float) -
             own = np.column_stack([np.interp(times, t, xy[:, 0]), np.interp(times, t, xy[:, 1])])
             theirs = np.column_stack([np.interp(times, other_t, other_xy[:, 0]),
                                       np.interp(times, other_t, other_xy[:, 1])])
-            gap = np.hypot(*(own - theirs).T)
-            if np.any(gap < d_min):
-                k = int(np.argmin(gap))
+            # at every stamp of either, and between two stamps, where both fly straight
+            gap, share = closest_on_chords(theirs - own)
+            k = int(np.argmin(gap))
+            if gap[k] < d_min:
+                at = times[k] + share[k] * (times[min(k + 1, len(times) - 1)] - times[k])
                 out.append(f'{drone_plan.id}-{name} (other formation): {gap[k]:.3f} m apart at '
-                           f't = {times[k]:.2f} s (< d_min {d_min:.3f} m)')
+                           f't = {at:.2f} s (< d_min {d_min:.3f} m)')
     return out
 
 

@@ -15,6 +15,7 @@ from formation_planner_ros.core.model import (
 from formation_planner_ros.core.result import DronePlan, Plan, Trajectory
 from formation_planner_ros.safety.audit import (
     _check_separation, audit_plan, min_pairwise_distance_m, sampled_length_m, SampledPath)
+from formation_planner_ros.safety.gate import safety_gate
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
@@ -160,7 +161,7 @@ def test_entering_a_strike_zone_fails():
 
 
 def test_a_strike_zone_entry_is_told_as_the_samples_one_by_one_say():
-    """Depth, time and count of the samples inside each zone: those of every sample measured."""
+    """Depth, time and count inside each zone: those of every sample and line to the next."""
     rng = np.random.default_rng(5)
     for _ in range(20):
         points = [A_START, *rng.uniform(150.0, 850.0, (4, 2)), A_GOAL]
@@ -175,11 +176,20 @@ def test_a_strike_zone_entry_is_told_as_the_samples_one_by_one_say():
         t, xy = curve.sample(0.1)
         want = []
         for zone in zones:
-            d = np.hypot(xy[:, 0] - zone.center[0], xy[:, 1] - zone.center[1])
+            # the least distance on the line from each sample to the next, one by one
+            d, at = [], []
+            for k in range(len(xy)):
+                a, b = xy[k], xy[min(k + 1, len(xy) - 1)]
+                step, rel = b - a, np.asarray(zone.center) - a
+                share = min(max(float(rel @ step) / float(step @ step), 0.0), 1.0) \
+                    if float(step @ step) > 0.0 else 0.0
+                d.append(math.dist(a + share * step, zone.center))
+                at.append(t[k] + share * (t[min(k + 1, len(t) - 1)] - t[k]))
+            d = np.array(d)
             if (d <= zone.radius).any():
                 k = int(np.argmin(d))
                 want.append('a: enters strike zone %s at t = %.2f s (%.3f m inside, %d samples)'
-                            % (zone.id, t[k], zone.radius - d[k], int((d <= zone.radius).sum())))
+                            % (zone.id, at[k], zone.radius - d[k], int((d <= zone.radius).sum())))
         assert told == want
 
 
@@ -326,7 +336,12 @@ def test_missing_and_unknown_drones_fail():
 @settings(max_examples=80, deadline=None, derandomize=True, database=None)
 @given(st.integers(2, 9), st.integers(0, 2 ** 31), st.integers(1, 120))
 def test_the_separation_check_finds_what_every_sample_pair_finds(n, seed, samples):
-    """The bounding boxes only skip pairs that keep d_min: the messages are the brute force's."""
+    """
+    The boxes only skip pairs that keep d_min: the messages are the brute force's.
+
+    Which measures every pair at every time stamp and on every straight line
+    between two stamps (the closest approach there), one by one.
+    """
     rng = np.random.default_rng(seed)
     d_min = 10.0
     paths = []
@@ -342,11 +357,18 @@ def test_the_separation_check_finds_what_every_sample_pair_finds(n, seed, sample
     expected = []
     for i in range(n):
         for j in range(i + 1, n):
-            d = np.linalg.norm(pos[j] - pos[i], axis=1)
-            if (d < d_min).any():
-                k = int(np.argmin(d))
+            rel = pos[j] - pos[i]
+            gaps = [(float(np.linalg.norm(r)), float(t)) for r, t in zip(rel, times)]
+            for k in range(len(times) - 1):
+                step = rel[k + 1] - rel[k]
+                share = min(max(-float(rel[k] @ step) / float(step @ step), 0.0), 1.0) \
+                    if float(step @ step) > 0.0 else 0.0
+                gaps.append((float(np.linalg.norm(rel[k] + share * step)),
+                             float(times[k] + share * (times[k + 1] - times[k]))))
+            gap, at = min(gaps, key=lambda g: g[0])
+            if gap < d_min:
                 expected.append('%s-%s: %.3f m apart at t = %.2f s (< d_min %.3f m)'
-                                % (paths[i].drone_id, paths[j].drone_id, d[k], times[k], d_min))
+                                % (paths[i].drone_id, paths[j].drone_id, gap, at, d_min))
     assert _check_separation(paths, d_min) == expected
 
 
@@ -371,7 +393,10 @@ def test_a_jump_between_the_two_sides_of_a_breakpoint_fails():
     first = Straight(np.array([0.0, 0.0]), np.array([20.0, 0.0]), 30.0)
     second = Straight(np.array([20.0 * split + 200.0, 0.0]), np.array([20.0, 0.0]), 14.975)
     result, scenario = _one_drone(Spliced(first, second, split), (200.5, 0.0), 99.0)
-    only(audit_plan(result, scenario), 'faster than its own velocities say')
+    violations = audit_plan(result, scenario)
+    assert len(violations) == 2 and 'faster than its own velocities say' in violations[1]
+    # and the line the jump draws across the zone, between two of the 0.1 s samples
+    assert violations[0].startswith('a: enters strike zone z at t = 5.05 s (99.000 m inside')
 
 
 class _Told(Curve):
@@ -520,3 +545,49 @@ def test_a_drone_that_holds_short_of_its_goal_ends_at_rest():
             else:
                 assert len(violations) == 1 and violations[0].startswith(
                     'a: holds short of its goal, but ')
+
+
+# ------------------------------------------- between the samples (a later review)
+
+
+def _straights(*flights, d_min=2.0, threats=()) -> Tuple[Plan, Scenario]:
+    """Return a plan of drones a, b, ... flying ``Straight`` flights and its scenario."""
+    drones = tuple(Drone(name, tuple(c.start_xy), tuple(c.end_xy))
+                   for name, c in zip('abcdefgh', flights))
+    scenario = Scenario(name='audit-test', drones=drones, threats=threats,
+                        min_separation_m=d_min, horizon_s=100.0)
+    plans = tuple(DronePlan(id=d.id, waypoints=np.zeros((2, 2)), trajectory=c,
+                            length_m=sampled_length_m(c.sample(0.1)[1]), exposure_m=0.0,
+                            cost=0.0) for d, c in zip(drones, flights))
+    return Plan(scenario='audit-test', status='ok', seed=0, planning_time_s=0.0,
+                drones=plans), scenario
+
+
+def test_two_drones_meeting_between_two_samples_fail():
+    """Head-on at 25 m/s each, they meet at 20.05 s: 2.5 m from each other at 20.0 and 20.1 s."""
+    a = Straight(np.zeros(2), np.array([25.0, 0.0]), 40.0)
+    b = Straight(np.array([2.0 * 25.0 * 20.05, 0.0]), np.array([-25.0, 0.0]), 40.0)
+    plan, scenario = _straights(a, b)
+    assert audit_plan(plan, scenario) == ['a-b: 0.000 m apart at t = 20.05 s (< d_min 2.000 m)']
+    wide = Straight(np.array([2.0 * 25.0 * 20.05, 2.5]), np.array([-25.0, 0.0]), 40.0)
+    assert audit_plan(*_straights(a, wide)) == []                    # 2.5 m apart, always
+
+
+def test_a_fast_drone_through_a_small_zone_between_two_samples_fails():
+    """At 25 m/s it is 2.5 m from one sample to the next: a zone of 1.2 m between them."""
+    a = Straight(np.zeros(2), np.array([25.0, 0.0]), 40.0)
+    zone = Threat('z', STRIKE, (25.0 * 20.05, 0.0), 1.2)
+    plan, scenario = _straights(a, threats=(zone,))
+    assert audit_plan(plan, scenario) == [
+        'a: enters strike zone z at t = 20.05 s (1.200 m inside, 1 samples)']
+
+
+def test_a_drone_of_another_formation_passing_between_its_stamps_fails():
+    """It flies through the point where ours hovers, between its stamps 1 s apart."""
+    own = Straight(np.zeros(2), np.array([10.0, 0.0]), 10.0)
+    plan, scenario = _straights(own, d_min=10.0)
+    stamps = np.arange(0.0, 41.0, 1.0)
+    other = np.column_stack([87.5 + 25.0 * (stamps - 20.0), np.zeros_like(stamps)])
+    violations, _ = safety_gate(plan, scenario, None, 100.0, others={'b/uav9': (stamps, other)})
+    assert violations == ['a-b/uav9 (other formation): 0.000 m apart at t = 20.50 s '
+                          '(< d_min 10.000 m)']
