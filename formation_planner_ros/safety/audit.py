@@ -441,10 +441,10 @@ def closest_on_chords(rel: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
 
     ``rel`` (..., n, 2) holds a relative position at n times, linear between
     them; returns the distance (..., n - 1) on each of the n - 1 lines and
-    its share (0 to 1) along the line. A single time is its own distance.
+    its share (0 to 1) along the line.
     """
     if rel.shape[-2] < 2:
-        return np.hypot(rel[..., 0], rel[..., 1]), np.zeros(rel.shape[:-1])
+        return np.zeros(rel.shape[:-2] + (0,)), np.zeros(rel.shape[:-2] + (0,))
     a, step = rel[..., :-1, :], np.diff(rel, axis=-2)
     length2 = step[..., 0] * step[..., 0] + step[..., 1] * step[..., 1]
     with np.errstate(invalid='ignore', divide='ignore'):
@@ -477,15 +477,18 @@ def _check_strike_zones(path: SampledPath, scenario: Scenario) -> List[str]:
     centres, radii = centres[near], radii[near]
     # only the samples of the windows that reach a zone can be inside one
     rows = np.flatnonzero(np.repeat(reach.any(axis=1), ZONE_WINDOW)[:len(path.xy)])
-    xy, t = path.xy[rows], path.t[rows]
-    d = np.hypot(xy[:, None, 0] - centres[:, 0], xy[:, None, 1] - centres[:, 1])
-    # and the line from each of them to the next sample: a fast drone may cross a small
+    # each of them and the line from it to the next sample: a fast drone may cross a small
     # zone between two samples (the curve keeps within a_max dt^2 / 8 of that line)
     following = np.minimum(rows + 1, len(path.xy) - 1)
-    pair = np.stack([xy, path.xy[following]], axis=1)[:, None] - centres[None, :, None]
-    line, share = closest_on_chords(pair)                 # (those samples, near zones, 1)
-    line, share = line[..., 0], share[..., 0]
-    d = np.minimum(d, line)
+    xy, t = path.xy[rows], path.t[rows]
+    step = path.xy[following] - xy                        # (those samples, 2)
+    rel = xy[:, None, :] - centres                        # (those samples, near zones, 2)
+    length2 = step[:, 0] * step[:, 0] + step[:, 1] * step[:, 1]
+    with np.errstate(invalid='ignore', divide='ignore'):
+        share = np.where((length2 > 0.0)[:, None], -(rel[..., 0] * step[:, None, 0] + rel[
+            ..., 1] * step[:, None, 1]) / length2[:, None], 0.0)
+    share = np.minimum(np.maximum(share, 0.0), 1.0)
+    d = np.hypot(rel[..., 0] + share * step[:, None, 0], rel[..., 1] + share * step[:, None, 1])
     t = t[:, None] + share * (path.t[following] - t)[:, None]
     inside = d <= radii                                   # (those samples, near zones)
     if not inside.any():
@@ -554,9 +557,10 @@ def _check_separation(paths: Sequence[SampledPath], d_min: float) -> List[str]:
         # and between two time stamps, where both fly straight: the closest approach
         line, share = closest_on_chords(delta)
         for row in np.flatnonzero((d < d_min).any(axis=1) | (line < d_min).any(axis=1)):
-            k, m = int(np.argmin(d[row])), int(np.argmin(line[row]))
-            gap, at = (d[row, k], times[k]) if d[row, k] <= line[row, m] else (
-                line[row, m], times[m] + share[row, m] * (times[m + 1] - times[m]))
+            k = int(np.argmin(d[row]))
+            m = int(np.argmin(line[row])) if line.shape[-1] else 0
+            gap, at = (d[row, k], times[k]) if not line.shape[-1] or d[row, k] <= line[row, m] \
+                else (line[row, m], times[m] + share[row, m] * (times[m + 1] - times[m]))
             out.append('%s-%s: %.3f m apart at t = %.2f s (< d_min %.3f m)'
                        % (paths[i].drone_id, paths[i + 1 + near[row]].drone_id, gap, at,
                           d_min))

@@ -68,11 +68,14 @@ def others_violations(plan: Plan, others: Mapping[str, Samples], d_min: float) -
             theirs = np.column_stack([np.interp(times, other_t, other_xy[:, 0]),
                                       np.interp(times, other_t, other_xy[:, 1])])
             # at every stamp of either, and between two stamps, where both fly straight
-            gap, share = closest_on_chords(theirs - own)
-            k = int(np.argmin(gap))
-            if gap[k] < d_min:
-                at = times[k] + share[k] * (times[min(k + 1, len(times) - 1)] - times[k])
-                out.append(f'{drone_plan.id}-{name} (other formation): {gap[k]:.3f} m apart at '
+            rel = theirs - own
+            point = np.hypot(rel[:, 0], rel[:, 1])
+            line, share = closest_on_chords(rel)     # one line fewer than the stamps
+            k, m = int(np.argmin(point)), int(np.argmin(line)) if len(line) else 0
+            gap, at = (line[m], times[m] + share[m] * (times[m + 1] - times[m])) \
+                if len(line) and line[m] < point[k] else (point[k], times[k])
+            if gap < d_min:
+                out.append(f'{drone_plan.id}-{name} (other formation): {gap:.3f} m apart at '
                            f't = {at:.2f} s (< d_min {d_min:.3f} m)')
     return out
 
