@@ -155,10 +155,12 @@ def _looks_like_bag(path: FilePath) -> bool:
     """Return True when ``path`` is a directory holding only a rosbag2's files."""
     if not path.is_dir():
         return False
-    names = [p.name for p in path.iterdir()]
-    return 'metadata.yaml' in names or (
-        bool(names) and all(n.endswith(('.mcap', '.db3', '.db3-shm', '.db3-wal'))
-                            for n in names))
+    entries = list(path.iterdir())
+    # nothing else: a folder that also holds other files or folders is not removed
+    return bool(entries) and all(
+        p.is_file() and (p.name == 'metadata.yaml'
+                         or p.name.endswith(('.mcap', '.db3', '.db3-shm', '.db3-wal')))
+        for p in entries)
 
 
 class BagRecorder:

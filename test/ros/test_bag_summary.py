@@ -187,6 +187,12 @@ def test_the_recorder_never_overwrites_by_surprise(tmp_path):
     with pytest.raises(BagError, match='not a rosbag2 directory: not removed'):
         BagRecorder(precious, TOPICS, overwrite=True)
     assert (precious / 'notes.txt').read_text() == 'keep me'
+    # a bag's metadata beside other files does not make the folder a bag to remove
+    (precious / 'metadata.yaml').write_text('rosbag2_bagfile_information: {version: 9}\n')
+    (precious / 'older_runs').mkdir()
+    with pytest.raises(BagError, match='not a rosbag2 directory: not removed'):
+        BagRecorder(precious, TOPICS, overwrite=True)
+    assert (precious / 'notes.txt').read_text() == 'keep me'
     with pytest.raises(BagError, match='cannot register'):
         BagRecorder(tmp_path / 'typo', {'/x': 'nav_msgs/msg/Pathh'})
     assert not (tmp_path / 'typo').exists()
