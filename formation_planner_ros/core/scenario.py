@@ -17,8 +17,8 @@ import re
 from typing import Any, Dict, List, Mapping, NoReturn, Optional, Tuple
 
 from formation_planner_ros.core.model import (
-    ACCEL_LIMIT_MPS2, Bounds, Drone, MAX_FLIGHT_S, METHODS, PlannerConfig, RELAXATIONS,
-    Scenario, SPEED_LIMIT_MPS, Threat, THREAT_KINDS)
+    ACCEL_LIMIT_MPS2, Bounds, COORDINATE_LIMIT_M, Drone, MAX_FLIGHT_S, METHODS, PlannerConfig,
+    RELAXATIONS, Scenario, SPEED_LIMIT_MPS, Threat, THREAT_KINDS)
 from formation_planner_ros.core.placement import placement_problems
 import yaml
 
@@ -83,7 +83,18 @@ def _construct_int(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> int:
     return yaml.constructor.SafeConstructor.construct_yaml_int(loader, node)
 
 
+def _construct_float(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> float:
+    """Return a YAML float; refuse ``1:30.0``, which YAML 1.1 reads as 90.0."""
+    text = str(loader.construct_scalar(node))
+    if ':' in text:
+        raise yaml.constructor.ConstructorError(
+            None, None, f'{text!r} is read as a base-60 number by YAML 1.1: write it in '
+            f'decimal', node.start_mark)
+    return yaml.constructor.SafeConstructor.construct_yaml_float(loader, node)
+
+
 _Loader.add_constructor('tag:yaml.org,2002:int', _construct_int)
+_Loader.add_constructor('tag:yaml.org,2002:float', _construct_float)
 
 
 class _DuplicateKey(yaml.MarkedYAMLError):
@@ -599,8 +610,13 @@ class _Validator:
                 hint = f"; did you mean '{close[0]}'?" if close else ''
                 self.fail(f'{path}.kind', f'unknown threat kind {t.kind!r}{hint} (allowed: '
                           f"{', '.join(THREAT_KINDS)})")
-            self.point(t.center, f'{path}.center')
-            self.positive(t.radius, f'{path}.radius')
+            x, y = self.point(t.center, f'{path}.center')
+            if max(abs(x), abs(y)) > COORDINATE_LIMIT_M:
+                self.fail(f'{path}.center', f'must be within {_fmt(COORDINATE_LIMIT_M)} m of the '
+                          f'origin, got ({_fmt(x)}, {_fmt(y)})')
+            if self.positive(t.radius, f'{path}.radius') > COORDINATE_LIMIT_M:
+                self.fail(f'{path}.radius', f'must be at most {_fmt(COORDINATE_LIMIT_M)} m, got '
+                          f'{_fmt(t.radius)}')
             appear = self.finite(t.appear_s, f'{path}.appear_s')
             if appear < 0.0:
                 self.fail(f'{path}.appear_s', f'must be >= 0, got {_fmt(appear)}')

@@ -23,7 +23,7 @@ import math
 from typing import List, Optional, Sequence, Tuple
 
 from formation_planner_ros.core import load_scenario, ScenarioError
-from formation_planner_ros.core.model import STRIKE, Threat, THREAT_KINDS
+from formation_planner_ros.core.model import COORDINATE_LIMIT_M, STRIKE, Threat, THREAT_KINDS
 from formation_planner_ros.ros.node_support import (
     docstring_summary, Endpoint, NodeHelp, NodeInputError, optional_list, PUBLISHES, run_node,
     SERVES)
@@ -130,9 +130,12 @@ def schedule_from_parameters(values: Sequence[float],
         x, y, radius, appear = values[THREAT_FIELDS * index:THREAT_FIELDS * (index + 1)]
         if not all(math.isfinite(v) for v in (x, y, radius, appear)):
             raise NodeInputError(f'parameter threats: threat {index} has a non-finite number')
-        if radius <= 0.0:
-            raise NodeInputError(f'parameter threats: threat {index}: radius must be > 0 m, '
-                                 f'got {radius:g}')
+        if not 0.0 < radius <= COORDINATE_LIMIT_M:
+            raise NodeInputError(f'parameter threats: threat {index}: radius must be > 0 m and '
+                                 f'at most {COORDINATE_LIMIT_M:g} m, got {radius:g}')
+        if max(abs(x), abs(y)) > COORDINATE_LIMIT_M:
+            raise NodeInputError(f'parameter threats: threat {index}: centre ({x:g}, {y:g}) is '
+                                 f'farther than {COORDINATE_LIMIT_M:g} m from the origin')
         if appear < 0.0:
             raise NodeInputError(f'parameter threats: threat {index}: appear_s must be >= 0 s, '
                                  f'got {appear:g}')

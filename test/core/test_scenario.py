@@ -227,6 +227,10 @@ BAD_CASES = [
      ['closer than min_separation_m', 'uav1 and uav2', 'goals']),
     ('horizon-zero', _set(('horizon_s',), 0), 'horizon_s:', ['must be > 0', 'got 0']),
     ('horizon-weeks', _set(('horizon_s',), 2e6), 'horizon_s:', ['at most 1e+06 s', 'got 2e+06']),
+    ('threat-radius-absurd', _set(('threats', 0, 'radius'), 1e308), 'threats[0].radius:',
+     ['at most 1e+07 m', 'got 1e+308']),
+    ('threat-far', _set(('threats', 0, 'center'), [2e7, 0]), 'threats[0].center:',
+     ['within 1e+07 m of the origin']),
     ('speed-absurd', _set(('max_speed_mps',), 1e300), 'max_speed_mps:',
      ['at most 1000 m/s', 'got 1e+300']),
     ('accel-absurd', _set(('max_accel_mps2',), 5e3), 'max_accel_mps2:',
@@ -313,6 +317,7 @@ YAML_CASES = [
     ('top-level-text', 'hello\n', ['the top level must be a mapping', "'hello'"]),
     ('empty', '', ['the file is empty']),
     ('octal', 'name: x\nmin_separation_m: 010\n', ['line 2', "'010' is read as an octal"]),
+    ('base-60-float', 'name: x\nhorizon_s: 1:30.0\n', ['line 2', "'1:30.0' is read as a base-60"]),
     ('base-60', 'name: x\nhorizon_s: 1:30\n', ['line 2', "'1:30' is read as an octal or base-60"]),
     ('nested-deep', 'name: ' + '[' * 5000 + '\n', ['YAML nested too deeply']),
 ]

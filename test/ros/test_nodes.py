@@ -372,6 +372,11 @@ def test_threat_publisher_reports_bad_scenarios_by_file_and_field(ros_context, t
         _threat_publisher(ros_context, threats=[1.0, 2.0, 3.0])
     with pytest.raises(NodeInputError, match="unknown kind 'radar'"):
         _threat_publisher(ros_context, threats=[1.0, 2.0, 3.0, 0.0], threat_kinds=['radar'])
+    # what the replanner would refuse (and then keep an ended threat for good) is not published
+    with pytest.raises(NodeInputError, match='radius must be > 0 m and at most 1e'):
+        _threat_publisher(ros_context, threats=[1.0, 2.0, 1e308, 0.0])
+    with pytest.raises(NodeInputError, match='farther than 1e'):
+        _threat_publisher(ros_context, threats=[2e7, 2.0, 3.0, 0.0])
 
 
 def test_threat_publisher_clear_service_and_late_subscriber(ros_context):
