@@ -131,9 +131,16 @@ class Flight:
 # ---------------------------------------------------------------------- reader
 
 
+class _Unreadable(ValueError):
+    """A message of the bag that cannot be taken as it is (it is skipped, and counted)."""
+
+
 def _stamp_ns(header) -> int:
-    """Return a header's stamp [ns] (0 when unset)."""
-    return int(header.stamp.sec) * NS_PER_S + int(header.stamp.nanosec)
+    """Return a header's stamp [ns] (0 when unset); _Unreadable for one that is no time."""
+    sec, nanosec = int(header.stamp.sec), int(header.stamp.nanosec)
+    if sec < 0 or not 0 <= nanosec < NS_PER_S:
+        raise _Unreadable(f'stamp sec={sec}, nanosec={nanosec} is not a time')
+    return sec * NS_PER_S + nanosec
 
 
 def _yaw(q) -> float:
@@ -278,30 +285,55 @@ def _read(reader, path: str, drones: Optional[Sequence[str]]) -> Flight:
     threats: Dict[str, Threat] = {}
     clock: List[int] = []
     frames = set()
+    skipped: Dict[str, List] = {}       # topic: [count, the first one's time and reason]
     for connection, t_ns, raw in reader.messages(connections=connections):
-        msg = reader.deserialize(raw, connection.msgtype)
         topic = connection.topic
-        if topic in pose_topics:
-            drone, msgtype = pose_topics[topic]
-            pose = msg.pose.pose if msgtype == ODOM_TYPE else msg.pose
-            stamp = _stamp_ns(msg.header) or t_ns
-            frames.add(msg.header.frame_id)
-            samples[drone].append((stamp, float(pose.position.x), float(pose.position.y),
-                                   _yaw(pose.orientation)))
-        elif topic in plan_topics:
-            plans[plan_topics[topic]].append(_planned_path(msg, t_ns))
-        elif topic == '/threats':
-            stamp = (_stamp_ns(msg.markers[0].header) if msg.markers else 0) or t_ns
-            threats = _apply_markers(threats, msg, stamp / NS_PER_S, flight.warnings)
-            flight.threat_sets.append(ThreatSet(stamp / NS_PER_S, tuple(threats.values())))
-        elif topic == '/diagnostics':
-            stamp = (_stamp_ns(msg.header) or t_ns) / NS_PER_S
-            for status in msg.status:
-                flight.statuses.append(StatusRecord(
-                    stamp, _level(status.level), str(status.name), str(status.message),
-                    str(status.hardware_id)))
-        elif topic == '/clock':
-            clock.append(int(msg.clock.sec) * NS_PER_S + int(msg.clock.nanosec))
+        try:
+            _take(reader.deserialize(raw, connection.msgtype), topic, t_ns, pose_topics,
+                  plan_topics, samples, plans, threats, clock, frames, flight)
+        except (AnyReaderError, SerdeError, _Unreadable, ValueError, IndexError,
+                AttributeError) as err:
+            entry = skipped.setdefault(topic, [0, t_ns, str(err)])
+            entry[0] += 1
+    for topic, (count, t_ns, reason) in sorted(skipped.items()):
+        flight.warnings.append(f'{topic}: {count} message(s) that cannot be read skipped (the '
+                               f'first at t = {t_ns / NS_PER_S:.3f} s: {reason})')
+    _finish(flight, samples, plans, clock, frames, pose_topics)
+    return flight
+
+
+def _take(msg, topic: str, t_ns: int, pose_topics, plan_topics, samples, plans, threats,
+          clock, frames, flight: Flight) -> None:
+    """Add one deserialised message of ``topic`` to what is read; _Unreadable if it cannot be."""
+    if topic in pose_topics:
+        drone, msgtype = pose_topics[topic]
+        pose = msg.pose.pose if msgtype == ODOM_TYPE else msg.pose
+        stamp = _stamp_ns(msg.header) or t_ns
+        x, y = float(pose.position.x), float(pose.position.y)
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise _Unreadable(f'position ({x}, {y}) is not finite')
+        frames.add(msg.header.frame_id)
+        samples[drone].append((stamp, x, y, _yaw(pose.orientation)))
+    elif topic in plan_topics:
+        plans[plan_topics[topic]].append(_planned_path(msg, t_ns))
+    elif topic == '/threats':
+        stamp = (_stamp_ns(msg.markers[0].header) if msg.markers else 0) or t_ns
+        current = _apply_markers(threats, msg, stamp / NS_PER_S, flight.warnings)
+        threats.clear()
+        threats.update(current)
+        flight.threat_sets.append(ThreatSet(stamp / NS_PER_S, tuple(threats.values())))
+    elif topic == '/diagnostics':
+        stamp = (_stamp_ns(msg.header) or t_ns) / NS_PER_S
+        for status in msg.status:
+            flight.statuses.append(StatusRecord(
+                stamp, _level(status.level), str(status.name), str(status.message),
+                str(status.hardware_id)))
+    elif topic == '/clock':
+        clock.append(int(msg.clock.sec) * NS_PER_S + int(msg.clock.nanosec))
+
+
+def _finish(flight: Flight, samples, plans, clock, frames, pose_topics) -> None:
+    """Put the messages read into ``flight``: its pose tracks, plans, clock and frame."""
     for drone in flight.drones:
         rows = sorted(samples[drone])
         topic = next((t for t, (d, _) in pose_topics.items() if d == drone), '')
@@ -318,7 +350,6 @@ def _read(reader, path: str, drones: Optional[Sequence[str]]) -> Flight:
     flight.frame_id = sorted(frames)[0] if frames else ''
     if len(frames) > 1:
         flight.warnings.append(f'poses in several frames {sorted(frames)}: drawn as one')
-    return flight
 
 
 def _planned_path(msg, t_ns: int) -> PlannedPath:

@@ -169,6 +169,28 @@ def test_bad_paths_are_refused_with_one_line(tmp_path):
     assert '\n' not in str(info.value)
 
 
+def test_messages_that_cannot_be_read_are_skipped_and_counted(tmp_path):
+    """A garbage Path, a pose stamped sec = -1 and one at nan: the rest of the bag is read."""
+    path = tmp_path / 'bag'
+    with BagRecorder(path, TOPICS) as bag:
+        for k in range(10):
+            pose = pose2d_to_pose_stamped(Pose2D(10.0 * k, 0.0, 0.0), 'map', _stamp(10.0 + k))
+            if k == 3:
+                pose.header.stamp = TimeMsg(sec=-1, nanosec=0)
+            if k == 5:
+                pose.pose.position.x = math.nan
+            bag.write('/uav1/pose', int((10 + k) * NS), serialize_message(pose))
+        bag.write('/uav1/planned_path', 10 * NS, serialize_message(_path([(0, 0), (90, 0)], 10)))
+        bag.write('/uav1/planned_path', 12 * NS, b'\x00\x01\x00\x00\xff\xff\xff\xff')
+    flight = read_flight(path)
+    assert len(flight.poses['uav1'].t) == 8 and len(flight.plans['uav1']) == 1
+    plans, poses = sorted(flight.warnings)
+    assert plans.startswith('/uav1/planned_path: 1 message(s) that cannot be read skipped '
+                            '(the first at t = 12.000 s: ')
+    assert poses == ('/uav1/pose: 2 message(s) that cannot be read skipped (the first at '
+                     't = 13.000 s: stamp sec=-1, nanosec=0 is not a time)')
+
+
 def test_the_recorder_never_overwrites_by_surprise(tmp_path):
     write_known_flight(tmp_path / 'bag')
     with pytest.raises(BagError, match='exists already'):
