@@ -26,7 +26,7 @@ from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 from formation_planner_ros.core.model import STRIKE, Threat
 from formation_planner_ros.ros.conversions import (
-    MessageError, path_bytes_to_arrays, path_start_ns, path_to_arrays)
+    check_frame, MessageError, path_bytes_to_arrays, path_start_ns, path_to_arrays)
 from formation_planner_ros.ros.node_support import (
     answer_help, docstring_summary, Endpoint, EXIT_BAD_INPUT, EXIT_OK, NodeHelp, NodeInputError,
     Option, optional_list, run_node, SUBSCRIBES)
@@ -139,13 +139,19 @@ def closest_threat(xy: np.ndarray, threats: Sequence[Threat]) -> Optional[Cleara
     return best
 
 
-def summarize_path(drone: str, msg: Union[Path, bytes], threats: Sequence[Threat]
-                   ) -> PathSummary:
-    """Return the summary of ``msg`` (a Path or its CDR); raises MessageError if unusable."""
+def summarize_path(drone: str, msg: Union[Path, bytes], threats: Sequence[Threat],
+                   frame_id: Optional[str] = None) -> PathSummary:
+    """
+    Return the summary of ``msg`` (a Path or its CDR); raises MessageError if unusable.
+
+    A path in another frame than ``frame_id`` (when given: the threats') is unusable.
+    """
     if isinstance(msg, Path):
-        start_ns, (t, xy, _) = path_start_ns(msg), path_to_arrays(msg)
+        frame, start_ns, (t, xy, _) = msg.header.frame_id, path_start_ns(msg), \
+            path_to_arrays(msg)
     else:
-        _, start_ns, t, xy, _ = path_bytes_to_arrays(msg, yaw=False)
+        frame, start_ns, t, xy, _ = path_bytes_to_arrays(msg, yaw=False)
+    check_frame(frame, frame_id)
     length = float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(xy) > 1 else 0.0
     return PathSummary(
         drone=drone, poses=len(xy), length_m=length, duration_s=float(t[-1] - t[0]),
@@ -296,7 +302,7 @@ class PathEcho(Node):
             if self._raw:
                 topic = self.resolve_topic_name(f'{drone}{PATH_TOPIC_SUFFIX}')
                 self._print(f'{topic}:\n' + message_to_text(_deserialized(data), '  '))
-            summary = summarize_path(drone, data, list(self._threats.values()))
+            summary = summarize_path(drone, data, list(self._threats.values()), self._frame_id)
         except MessageError as error:
             self._print(f'{drone}: unusable path: {error}')
             return

@@ -14,7 +14,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from formation_planner_ros.core.model import Threat
 from formation_planner_ros.evaluation.ros_harness import (
     call_service, Collector, spin_until, wait_for_discovery, wait_for_service)
-from formation_planner_ros.ros.conversions import time_to_ns, yaw_from_quaternion
+from formation_planner_ros.ros.conversions import MessageError, time_to_ns, yaw_from_quaternion
 from formation_planner_ros.ros.mock_formation import (
     MockFormation, step_unicycle, timed_path_from_cdr, TimedPath, UnicycleState)
 from formation_planner_ros.ros.node_support import NodeInputError, shutting_down
@@ -415,6 +415,9 @@ def test_summarize_path_gives_length_duration_and_clearance():
     # distance from (60, 0) to the line y = 4/3 x is 48 m
     assert summary.strike.gap_m == pytest.approx(38.0)
     assert summary.detection is None
+    # measured against the threats only in their frame
+    with pytest.raises(MessageError, match="frame 'odom' is not the planning frame 'map'"):
+        summarize_path('uav1', serialize_message(_path(t, xy, 'odom')), [strike], 'map')
 
 
 def test_path_echo_prints_the_first_complete_set_once(ros_context):
