@@ -148,6 +148,17 @@ def schedule_from_parameters(values: Sequence[float],
     return schedule
 
 
+def brief_threats(schedule: Sequence[ScheduledThreat], period_s: float) -> List[str]:
+    """
+    Return the ids of the threats that exist for less than ``period_s`` [s].
+
+    The publisher looks at its schedule once a period: such a threat may
+    come and go between two looks and never be published.
+    """
+    return [s.threat.id for s in schedule
+            if s.disappear_s is not None and s.disappear_s - s.appear_s < period_s]
+
+
 class ThreatPublisher(Node):
     """Publishes the full current threat set on ``threats`` whenever it changes."""
 
@@ -170,6 +181,12 @@ class ThreatPublisher(Node):
         times = ', '.join(f'{s.threat.id}@{s.appear_s:g}s' for s in self._schedule)
         self.get_logger().info(f'{len(self._schedule)} threats scheduled in frame '
                                f'{self._frame_id!r}: {times or "none"}')
+        period = self.get_parameter('check_period_s').value
+        brief = brief_threats(self._schedule, period)
+        if brief:
+            self.get_logger().warning(
+                f'threats {", ".join(brief)} exist for less than check_period_s '
+                f'({period:g} s): they may never be published')
 
     def _read_schedule(self) -> Tuple[List[ScheduledThreat], str]:
         """Return the schedule from ``scenario_file`` or from the threat parameters."""

@@ -11,7 +11,7 @@ import math
 import threading
 
 from builtin_interfaces.msg import Time as TimeMsg
-from formation_planner_ros.core.model import Threat
+from formation_planner_ros.core.model import STRIKE, Threat
 from formation_planner_ros.evaluation.ros_harness import (
     call_service, Collector, spin_until, wait_for_discovery, wait_for_service)
 from formation_planner_ros.ros.conversions import MessageError, time_to_ns, yaw_from_quaternion
@@ -22,7 +22,8 @@ from formation_planner_ros.ros.other_formations import OtherFormations
 from formation_planner_ros.ros.path_echo import PathEcho, summarize_path
 from formation_planner_ros.ros.qos import PATH_QOS, THREATS_QOS
 from formation_planner_ros.ros.threat_markers import apply_marker_array, threats_to_marker_array
-from formation_planner_ros.ros.threat_publisher import load_threat_schedule, ThreatPublisher
+from formation_planner_ros.ros.threat_publisher import (
+    brief_threats, load_threat_schedule, ScheduledThreat, ThreatPublisher)
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 import numpy as np
@@ -377,6 +378,15 @@ def test_threat_publisher_reports_bad_scenarios_by_file_and_field(ros_context, t
         _threat_publisher(ros_context, threats=[1.0, 2.0, 1e308, 0.0])
     with pytest.raises(NodeInputError, match='farther than 1e'):
         _threat_publisher(ros_context, threats=[2e7, 2.0, 3.0, 0.0])
+
+
+def test_threats_briefer_than_the_check_period_are_named():
+    """One that comes and goes between two looks at the schedule may never be published."""
+    zone = Threat('t1', STRIKE, (0.0, 0.0), 10.0)
+    schedule = [ScheduledThreat(zone, 1.0, 1.02), ScheduledThreat(zone, 1.0, 5.0),
+                ScheduledThreat(zone, 2.0)]
+    assert brief_threats(schedule, 0.1) == ['t1']
+    assert brief_threats(schedule, 0.01) == []
 
 
 def test_threat_publisher_clear_service_and_late_subscriber(ros_context):
