@@ -212,8 +212,9 @@ def read_flight(path, drones: Optional[Sequence[str]] = None) -> Flight:
 
     ``drones`` defaults to every drone with a ``/<drone>/pose``, ``odom`` or
     ``planned_path`` topic (a drone in a namespace, ``/alpha/uav1/pose``, is
-    read when named: ``drones=['alpha/uav1']``). Pose times are the header stamps (the bag's
-    receive time where a stamp is zero); ``/<drone>/pose`` is used when the
+    read when named: ``drones=['alpha/uav1']``; its threats then come from
+    ``/alpha/threats`` when the bag has no ``/threats``). Pose times are the
+    header stamps (the bag's receive time where a stamp is zero); ``/<drone>/pose`` is used when the
     bag has it, else ``/<drone>/odom``. Messages are deserialised with the
     definitions stored in the bag (the ROS 2 Jazzy ones when it has none):
     no ROS install is needed. Raises :class:`BagError` for a missing path,
@@ -270,7 +271,11 @@ def _read(reader, path: str, drones: Optional[Sequence[str]]) -> Flight:
             plan_topics[topic] = drone
         elif msgtype is not None:
             flight.warnings.append(f'{topic}: type {msgtype} is not {PATH_TYPE}: skipped')
-    wanted_types = {'/threats': THREATS_TYPE, '/diagnostics': DIAGNOSTICS_TYPE,
+    # the threats: /threats, or those of the drones' namespace (/alpha/threats for alpha/uav1)
+    spaces = sorted({d.rsplit('/', 1)[0] for d in flight.drones if '/' in d})
+    threat_topic = '/threats' if '/threats' in topics or not spaces else next(
+        (f'/{ns}/threats' for ns in spaces if f'/{ns}/threats' in topics), '/threats')
+    wanted_types = {threat_topic: THREATS_TYPE, '/diagnostics': DIAGNOSTICS_TYPE,
                     '/clock': CLOCK_TYPE}
     for topic, msgtype in wanted_types.items():
         if topic in topics and topics[topic][0] != msgtype:
@@ -289,7 +294,8 @@ def _read(reader, path: str, drones: Optional[Sequence[str]]) -> Flight:
     for connection, t_ns, raw in reader.messages(connections=connections):
         topic = connection.topic
         try:
-            _take(reader.deserialize(raw, connection.msgtype), topic, t_ns, pose_topics,
+            _take(reader.deserialize(raw, connection.msgtype),
+                  '/threats' if topic == threat_topic else topic, t_ns, pose_topics,
                   plan_topics, samples, plans, threats, clock, frames, flight)
         except (AnyReaderError, SerdeError, _Unreadable, ValueError, IndexError,
                 AttributeError) as err:

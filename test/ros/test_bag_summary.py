@@ -191,6 +191,20 @@ def test_messages_that_cannot_be_read_are_skipped_and_counted(tmp_path):
                      't = 13.000 s: stamp sec=-1, nanosec=0 is not a time)')
 
 
+def test_a_namespaced_flight_is_read_with_the_threats_of_its_namespace(tmp_path):
+    """alpha/uav1 flies through a zone published on /alpha/threats (no /threats)."""
+    path = tmp_path / 'bag'
+    with BagRecorder(path, {'/alpha/uav1/pose': POSE_TYPE, '/alpha/threats': THREATS_TYPE}) \
+            as bag:
+        bag.write('/alpha/threats', 10 * NS, serialize_message(threats_to_marker_array(
+            [Threat('A', STRIKE, (50.0, 0.0), 10.0)], 'map', _stamp(10.0))))
+        for k in range(10):
+            pose = pose2d_to_pose_stamped(Pose2D(10.0 * k, 0.0, 0.0), 'map', _stamp(10.0 + k))
+            bag.write('/alpha/uav1/pose', int((10 + k) * NS), serialize_message(pose))
+    flight = read_flight(path, ['alpha/uav1'])
+    assert len(flight.threat_sets) == 1 and flight.threats_seen()[0].center == (50.0, 0.0)
+
+
 def test_the_recorder_never_overwrites_by_surprise(tmp_path):
     write_known_flight(tmp_path / 'bag')
     with pytest.raises(BagError, match='exists already'):
