@@ -214,8 +214,9 @@ def read_flight(path, drones: Optional[Sequence[str]] = None) -> Flight:
     ``planned_path`` topic (a drone in a namespace, ``/alpha/uav1/pose``, is
     read when named: ``drones=['alpha/uav1']``; its threats then come from
     ``/alpha/threats`` when the bag has no ``/threats``). Pose times are the
-    header stamps (the bag's receive time where a stamp is zero); ``/<drone>/pose`` is used when the
-    bag has it, else ``/<drone>/odom``. Messages are deserialised with the
+    header stamps (the bag's receive time where a stamp is zero);
+    ``/<drone>/pose`` is used when the bag has it, else ``/<drone>/odom``.
+    Messages are deserialised with the
     definitions stored in the bag (the ROS 2 Jazzy ones when it has none):
     no ROS install is needed. Raises :class:`BagError` for a missing path,
     a folder that is not a bag, a bag that cannot be read or one without
