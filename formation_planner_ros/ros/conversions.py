@@ -9,6 +9,7 @@ The threat markers of the ``threats`` topic are converted in
 :mod:`formation_planner_ros.ros.threat_markers`.
 """
 
+from dataclasses import dataclass
 import math
 from typing import Dict, Optional, Tuple
 
@@ -26,6 +27,9 @@ _NS_PER_S = 1_000_000_000
 #: Squared quaternion norm at and above which a pose is no suspect of the zero
 #: quaternion check (norm < 1e-9) however its sum rounds: (1.41e-9)^2.
 _SMALLEST_SQUARED_NORM = 2e-18
+#: Below this x^2 + y^2 [m^2] every coordinate is within the limit, rounding or not (the
+#: scalar check decides the others).
+_COORDINATE_LIMIT_SQUARED = COORDINATE_LIMIT_M ** 2 * (1.0 - 1e-9)
 #: Sums a pose's squared doubles (x, y, z, qx, qy, qz, qw) into (x^2 + y^2, |q|^2).
 _XY_AND_QUATERNION = np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 0.0],
                                [0.0, 1.0], [0.0, 1.0], [0.0, 1.0], [0.0, 1.0]])
@@ -191,7 +195,8 @@ def path_to_arrays(msg: Path) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     Return ``(t [s] from the first pose's stamp, xy [m] (n, 2), yaw [rad])`` of a Path.
 
     Raises :class:`MessageError` for an empty path, non-finite values, a
-    zero quaternion or stamps that go back in time.
+    position beyond :data:`COORDINATE_LIMIT_M`, a zero quaternion or stamps
+    that go back in time.
     """
     start = path_start_ns(msg)
     n = len(msg.poses)
@@ -205,10 +210,7 @@ def path_to_arrays(msg: Path) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         back = back or stamp < last
         last = stamp
         t[i] = (stamp - start) / _NS_PER_S
-        p = pose.pose.position
-        if not all_finite(p.x, p.y):
-            raise MessageError(f'pose {i}: position ({p.x}, {p.y}) is not finite')
-        xy[i] = (p.x, p.y)
+        xy[i] = checked_xy(pose.pose.position, f'pose {i}: position')
         q = pose.pose.orientation
         try:
             yaw[i] = yaw_from_quaternion(q.x, q.y, q.z, q.w)
@@ -232,7 +234,8 @@ def path_bytes_to_arrays(data, yaw: bool = True
     once, ``xy`` is a view of that copy. With ``yaw`` False the headings are
     not computed (``None``; the orientations are checked all the same).
     Raises :class:`EmptyPathError` for a path without poses,
-    :class:`MessageError` for anything else wrong.
+    :class:`MessageError` for anything else wrong (a position beyond
+    :data:`COORDINATE_LIMIT_M` too, as :func:`path_to_arrays`).
     """
     try:
         frame_id, _, stamps, doubles, _ = decode_path_doubles(data)
@@ -247,7 +250,8 @@ def path_bytes_to_arrays(data, yaw: bool = True
         # no norm is zero, every position and orientation is good (nan and inf survive the
         # sum; an overflow or an underflow, or a z not finite, only send a path the long way)
         squares = np.square(poses) @ _XY_AND_QUATERNION
-        if not (math.isfinite(squares.sum()) and squares[:, 1].min() >= _SMALLEST_SQUARED_NORM):
+        if not (math.isfinite(squares.sum()) and squares[:, 1].min() >= _SMALLEST_SQUARED_NORM
+                and squares[:, 0].max() <= _COORDINATE_LIMIT_SQUARED):
             _check_poses(xy, q)
         headings = None
         if yaw:
@@ -260,16 +264,25 @@ def path_bytes_to_arrays(data, yaw: bool = True
     return frame_id, start, t, xy, headings
 
 
+@dataclass(frozen=True)
+class _Point:
+    """A position as ``checked_xy`` reads one from a message [m]."""
+
+    x: float
+    y: float
+
+
 def _check_poses(xy: np.ndarray, q: np.ndarray) -> None:
     """Raise the MessageError of the first bad pose (as path_to_arrays says it), if any."""
-    bad_xy = ~np.isfinite(xy).all(axis=1)
+    with np.errstate(invalid='ignore'):
+        bad_xy = ~(np.abs(xy) <= COORDINATE_LIMIT_M).all(axis=1)    # nan too
     # suspect: not finite, or a norm within a margin of the scalar check's 1e-9 (this
     # sum may round differently from its x*x + y*y + z*z + w*w)
     bad = (bad_xy | ~np.isfinite(q).all(axis=1)
            | ~(np.einsum('ij,ij->i', q, q) >= _SMALLEST_SQUARED_NORM))
     for i in np.flatnonzero(bad).tolist():    # the scalar check has the last word
         if bad_xy[i]:
-            raise MessageError(f'pose {i}: position ({xy[i, 0]}, {xy[i, 1]}) is not finite')
+            checked_xy(_Point(float(xy[i, 0]), float(xy[i, 1])), f'pose {i}: position')
         try:
             yaw_from_quaternion(*(float(v) for v in q[i]))
         except MessageError as err:

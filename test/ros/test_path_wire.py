@@ -667,7 +667,7 @@ def test_path_bytes_to_arrays_reads_what_path_to_arrays_reads(n, seed, sorted_st
 
 def test_path_bytes_to_arrays_reads_huge_finite_poses_as_path_to_arrays():
     """Values whose sums overflow take the long way through the checks, and still pass."""
-    xyz = [[1e308, 1e308, 0.0], [-1e308, 5.0, 0.0], [3.0, 4.0, 0.0]]
+    xyz = [[1e7, -1e7, 1e308], [-0.8e7, 0.8e7, 0.0], [3.0, 4.0, 0.0]]
     quat = [[0.0, 0.0, 1e200, 1e200], [0.0, 0.0, 1e-5, 0.0], [0.0, 0.0, 0.0, 1.0]]
     msg = slow_path('map', 7, [0, 5, 9], xyz, quat)
     frame_id, start_ns, t, xy, yaw = path_bytes_to_arrays(serialize_message(msg))
@@ -676,6 +676,18 @@ def test_path_bytes_to_arrays_reads_huge_finite_poses_as_path_to_arrays():
     np.testing.assert_array_equal(t, slow_t)
     np.testing.assert_array_equal(xy, slow_xy)
     np.testing.assert_allclose(yaw, slow_yaw, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize('x', [1e7 * (1.0 + 1e-15), -1e8, 1e308])
+def test_a_position_beyond_the_coordinate_limit_is_refused_by_both_readers(x):
+    """As every position the package reads: not a drone's (path_echo printed inf m)."""
+    msg = slow_path('map', 7, [0, 5], [[0.0, 0.0, 0.0], [x, 1.0, 0.0]],
+                    [[0.0, 0.0, 0.0, 1.0]] * 2)
+    for read in (lambda: path_to_arrays(msg),
+                 lambda: path_bytes_to_arrays(serialize_message(msg))):
+        with pytest.raises(MessageError) as info:
+            read()
+        assert str(info.value) == f'pose 1: position ({x!r}, 1.0) is beyond +-1e+07 m'
 
 
 #: A quaternion whose squared norm, summed by numpy, is not below the zero check's
