@@ -170,6 +170,11 @@ def discover_drones(topics: Mapping[str, Any]) -> Tuple[str, ...]:
     return tuple(sorted(names, key=_natural_key))
 
 
+def _one_line(err: Exception) -> str:
+    """Return an error's text on one line (a YAML error spans several)."""
+    return ' '.join(str(err).split())
+
+
 def _apply_markers(current: Dict[str, Threat], msg, stamp_s: float,
                    warnings: List[str]) -> Dict[str, Threat]:
     """Return the threat set after one MarkerArray (the package's ``/threats`` contract)."""
@@ -228,11 +233,11 @@ def read_flight(path, drones: Optional[Sequence[str]] = None) -> Flight:
         reader = AnyReader([path], default_typestore=jazzy_typestore())
         reader.open()
     except (AnyReaderError, OSError, KeyError, ValueError) as err:
-        raise BagError(f'{path}: cannot read the bag: {err}') from None
+        raise BagError(f'{path}: cannot read the bag: {_one_line(err)}') from None
     try:
         return _read(reader, str(path), drones)
     except (AnyReaderError, ReaderError, SerdeError) as err:
-        raise BagError(f'{path}: cannot read the bag: {err}') from None
+        raise BagError(f'{path}: cannot read the bag: {_one_line(err)}') from None
     finally:
         reader.close()
 

@@ -167,6 +167,10 @@ def test_bad_paths_are_refused_with_one_line(tmp_path):
     with pytest.raises(BagError, match='cannot read the bag') as info:
         read_flight(broken)
     assert '\n' not in str(info.value)
+    (broken / 'metadata.yaml').write_text('rosbag2_bagfile_information: [1, 2\n')   # not YAML
+    with pytest.raises(BagError, match='cannot read the bag') as info:
+        read_flight(broken)
+    assert '\n' not in str(info.value), 'one line, as replay promises'
 
 
 def test_messages_that_cannot_be_read_are_skipped_and_counted(tmp_path):
