@@ -27,12 +27,13 @@ _NS_PER_S = 1_000_000_000
 #: Squared quaternion norm at and above which a pose is no suspect of the zero
 #: quaternion check (norm < 1e-9) however its sum rounds: (1.41e-9)^2.
 _SMALLEST_SQUARED_NORM = 2e-18
-#: Below this x^2 + y^2 [m^2] every coordinate is within the limit, rounding or not (the
-#: scalar check decides the others).
+#: Up to this sum of every pose's x^2 + y^2 [m^2] each coordinate is within the limit,
+#: rounding or not (the scalar check decides the others).
 _COORDINATE_LIMIT_SQUARED = COORDINATE_LIMIT_M ** 2 * (1.0 - 1e-9)
-#: Sums a pose's squared doubles (x, y, z, qx, qy, qz, qw) into (x^2 + y^2, |q|^2).
-_XY_AND_QUATERNION = np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 0.0],
-                               [0.0, 1.0], [0.0, 1.0], [0.0, 1.0], [0.0, 1.0]])
+#: Of a pose's seven doubles (x, y, z, qx, qy, qz, qw) squared: its x^2 + y^2 (row 0)
+#: and its quaternion's squared norm (row 1).
+_XY_AND_QUATERNION_ROWS = np.array([[1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                                    [0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0]])
 
 
 class MessageError(ValueError):
@@ -246,12 +247,15 @@ def path_bytes_to_arrays(data, yaw: bool = True
     poses = np.array(doubles, dtype=np.float64)       # one copy, in native byte order
     xy, q = poses[:, :2], poses[:, 3:]
     with np.errstate(over='ignore', under='ignore', invalid='ignore'):
-        # per pose x^2 + y^2 and the quaternion's squared norm: if their sum is finite and
-        # no norm is zero, every position and orientation is good (nan and inf survive the
-        # sum; an overflow or an underflow, or a z not finite, only send a path the long way)
-        squares = np.square(poses) @ _XY_AND_QUATERNION
-        if not (math.isfinite(squares.sum()) and squares[:, 1].min() >= _SMALLEST_SQUARED_NORM
-                and squares[:, 0].max() <= _COORDINATE_LIMIT_SQUARED):
+        # per pose x^2 + y^2 and the quaternion's squared norm: if the positions' sum is
+        # within the coordinate limit squared (then each is), the norms' sum finite and no
+        # norm zero, every position and orientation is good (nan and inf survive the sums;
+        # an overflow or an underflow, a z not finite, or many positions near the limit only
+        # send a path the long way)
+        squares = _XY_AND_QUATERNION_ROWS @ np.square(poses).T      # (2, n): rows summed fast
+        sums = squares.sum(axis=1)
+        if not (sums[0] <= _COORDINATE_LIMIT_SQUARED and math.isfinite(sums[1])
+                and squares[1].min() >= _SMALLEST_SQUARED_NORM):
             _check_poses(xy, q)
         headings = None
         if yaw:
