@@ -1245,13 +1245,6 @@ def _stops(world: Scenario, state: Pose2D) -> Iterator[Curve]:
         yield _then_stop(swerve, accel)
 
 
-def _inside_zone(world: Scenario, state: Optional[Pose2D]) -> bool:
-    """Return True when ``state`` is inside a strike zone of ``world``."""
-    return state is not None and any(
-        math.hypot(state.x - z.center[0], state.y - z.center[1]) < z.radius
-        for z in world.strike_zones)
-
-
 def _bound_in(world: Scenario, committed: Optional[Committed], at_s: float,
               names: Sequence[str]) -> bool:
     """Return True when a drone's committed flight from ``at_s`` [s] enters a strike zone."""
@@ -1566,7 +1559,7 @@ def _one_by_one(world: Scenario, order: Sequence[str], kept: Mapping[str, Curve]
             flight = holdable[drone]
             one, how = (_hold_one(world, drone, states.get(drone), fixed) if flight is None
                         else _keep_one(world, drone, flight, horizon_s)), STEP_HOLD
-            if one is None and _inside_zone(world, states.get(drone)):
+            if one is None and _zone_distance(world, states.get(drone)) < 0.0:
                 # it cannot stop where it is: out by the soonest way, then it holds
                 one = _through_one(world, drone, states.get(drone), fixed)
         step = max(step, how, key=_GRAVITY.index)

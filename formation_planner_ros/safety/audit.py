@@ -138,7 +138,7 @@ def audit_plan(plan: Union[Plan, Mapping], scenario: Scenario,
                                       tol_m))
         violations.extend(_check_start_velocity(path, (poses or {}).get(drone.id)))
         if held:
-            violations.extend(_check_holds(path, scenario.max_accel_mps2, dt))
+            violations.extend(_check_holds(path, scenario.max_accel_mps2))
         if RELAX_ARRIVAL not in relaxed and not held:
             violations.extend(_check_arrival(path, horizon))
         violations.extend(_check_strike_zones(path, scenario))
@@ -343,7 +343,7 @@ def _check_start_velocity(path: SampledPath, pose: Optional[Pose2D]) -> List[str
     return []
 
 
-def _check_holds(path: SampledPath, max_accel: float, dt: float) -> List[str]:
+def _check_holds(path: SampledPath, max_accel: float) -> List[str]:
     """
     Return a violation when a drone that holds short of its goal does not end at rest.
 
@@ -445,7 +445,16 @@ def closest_on_chords(rel: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """
     if rel.shape[-2] < 2:
         return np.zeros(rel.shape[:-2] + (0,)), np.zeros(rel.shape[:-2] + (0,))
-    a, step = rel[..., :-1, :], np.diff(rel, axis=-2)
+    return _closest_on_lines(rel[..., :-1, :], np.diff(rel, axis=-2))
+
+
+def _closest_on_lines(a: np.ndarray, step: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return the least distance [m] of the origin to the lines from ``a`` by ``step``, and where.
+
+    ``a`` and ``step`` (..., 2) [m] broadcast against each other; the share
+    (0 to 1) along each line is that of its closest point.
+    """
     length2 = step[..., 0] * step[..., 0] + step[..., 1] * step[..., 1]
     with np.errstate(invalid='ignore', divide='ignore'):
         share = np.where(length2 > 0.0, -(a[..., 0] * step[..., 0] + a[..., 1] * step[..., 1])
@@ -481,14 +490,8 @@ def _check_strike_zones(path: SampledPath, scenario: Scenario) -> List[str]:
     # zone between two samples (the curve keeps within a_max dt^2 / 8 of that line)
     following = np.minimum(rows + 1, len(path.xy) - 1)
     xy, t = path.xy[rows], path.t[rows]
-    step = path.xy[following] - xy                        # (those samples, 2)
-    rel = xy[:, None, :] - centres                        # (those samples, near zones, 2)
-    length2 = step[:, 0] * step[:, 0] + step[:, 1] * step[:, 1]
-    with np.errstate(invalid='ignore', divide='ignore'):
-        share = np.where((length2 > 0.0)[:, None], -(rel[..., 0] * step[:, None, 0] + rel[
-            ..., 1] * step[:, None, 1]) / length2[:, None], 0.0)
-    share = np.minimum(np.maximum(share, 0.0), 1.0)
-    d = np.hypot(rel[..., 0] + share * step[:, None, 0], rel[..., 1] + share * step[:, None, 1])
+    d, share = _closest_on_lines(xy[:, None, :] - centres,           # (those samples,
+                                 (path.xy[following] - xy)[:, None, :])  # near zones)
     t = t[:, None] + share * (path.t[following] - t)[:, None]
     inside = d <= radii                                   # (those samples, near zones)
     if not inside.any():

@@ -184,13 +184,19 @@ def test_transitions_start_stop_and_release_planning(managed):
         f'{NS}/replanner/start') == 0, TIMEOUT_S), 'shutdown releases every topic and service'
 
 
+def _activate_with_a_hung_plan(client, planner) -> None:
+    """Configure and activate the replanner; its first plan blocks until released."""
+    assert client.transition(Transition.TRANSITION_CONFIGURE)
+    planner.mode = 'hang'
+    assert client.transition(Transition.TRANSITION_ACTIVATE)
+    assert spin_until(client.executor, lambda: len(planner.budgets) >= 1, TIMEOUT_S), \
+        'a plan runs'
+
+
 def test_a_plan_running_at_deactivation_is_never_published(managed, planner):
     replanner, client = managed
     executor = client.executor
-    assert client.transition(Transition.TRANSITION_CONFIGURE)
-    planner.mode = 'hang'    # the first plan blocks in the planner until released
-    assert client.transition(Transition.TRANSITION_ACTIVATE)
-    assert spin_until(executor, lambda: len(planner.budgets) >= 1, TIMEOUT_S), 'a plan runs'
+    _activate_with_a_hung_plan(client, planner)
     assert client.transition(Transition.TRANSITION_DEACTIVATE)
     planner.release.set()
     assert planner.hung_returned.wait(TIMEOUT_S), 'the planner returned its plan'
@@ -204,10 +210,7 @@ def test_a_plan_running_across_a_cleanup_is_never_published_by_the_next_configur
     """The thread of the configuration a cleanup ended holds no token the next one honours."""
     replanner, client = managed
     executor = client.executor
-    assert client.transition(Transition.TRANSITION_CONFIGURE)
-    planner.mode = 'hang'    # the first plan blocks in the planner until released
-    assert client.transition(Transition.TRANSITION_ACTIVATE)
-    assert spin_until(executor, lambda: len(planner.budgets) >= 1, TIMEOUT_S), 'a plan runs'
+    _activate_with_a_hung_plan(client, planner)
     for transition in (Transition.TRANSITION_DEACTIVATE, Transition.TRANSITION_CLEANUP,
                        Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
         assert client.transition(transition)
